@@ -1,0 +1,161 @@
+"""Pheromone field kernels: deposit, merge, evaporation-diffusion (thesis 2.2, 2.3.1).
+
+Every pheromone map is a Taichi field of shape (B, M, H, W), float32: B worlds,
+M maps per world (the robots' local maps, or M = 1 for the central map), rows
+indexed from the bottom (see taiphero.grid). Values stay within 0..100, the ROS
+OccupancyGrid range the thesis stores them in; "integer" mode floors them as the
+thesis's integer maps do. Walls are a (B, H, W) uint8 field, 1 = free cell.
+
+Fields, not ndarrays, hold the grids: with static shapes LLVM compiles the row
+loops about ten times faster than through ndarray strides (measured here).
+Small per-robot inputs (poses, amounts) come in as numpy arrays (ndarray args).
+"""
+
+import numpy as np
+import taichi as ti
+
+P_MAX = 100.0
+# Below this many cells a launch runs on one thread: the thread-pool hand-off
+# costs more than the work (measured: 0.25 vs 0.68 Gcell/s at 120 x 200).
+SERIAL_BELOW_CELLS = 200_000
+
+
+def gaussian_blob(size: int = 11, sigma: float = 1.2, normalization: str = "peak") -> np.ndarray:
+    """The thesis's discrete Gaussian deposit blob, float32 (size x size).
+
+    "peak": the centre is 1, so a resource of quality q lays q at the robot's
+    cell (the map's full range for q = 100). "sum": the blob sums to 1.
+    """
+    if size < 1 or size % 2 == 0:
+        raise ValueError(f"blob size must be odd and >= 1, not {size}")
+    if sigma <= 0:
+        raise ValueError(f"blob sigma must be > 0, not {sigma}")
+    r = np.arange(size) - size // 2
+    g = np.exp(-(r[:, None] ** 2 + r[None, :] ** 2) / (2.0 * sigma**2))
+    if normalization == "peak":
+        g /= g.max()
+    elif normalization == "sum":
+        g /= g.sum()
+    else:
+        raise ValueError(f"normalization must be 'peak' or 'sum', not {normalization!r}")
+    return g.astype(np.float32)
+
+
+@ti.func
+def clamp_p(x, integer: ti.template()):
+    """clamp_i of eq. 2.5 (floor, then clamp to 0..100); without floor in float mode."""
+    v = ti.min(ti.max(x, 0.0), P_MAX)
+    if ti.static(integer):
+        v = ti.floor(v)
+    return v
+
+
+@ti.kernel
+def _deposit(maps: ti.template(), blob: ti.template(), pose: ti.types.ndarray(ndim=3),
+             amount: ti.types.ndarray(ndim=2), integer: ti.template(), serial: ti.template()):
+    H, W = maps.shape[2], maps.shape[3]
+    K = blob.shape[0]
+    half = K // 2
+    ti.loop_config(serialize=serial)
+    for b, r in ti.ndrange(maps.shape[0], maps.shape[1]):
+        q = ti.cast(amount[b, r], ti.f32)
+        if q > 0.0:
+            cx = ti.cast(ti.floor(pose[b, r, 0]), ti.i32)
+            cy = ti.cast(ti.floor(pose[b, r, 1]), ti.i32)
+            for u, v in ti.ndrange(K, K):
+                iy = cy + u - half
+                ix = cx + v - half
+                if 0 <= iy < H and 0 <= ix < W:  # cut at the map edge, never wrapped
+                    maps[b, r, iy, ix] = clamp_p(maps[b, r, iy, ix] + q * blob[u, v], integer)
+
+
+def deposit(maps, blob, pose, amount, integer: bool = True) -> None:
+    """Add amount[b, r] * blob at the cell of pose[b, r] into local map maps[b, r].
+
+    pose: float32 (B, R, >=2) in continuous cell coordinates (x, y[, heading]);
+    amount: float32 (B, R), the resource quality q, 0 where a robot lays nothing.
+    """
+    serial = maps.shape[0] * maps.shape[1] * blob.shape[0] ** 2 < SERIAL_BELOW_CELLS
+    _deposit(maps, blob, pose, amount, bool(integer), serial)
+
+
+@ti.kernel
+def _merge(local: ti.template(), central: ti.template(), serial: ti.template()):
+    ti.loop_config(serialize=serial)
+    for b, i, j in ti.ndrange(local.shape[0], local.shape[2], local.shape[3]):
+        s = 0.0
+        for r in range(local.shape[1]):
+            s += local[b, r, i, j]
+        central[b, 0, i, j] = ti.min(s, P_MAX)
+
+
+def merge(local, central) -> None:
+    """central[b, 0] = clamp(sum over r of local[b, r], 0, 100): the central_p_map node.
+
+    Summing the robots' latest maps (instead of accumulating every message) keeps
+    the merge idempotent: a duplicated or lost broadcast cannot double a trail.
+    """
+    serial = local.shape[0] * local.shape[1] * local.shape[2] * local.shape[3] < SERIAL_BELOW_CELLS
+    _merge(local, central, serial)
+
+
+@ti.func
+def _cell(src: ti.template(), free: ti.template(), b, m, i, iu, idn, j, jl, jr, decay, gdt,
+          integer: ti.template()):
+    c = src[b, m, i, j]
+    # No-flux walls: a flux needs both cells free. At the grid edge the clamped
+    # neighbour index is the cell itself, whose difference is zero: no flux either.
+    lap = (ti.cast(free[b, iu, j], ti.f32) * (src[b, m, iu, j] - c)
+           + ti.cast(free[b, idn, j], ti.f32) * (src[b, m, idn, j] - c)
+           + ti.cast(free[b, i, jl], ti.f32) * (src[b, m, i, jl] - c)
+           + ti.cast(free[b, i, jr], ti.f32) * (src[b, m, i, jr] - c))
+    v = decay * (c + gdt * ti.cast(free[b, i, j], ti.f32) * lap)
+    if ti.static(integer):
+        v = ti.floor(v)
+    return v
+
+
+@ti.kernel
+def _evaporate_diffuse(src: ti.template(), dst: ti.template(), free: ti.template(),
+                       decay: ti.f32, gdt: ti.f32, integer: ti.template(), serial: ti.template()):
+    H, W = src.shape[2], src.shape[3]
+    ti.loop_config(serialize=serial)
+    for b, m, i in ti.ndrange(src.shape[0], src.shape[1], H):
+        iu = ti.max(i - 1, 0)
+        idn = ti.min(i + 1, H - 1)
+        # The interior loop has no index clamps, so LLVM keeps it branch-free.
+        dst[b, m, i, 0] = _cell(src, free, b, m, i, iu, idn, 0, 0, ti.min(1, W - 1),
+                                decay, gdt, integer)
+        for j in range(1, W - 1):
+            dst[b, m, i, j] = _cell(src, free, b, m, i, iu, idn, j, j - 1, j + 1,
+                                    decay, gdt, integer)
+        if W > 1:
+            dst[b, m, i, W - 1] = _cell(src, free, b, m, i, iu, idn, W - 1, W - 2, W - 1,
+                                        decay, gdt, integer)
+
+
+def check_stable(evaporation: float, diffusion: float, dt: float) -> None:
+    if evaporation < 0 or diffusion < 0 or dt <= 0:
+        raise ValueError("evaporation and diffusion must be >= 0 and dt > 0")
+    if diffusion * dt > 0.25:
+        raise ValueError(f"unstable diffusion: gamma*dt = {diffusion * dt:g} > 1/4")
+    if evaporation * dt > 1.0:
+        raise ValueError(f"evaporation*dt = {evaporation * dt:g} > 1 would make pheromone negative")
+
+
+def evaporate_diffuse(src, dst, free, evaporation: float, diffusion: float, dt: float,
+                      integer: bool = True) -> None:
+    """dst = (1 - eps*dt) * (src + gamma*dt * Laplacian5(src)), walls no-flux.
+
+    The thesis's 3x3 kernel (gamma*dt on the four neighbours, eps*dt in the
+    centre) taken literally conserves nothing; this is its evident intent,
+    stable for gamma*dt <= 1/4. Integer mode floors each update as the thesis's
+    integer maps do, so weak trails die sooner. src and dst must differ
+    (ping-pong); the caller swaps them.
+    """
+    check_stable(evaporation, diffusion, dt)
+    if src is dst:
+        raise ValueError("src and dst must be different fields")
+    B, M, H, W = src.shape
+    serial = B * M * H * W < SERIAL_BELOW_CELLS
+    _evaporate_diffuse(src, dst, free, 1.0 - evaporation * dt, diffusion * dt, bool(integer), serial)

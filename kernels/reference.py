@@ -1,0 +1,130 @@
+"""Plain numpy versions of every kernel: the specification the tests hold them to,
+and the numpy side of the benchmark. Written for clarity, not speed (except the
+stencil, which the benchmark times as the numpy-slicing implementation).
+"""
+
+import math
+
+import numpy as np
+
+from . import rng
+from .lidar import world_seeds
+from .pheromone import P_MAX
+from .sectors import ANGLE_EPS, sector_bounds, sector_params
+
+_BIG = 1e30
+
+
+def clamp_i(x, integer=True):
+    v = np.clip(x, 0.0, P_MAX)
+    return np.floor(v) if integer else v
+
+
+def deposit(maps, blob, pose, amount, integer=True):
+    """maps (B, R, H, W) float32, modified in place."""
+    B, R, H, W = maps.shape
+    K = blob.shape[0]
+    half = K // 2
+    for b in range(B):
+        for r in range(R):
+            q = np.float32(amount[b, r])
+            if q <= 0:
+                continue
+            cx, cy = int(np.floor(pose[b, r, 0])), int(np.floor(pose[b, r, 1]))
+            y0, x0 = cy - half, cx - half
+            ys, xs = slice(max(y0, 0), min(y0 + K, H)), slice(max(x0, 0), min(x0 + K, W))
+            part = blob[ys.start - y0:ys.stop - y0, xs.start - x0:xs.stop - x0]
+            target = maps[b, r, ys, xs]
+            maps[b, r, ys, xs] = clamp_i(target + q * part, integer).astype(np.float32)
+
+
+def merge(local):
+    """(B, R, H, W) -> (B, 1, H, W): the clamped sum of the local maps."""
+    return np.minimum(local.sum(axis=1, dtype=np.float32), np.float32(P_MAX))[:, None]
+
+
+def evaporate_diffuse(src, free, evaporation, diffusion, dt, integer=True):
+    """src (B, M, H, W) float32, free (B, H, W) 0/1 -> the next map, no-flux walls."""
+    f = free.astype(np.float32)[:, None]
+    p = src.astype(np.float32)
+    pad_p = np.pad(p, ((0, 0), (0, 0), (1, 1), (1, 1)), mode="edge")
+    pad_f = np.pad(f, ((0, 0), (0, 0), (1, 1), (1, 1)), mode="constant")  # outside: no flux
+    lap = np.zeros_like(p)
+    for dy, dx in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+        q = pad_p[:, :, 1 + dy:pad_p.shape[2] - 1 + dy, 1 + dx:pad_p.shape[3] - 1 + dx]
+        g = pad_f[:, :, 1 + dy:pad_f.shape[2] - 1 + dy, 1 + dx:pad_f.shape[3] - 1 + dx]
+        lap += g * (q - p)
+    out = np.float32(1.0 - evaporation * dt) * (p + np.float32(diffusion * dt) * f * lap)
+    return np.floor(out) if integer else out
+
+
+def sector_sums(maps, pose, n_sectors, radius_m, resolution, angle_deg=180.0, per_robot=False):
+    """(B, R, n_sectors) sums, cell by cell as eq. 2.1-2.4 read."""
+    B, _, H, W = maps.shape
+    R = pose.shape[1]
+    reach, reach2, _ = sector_params(radius_m, resolution, angle_deg)
+    bounds = sector_bounds(n_sectors, angle_deg)
+    out = np.zeros((B, R, n_sectors), np.float64)
+    d = np.arange(-reach, reach + 1)
+    dy, dx = np.meshgrid(d, d, indexing="ij")
+    inside = ((dx * dx + dy * dy) <= reach2) & ((dx != 0) | (dy != 0))
+    dy, dx = dy[inside], dx[inside]
+    bearing = np.arctan2(dy.astype(np.float64), dx.astype(np.float64))
+    for b in range(B):
+        for r in range(R):
+            m = r if per_robot else 0
+            ix, iy = int(np.floor(pose[b, r, 0])), int(np.floor(pose[b, r, 1]))
+            y, x = iy + dy, ix + dx
+            ok = (y >= 0) & (y < H) & (x >= 0) & (x < W)
+            rel = bearing[ok] - np.float64(pose[b, r, 2])
+            rel = rel - 2.0 * math.pi * np.floor((rel + math.pi) / (2.0 * math.pi))
+            vals = maps[b, m, y[ok], x[ok]].astype(np.float64)
+            for l, (lo, hi) in enumerate(bounds):
+                sel = (rel >= lo - ANGLE_EPS) & (rel <= hi + ANGLE_EPS)
+                out[b, r, l] = vals[sel].sum()
+    return out.astype(np.float32)
+
+
+def scan(occ, pose, beams, resolution, range_min=0.12, range_max=3.5, sigma=0.01,
+         seeds=None, counter=0, angle0=0.0):
+    """(B, R, beams) ranges by the same DDA, vectorized over all rays."""
+    B, H, W = occ.shape
+    R = pose.shape[1]
+    b, r, k = np.meshgrid(np.arange(B), np.arange(R), np.arange(beams), indexing="ij")
+    x = pose[b, r, 0].astype(np.float64)
+    y = pose[b, r, 1].astype(np.float64)
+    a = pose[b, r, 2].astype(np.float64) + angle0 + k * (2.0 * math.pi / beams)
+    dx, dy = np.cos(a), np.sin(a)
+    ix, iy = np.floor(x).astype(np.int64), np.floor(y).astype(np.int64)
+    sx, sy = np.where(dx > 0, 1, -1), np.where(dy > 0, 1, -1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tdx = np.where(dx == 0, _BIG, np.abs(1.0 / dx))
+        tdy = np.where(dy == 0, _BIG, np.abs(1.0 / dy))
+        tx = np.where(dx > 0, (ix + 1 - x) / dx, np.where(dx < 0, (x - ix) / -dx, _BIG))
+        ty = np.where(dy > 0, (iy + 1 - y) / dy, np.where(dy < 0, (y - iy) / -dy, _BIG))
+    t = np.zeros_like(x)
+    hit = np.zeros(x.shape, bool)
+    active = np.ones(x.shape, bool)
+    max_cells = range_max / resolution
+    while active.any():
+        active &= (t <= max_cells) & (ix >= 0) & (ix < W) & (iy >= 0) & (iy < H)
+        blocked = np.zeros_like(active)
+        blocked[active] = occ[b[active], iy[active], ix[active]] != 0
+        hit |= blocked
+        active &= ~blocked
+        step_x = active & (tx < ty)
+        step_y = active & ~(tx < ty)
+        t = np.where(step_x, tx, np.where(step_y, ty, t))
+        tx = np.where(step_x, tx + tdx, tx)
+        ix = np.where(step_x, ix + sx, ix)
+        ty = np.where(step_y, ty + tdy, ty)
+        iy = np.where(step_y, iy + sy, iy)
+    d = t * resolution
+    valid = hit & (d <= range_max)
+    seeds = world_seeds(B, seeds)
+    noise = sigma * rng.normal_np(rng.key4_np(seeds[b], counter, r, k))
+    d = d + noise
+    out = np.where(valid, d, np.inf)
+    out = np.where(valid & (d < range_min), -np.inf, out)
+    out = np.where(valid & (d > range_max), np.inf, out)
+    return out.astype(np.float32)

@@ -1,0 +1,50 @@
+"""The one place that initializes Taichi (one `ti.init` per process).
+
+Kernels compile lazily on first call, so importing taiphero.kernels is cheap and
+allocates nothing; whoever runs kernels calls `init()` first (idempotent).
+fast_math stays off so that the CPU backend matches the numpy references and a
+seed gives bit-identical results whatever the thread count.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import logging
+import os
+
+os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "False")
+
+import taichi as ti  # noqa: E402
+
+log = logging.getLogger(__name__)
+_arch: str | None = None
+
+ARCHS = ("cpu", "gpu")
+
+
+def init(arch: str = "cpu", threads: int | None = None) -> str:
+    """Initialize Taichi once for this process; returns the arch in use."""
+    global _arch
+    if _arch is not None:
+        if arch != _arch:
+            log.warning("Taichi already runs on %s; ignoring request for %s", _arch, arch)
+        return _arch
+    if arch not in ARCHS:
+        raise ValueError(f"arch must be one of {ARCHS}, not {arch!r}")
+    kwargs = dict(fast_math=False, log_level=ti.WARN, random_seed=0)
+    if threads:
+        kwargs["cpu_max_num_threads"] = int(threads)
+    target = ti.cpu if arch == "cpu" else ti.gpu
+    with contextlib.redirect_stdout(io.StringIO()):  # Taichi prints "Starting on arch=..."
+        ti.init(arch=target, **kwargs)
+    actual = "cpu" if ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64) else "gpu"
+    if arch == "gpu" and actual == "cpu":
+        log.warning("no GPU backend available; Taichi fell back to the CPU")
+    _arch = actual
+    return _arch
+
+
+def current() -> str | None:
+    """The arch Taichi was initialized with, or None before `init()`."""
+    return _arch
