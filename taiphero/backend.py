@@ -11,11 +11,8 @@ from __future__ import annotations
 import contextlib
 import io
 import logging
-import os
 
-os.environ.setdefault("ENABLE_TAICHI_HEADER_PRINT", "False")
-
-import taichi as ti  # noqa: E402
+import taichi as ti
 
 log = logging.getLogger(__name__)
 _arch: str | None = None

@@ -1,0 +1,5 @@
+import sys
+
+from taiphero.cli import main
+
+sys.exit(main())

@@ -1,0 +1,254 @@
+"""`taiphero bench`: kernel throughput, side by side with numpy, scipy and OpenCV.
+
+Every figure is a rate measured here and now: a case runs once to compile and
+warm up, then in repeats of at least `min_time` seconds; the best repeat counts
+(the least disturbed by other work on the machine). Records are dicts
+{"name", "impl", "value", "unit", ...} so that `--json` output loads in pandas.
+"""
+
+import logging
+import os
+import time
+from collections.abc import Callable, Iterable
+
+import cv2
+import numpy as np
+import taichi as ti
+from scipy import ndimage
+from tqdm import tqdm
+
+from taiphero import backend
+from taiphero import kernels as K
+from taiphero.config import load_scenario
+from taiphero.kernels import reference as ref
+from taiphero.maps import load_ros_map
+from taiphero.world import scenario_map
+
+log = logging.getLogger(__name__)
+
+EVAPORATION, DIFFUSION, DT = 0.01, 0.05, 1.0
+# useful bytes per stencil cell update: read P (4) and the free mask (1), write P' (4)
+STENCIL_BYTES = 9
+COPY_BYTES = 8
+
+
+def best_rate(fn: Callable[[], object], work: float, min_time: float, repeats: int = 3) -> float:
+    """work / seconds of one call, best of `repeats` timed rounds of >= min_time each."""
+    fn()
+    t0 = time.perf_counter()
+    fn()
+    once = max(time.perf_counter() - t0, 1e-7)
+    n = max(1, int(min_time / once))
+    best = float("inf")
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        for _ in range(n):
+            fn()
+        best = min(best, (time.perf_counter() - t0) / n)
+    return work / best
+
+
+def _field(arr: np.ndarray, dtype) -> ti.Field:
+    f = ti.field(dtype, arr.shape)
+    f.from_numpy(np.ascontiguousarray(arr))
+    return f
+
+
+@ti.kernel
+def _copy(src: ti.template(), dst: ti.template()):
+    for I in ti.grouped(src):
+        dst[I] = src[I]
+
+
+def shared_maps_dir() -> str:
+    """Where the real ROS maps are: $TAIPHERO_SHARED_MAPS, else ../shared/maps."""
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    return os.environ.get("TAIPHERO_SHARED_MAPS",
+                          os.path.join(os.path.dirname(here), "shared", "maps"))
+
+
+def _record(name, impl, value, unit, **extra) -> dict:
+    return {"name": name, "impl": impl, "value": float(value), "unit": unit, **extra}
+
+
+def bench_bandwidth(min_time: float) -> list[dict]:
+    n = 2048 * 2048 * 4  # 64 MiB per array: far beyond the caches
+    a = np.random.default_rng(0).random(n, dtype=np.float32)
+    b = np.empty_like(a)
+    fa, fb = _field(a, ti.f32), ti.field(ti.f32, n)
+    gbs = COPY_BYTES * n / 1e9
+    return [
+        _record("memory copy bandwidth", "taichi", best_rate(lambda: _copy(fa, fb), gbs, min_time),
+                "GB/s"),
+        _record("memory copy bandwidth", "numpy", best_rate(lambda: np.copyto(b, a), gbs,
+                                                            min_time), "GB/s"),
+    ]
+
+
+def stencil_cases(quick: bool) -> list[tuple[str, int, int, int, np.ndarray | None]]:
+    """(label, maps, H, W, free mask or None) for each benchmarked grid."""
+    if quick:
+        return [("120x200", 1, 120, 200, None), ("31x3x120x200", 93, 120, 200, None)]
+    cases = [("120x200", 1, 120, 200, None), ("31x3x120x200", 93, 120, 200, None),
+             ("512x512", 1, 512, 512, None), ("2048x2048", 1, 2048, 2048, None)]
+    path = os.path.join(shared_maps_dir(), "warehouse.yaml")
+    if os.path.exists(path):
+        wh = load_ros_map(path)
+        h, w = wh.data.shape
+        cases.append((f"warehouse {h}x{w}", 1, h, w, wh.free_mask().astype(np.uint8)))
+    else:
+        log.warning("warehouse map not found at %s: skipping that size", path)
+    return cases
+
+
+def bench_stencil(cases, min_time: float, progress) -> list[dict]:
+    out = []
+    kernel3 = np.array([[0, DIFFUSION * DT, 0],
+                        [DIFFUSION * DT, 1 - 4 * DIFFUSION * DT, DIFFUSION * DT],
+                        [0, DIFFUSION * DT, 0]], np.float32) * np.float32(1 - EVAPORATION * DT)
+    for label, M, H, W, free in cases:
+        gen = np.random.default_rng(1)
+        p = np.floor(gen.uniform(0, 100, (1, M, H, W))).astype(np.float32)
+        if free is None:
+            free = np.ones((H, W), np.uint8)
+            free[[0, -1], :] = 0
+            free[:, [0, -1]] = 0
+        free3 = free[None]
+        cells = p.size
+        src, dst, ff = _field(p, ti.f32), _field(np.zeros_like(p), ti.f32), _field(free3, ti.u8)
+        state = [src, dst]
+
+        def taichi_step():
+            K.evaporate_diffuse(state[0], state[1], ff, EVAPORATION, DIFFUSION, DT, True)
+            state.reverse()
+
+        flat = p.reshape(M, H, W)
+        o2 = np.empty((H, W), np.float32)
+
+        def cv2_step():
+            for m in range(M):
+                cv2.filter2D(flat[m], -1, kernel3, dst=o2, borderType=cv2.BORDER_REPLICATE)
+
+        def scipy_step():
+            for m in range(M):
+                ndimage.convolve(flat[m], kernel3, output=o2, mode="nearest")
+
+        impls = [("taichi", taichi_step), ("cv2", cv2_step), ("scipy", scipy_step),
+                 ("numpy", lambda: ref.evaporate_diffuse(p, free3, EVAPORATION, DIFFUSION, DT))]
+        for impl, fn in impls:
+            progress(f"stencil {label} {impl}")
+            t = min_time if impl in ("taichi", "cv2") else min_time / 2
+            rate = best_rate(fn, cells / 1e9, t)
+            out.append(_record(f"stencil {label}", impl, rate, "Gcell/s", cells=cells,
+                               walls=impl in ("taichi", "numpy")))
+    return out
+
+
+def _robots_in_free_space(occ_free: np.ndarray, n: int, seed: int) -> np.ndarray:
+    """float32 (1, n, 3) poses in cell coordinates at random free cells."""
+    gen = np.random.default_rng(seed)
+    iy, ix = np.nonzero(occ_free)
+    pick = gen.integers(0, iy.size, n)
+    pose = np.stack([ix[pick] + gen.random(n), iy[pick] + gen.random(n),
+                     gen.uniform(-np.pi, np.pi, n)], axis=-1)
+    return pose[None].astype(np.float32)
+
+
+def bench_raycast(robot_counts: Iterable[int], min_time: float, progress,
+                  numpy_upto: int) -> list[dict]:
+    scenario = load_scenario("one")
+    occ = scenario_map(scenario)
+    res = occ.frame.resolution
+    blocked = occ.occupied_mask().astype(np.uint8)[None]
+    fo = _field(blocked, ti.u8)
+    threads = os.cpu_count() or 1
+    out = []
+    for n in robot_counts:
+        pose = _robots_in_free_space(occ.free_mask(), n, seed=n)
+        ranges = np.zeros((1, n, 360), np.float32)
+        rays = n * 360 / 1e6
+        counter = [0]
+
+        def taichi_scan():
+            counter[0] += 1
+            K.scan(fo, pose, ranges, res, counter=counter[0])
+
+        progress(f"raycast {n} robots taichi")
+        rate = best_rate(taichi_scan, rays, min_time)
+        name = f"raycast {n} robots"
+        out.append(_record(name, "taichi", rate, "Mray/s", robots=n, threads=threads))
+        out.append(_record(name, "taichi per core", rate / threads, "Mray/s", robots=n))
+        if n <= numpy_upto:
+            progress(f"raycast {n} robots numpy")
+            out.append(_record(name, "numpy", best_rate(
+                lambda: ref.scan(blocked, pose, 360, res), rays, min_time / 2, repeats=1),
+                "Mray/s", robots=n))
+    return out
+
+
+def bench_sectors(robot_counts: Iterable[int], min_time: float, progress) -> list[dict]:
+    scenario = load_scenario("one")
+    occ = scenario_map(scenario)
+    H, W = occ.data.shape
+    gen = np.random.default_rng(2)
+    maps = np.floor(gen.uniform(0, 100, (1, 1, H, W))).astype(np.float32)
+    fm = _field(maps, ti.f32)
+    cfg = scenario.sensor
+    res = occ.frame.resolution
+    out = []
+    for n in robot_counts:
+        pose = _robots_in_free_space(occ.free_mask(), n, seed=n)
+        sums = np.zeros((1, n, cfg.sectors), np.float32)
+        progress(f"sector sums {n} robots")
+        k_rate = best_rate(lambda: K.sector_sums(fm, pose, sums, cfg.radius_m, res,
+                                                 cfg.angle_deg), n / 1e6, min_time)
+        np_rate = best_rate(lambda: ref.sector_sums(maps, pose, cfg.sectors, cfg.radius_m, res,
+                                                    cfg.angle_deg), n / 1e6, min_time / 2,
+                            repeats=1)
+        name = f"sector sums {n} robots"
+        out.append(_record(name, "taichi", k_rate, "Mrobot/s", robots=n))
+        out.append(_record(name, "numpy", np_rate, "Mrobot/s", robots=n))
+    return out
+
+
+def bandwidth_bound(records: list[dict]) -> list[dict]:
+    """The stencil's share of the memory-bandwidth bound on the 2048x2048 grid.
+
+    Bound = measured copy bandwidth / 9 useful bytes per cell update.
+    """
+    copy = next((r["value"] for r in records
+                 if r["name"] == "memory copy bandwidth" and r["impl"] == "taichi"), None)
+    out = []
+    for r in records:
+        if r["name"] == "stencil 2048x2048" and r["impl"] == "taichi" and copy:
+            bound = copy / STENCIL_BYTES
+            out.append(_record("stencil 2048x2048 bandwidth bound", "taichi", bound, "Gcell/s"))
+            out.append(_record("stencil 2048x2048 share of bound", "taichi",
+                               100 * r["value"] / bound, "%"))
+    return out
+
+
+def run(quick: bool = False, arch: str = "cpu", show_progress: bool = True) -> list[dict]:
+    """All kernel benchmarks; `quick` runs small cases only (for tests and smoke runs)."""
+    backend.init(arch)
+    min_time = 0.02 if quick else 0.25
+    bar = tqdm(total=None, disable=not show_progress, unit=" case", leave=False)
+
+    def progress(what: str):
+        bar.set_description(what)
+        bar.update(1)
+
+    records = []
+    if not quick:
+        progress("memory bandwidth")
+        records += bench_bandwidth(min_time)
+    records += bench_stencil(stencil_cases(quick), min_time, progress)
+    records += bandwidth_bound(records)
+    counts = (3, 30) if quick else (3, 30, 300, 3000)
+    records += bench_raycast(counts, min_time, progress, numpy_upto=30)
+    records += bench_sectors((3, 300) if quick else (3, 3000), min_time, progress)
+    bar.close()
+    arch_used = backend.current()
+    for r in records:
+        r.setdefault("arch", arch_used)
+    return records

@@ -1,0 +1,121 @@
+"""The `taiphero` command line.
+
+Bad input ends in one line `taiphero: error: <file>: <field>: <message>` and exit
+code 2, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import sys
+from pathlib import Path
+
+from taiphero import __version__
+from taiphero.errors import InputError
+
+log = logging.getLogger("taiphero")
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line instead of usage + message
+        self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+
+def _cmd_scenarios(args) -> int:
+    from taiphero import scenarios
+    from taiphero.config import load_scenario
+
+    for name in scenarios.names():
+        s = load_scenario(name)
+        print(f"{name:8s} {s.duration_s:6.0f} s  {s.robots.count} robots  {s.description}")
+    return 0
+
+
+def _cmd_check(args) -> int:
+    from taiphero.config import load_scenario, to_dict
+    from taiphero.maps import save_ros_map
+    from taiphero.world import scenario_map
+
+    scenario = load_scenario(args.scenario, args.set)
+    occ = scenario_map(scenario)
+    if args.json:
+        print(json.dumps(to_dict(scenario), indent=2))
+    else:
+        f = occ.frame
+        free = int(occ.free_mask().sum())
+        print(f"scenario {scenario.name}: {scenario.description}")
+        print(f"  map {f.width} x {f.height} cells at {f.resolution:g} m "
+              f"({f.size_m[0]:.2f} m x {f.size_m[1]:.2f} m), {free} free cells, "
+              f"origin {tuple(round(v, 3) for v in f.origin)}")
+        h = scenario.home
+        print(f"  home ({h.x:g}, {h.y:g}) r {h.radius:g} m; {scenario.robots.count} robots; "
+              f"{scenario.duration_s:g} s")
+        for r in scenario.resources:
+            print(f"  resource {r.name} ({r.x:g}, {r.y:g}) r {r.radius:g} m, quality {r.quality:g}")
+    if args.save_map:
+        path = save_ros_map(occ, Path(args.save_map))
+        print(f"  wrote {path} and its image", file=sys.stderr)
+    return 0
+
+
+def _cmd_bench(args) -> int:
+    from taiphero import bench
+    from taiphero.reports.tables import markdown_table
+
+    records = bench.run(quick=args.quick, arch=args.arch, show_progress=not args.no_progress)
+    print(markdown_table(records, ["name", "impl", "value", "unit"]))
+    if args.json:
+        Path(args.json).write_text(json.dumps(records, indent=1) + "\n")
+        print(f"wrote {args.json}", file=sys.stderr)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="taiphero", description="Virtual-pheromone swarm robotics simulator "
+                "(TurtleBot3 Burgers, Taichi kernels, pymunk).")
+    p.add_argument("--version", action="version", version=f"taiphero {__version__}")
+    p.add_argument("-v", "--verbose", action="store_true", help="log progress details")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    s = sub.add_parser("scenarios", help="list the built-in scenarios")
+    s.set_defaults(func=_cmd_scenarios)
+
+    s = sub.add_parser("check", help="validate a scenario and describe its map",
+                       description="Load SCENARIO (a built-in name or a TOML file), apply "
+                       "--set overrides, build its occupancy map and check home and resources.")
+    s.add_argument("scenario", help="built-in name (see `taiphero scenarios`) or path to a TOML")
+    s.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override a scenario value (TOML syntax), e.g. pheromone.evaporation=0.02")
+    s.add_argument("--json", action="store_true", help="print the resolved config as JSON")
+    s.add_argument("--save-map", metavar="FILE.yaml",
+                   help="write the occupancy map in ROS map_server format (YAML + PGM)")
+    s.set_defaults(func=_cmd_check)
+
+    s = sub.add_parser("bench", help="benchmark the kernels against numpy, scipy and OpenCV")
+    s.add_argument("--json", metavar="FILE", help="also write the records as JSON")
+    s.add_argument("--quick", action="store_true", help="small cases only (a smoke test)")
+    s.add_argument("--arch", choices=["cpu", "gpu"], default="cpu", help="Taichi backend")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.set_defaults(func=_cmd_bench)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(levelname)s %(name)s: %(message)s")
+    try:
+        return args.func(args)
+    except InputError as e:
+        print(f"taiphero: error: {e.line()}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("taiphero: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

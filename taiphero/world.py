@@ -1,0 +1,36 @@
+"""The static world of a scenario: its occupancy map, with home and resources checked.
+
+A scenario names a ROS map or gives wall segments; either way the result is one
+OccupancyMap (taiphero.maps) whose grid the pheromone maps share (thesis 2.2:
+same size, resolution and origin as the environment map).
+"""
+
+from __future__ import annotations
+
+from taiphero.config import Scenario
+from taiphero.errors import InputError
+from taiphero.maps import OccupancyMap, load_ros_map, mark_outside_unknown, rasterize_walls
+
+
+def scenario_map(scenario: Scenario) -> OccupancyMap:
+    """The occupancy map of a scenario; home and every resource must lie in free cells.
+
+    Rasterized arenas mark everything not reachable from home as unknown, as a
+    SLAM map of the arena would show it.
+    """
+    cfg = scenario.map
+    if cfg.yaml is not None:
+        occ = load_ros_map(cfg.yaml)
+    else:
+        try:
+            occ = rasterize_walls(cfg.walls, cfg.resolution, cfg.wall_thickness)
+        except InputError as e:
+            raise InputError(scenario.source, e.field, e.message) from None
+        occ = mark_outside_unknown(occ, scenario.home.x, scenario.home.y)
+    places = [("home", scenario.home.x, scenario.home.y)]
+    places += [(f"resources.{i}", r.x, r.y) for i, r in enumerate(scenario.resources)]
+    for key, x, y in places:
+        if not bool(occ.is_free_at(x, y)):
+            raise InputError(scenario.source, key,
+                             f"({x:g}, {y:g}) is not in a free cell of the map")
+    return occ
