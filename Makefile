@@ -18,6 +18,7 @@ run: $(STAMP)
 	$(BIN)/taiphero bench
 
 test: $(STAMP)
+	$(BIN)/ruff check .
 	$(BIN)/pytest
 
 bench: $(STAMP)

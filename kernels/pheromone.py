@@ -119,7 +119,7 @@ def _cell(src: ti.template(), free: ti.template(), b, m, i, iu, idn, j, jl, jr, 
 def _evaporate_diffuse(src: ti.template(), dst: ti.template(), free: ti.template(),
                        decay: ti.f32, gdt: ti.f32, integer: ti.template(), serial: ti.template()):
     H, W = src.shape[2], src.shape[3]
-    ti.loop_config(serialize=serial)
+    ti.loop_config(serialize=serial, block_dim=8)  # 8 rows per task grab
     for b, m, i in ti.ndrange(src.shape[0], src.shape[1], H):
         iu = ti.max(i - 1, 0)
         idn = ti.min(i + 1, H - 1)
@@ -158,4 +158,5 @@ def evaporate_diffuse(src, dst, free, evaporation: float, diffusion: float, dt: 
         raise ValueError("src and dst must be different fields")
     B, M, H, W = src.shape
     serial = B * M * H * W < SERIAL_BELOW_CELLS
-    _evaporate_diffuse(src, dst, free, 1.0 - evaporation * dt, diffusion * dt, bool(integer), serial)
+    _evaporate_diffuse(src, dst, free, 1.0 - evaporation * dt, diffusion * dt, bool(integer),
+                       serial)

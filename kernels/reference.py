@@ -6,11 +6,10 @@ stencil, which the benchmark times as the numpy-slicing implementation).
 import math
 
 import numpy as np
-
-from . import rng
-from .lidar import world_seeds
-from .pheromone import P_MAX
-from .sectors import ANGLE_EPS, sector_bounds, sector_params
+from taiphero.kernels import rng
+from taiphero.kernels.lidar import beam_directions, world_seeds
+from taiphero.kernels.pheromone import P_MAX
+from taiphero.kernels.sectors import ANGLE_EPS, sector_bounds, sector_params
 
 _BIG = 1e30
 
@@ -93,8 +92,11 @@ def scan(occ, pose, beams, resolution, range_min=0.12, range_max=3.5, sigma=0.01
     b, r, k = np.meshgrid(np.arange(B), np.arange(R), np.arange(beams), indexing="ij")
     x = pose[b, r, 0].astype(np.float64)
     y = pose[b, r, 1].astype(np.float64)
-    a = pose[b, r, 2].astype(np.float64) + angle0 + k * (2.0 * math.pi / beams)
-    dx, dy = np.cos(a), np.sin(a)
+    h = pose[b, r, 2].astype(np.float64)
+    dirs = beam_directions(beams, angle0)
+    ch, sh = np.cos(h), np.sin(h)
+    dx = ch * dirs[k, 0] - sh * dirs[k, 1]
+    dy = sh * dirs[k, 0] + ch * dirs[k, 1]
     ix, iy = np.floor(x).astype(np.int64), np.floor(y).astype(np.int64)
     sx, sy = np.where(dx > 0, 1, -1), np.where(dy > 0, 1, -1)
     with np.errstate(divide="ignore", invalid="ignore"):

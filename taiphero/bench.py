@@ -20,6 +20,7 @@ from tqdm import tqdm
 from taiphero import backend
 from taiphero import kernels as K
 from taiphero.config import load_scenario
+from taiphero.kernels import lidar
 from taiphero.kernels import reference as ref
 from taiphero.maps import load_ros_map
 from taiphero.world import scenario_map
@@ -161,9 +162,9 @@ def bench_raycast(robot_counts: Iterable[int], min_time: float, progress,
     res = occ.frame.resolution
     blocked = occ.occupied_mask().astype(np.uint8)[None]
     fo = _field(blocked, ti.u8)
-    threads = os.cpu_count() or 1
     out = []
     for n in robot_counts:
+        threads = 1 if n * 360 < lidar.SERIAL_BELOW_RAYS else (os.cpu_count() or 1)
         pose = _robots_in_free_space(occ.free_mask(), n, seed=n)
         ranges = np.zeros((1, n, 360), np.float32)
         rays = n * 360 / 1e6
@@ -177,7 +178,8 @@ def bench_raycast(robot_counts: Iterable[int], min_time: float, progress,
         rate = best_rate(taichi_scan, rays, min_time)
         name = f"raycast {n} robots"
         out.append(_record(name, "taichi", rate, "Mray/s", robots=n, threads=threads))
-        out.append(_record(name, "taichi per core", rate / threads, "Mray/s", robots=n))
+        out.append(_record(name, "taichi per core", rate / threads, "Mray/s", robots=n,
+                           threads=threads))
         if n <= numpy_upto:
             progress(f"raycast {n} robots numpy")
             out.append(_record(name, "numpy", best_rate(

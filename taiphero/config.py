@@ -17,13 +17,12 @@ import functools
 import math
 import os
 import re
+import tomllib
 import types
 from collections.abc import Iterator, Sequence
 from dataclasses import MISSING, dataclass, field
 from pathlib import Path
 from typing import Any, Literal, Union, get_args, get_origin, get_type_hints
-
-import tomllib
 
 from taiphero import scenarios
 from taiphero.errors import InputError, did_you_mean

@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 import taichi as ti
+from taiphero.kernels import reference as ref
+from taiphero.kernels import rng
 
 from taiphero import backend
 from taiphero import kernels as K
-from taiphero.kernels import reference as ref
-from taiphero.kernels import rng
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -62,7 +62,7 @@ def test_deposit_matches_reference(integer, normalization):
     maps = np.floor(gen.uniform(0, 60, (B, R, H, W))).astype(np.float32)
     f, bf = field(maps), field(blob)
     expect = maps.copy()
-    for step in range(4):
+    for _ in range(4):
         pose = random_poses(gen, B, R, H, W, margin=-3.0)  # some blobs cross the edge
         amount = gen.uniform(0, 100, (B, R)).astype(np.float32)
         amount[gen.random((B, R)) < 0.3] = 0.0

@@ -1,0 +1,110 @@
+"""The command line: listing, checking, benchmarking, and one-line errors with exit code 2."""
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from taiphero.cli import main
+from taiphero.maps import load_ros_map
+
+GOOD = """
+name = "box"
+duration_s = 60
+[map]
+walls = [[0, 0, 3, 0], [3, 0, 3, 2], [3, 2, 0, 2], [0, 2, 0, 0]]
+[home]
+x = 0.5
+y = 0.5
+radius = 0.3
+[[resources]]
+name = "R"
+x = 2.5
+y = 1.5
+radius = 0.3
+quality = 100
+"""
+
+
+def run_cli(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "taiphero", *args], capture_output=True,
+                          text=True, cwd=cwd)
+
+
+def test_scenarios_lists_the_builtins(capsys):
+    assert main(["scenarios"]) == 0
+    out = capsys.readouterr().out
+    for name in ("one", "two", "three"):
+        assert f"\n{name} " in "\n" + out
+
+
+def test_check_prints_the_resolved_config_with_overrides(capsys):
+    assert main(["check", "one", "--json", "--set", "pheromone.evaporation=0.02",
+                 "--set", "robots.count=5"]) == 0
+    cfg = json.loads(capsys.readouterr().out)
+    assert cfg["pheromone"]["evaporation"] == 0.02 and cfg["robots"]["count"] == 5
+    assert cfg["name"] == "one"
+
+
+def test_check_saves_a_ros_map(tmp_path, capsys):
+    target = tmp_path / "one.yaml"
+    assert main(["check", "one", "--save-map", str(target)]) == 0
+    assert "map 150 x 102 cells" in capsys.readouterr().out
+    m = load_ros_map(target)
+    assert m.data.shape == (102, 150) and m.frame.resolution == pytest.approx(0.05)
+    assert bool(m.is_free_at(0.6, 0.6)) and not bool(m.is_free_at(3.0, 0.0))
+
+
+@pytest.mark.parametrize("text,expect", [
+    (GOOD.replace("radius = 0.3\n[[", "radus = 0.3\n[["),
+     'home.radus: unknown key (did you mean "radius"?)'),
+    (GOOD.replace("duration_s = 60", "duration_s = -1"), "duration_s"),
+    (GOOD.replace("x = 2.5", "x = 9.5"), "resources.0"),
+    (GOOD.replace("[map]", "[map\n"), "invalid TOML"),
+    (GOOD.replace("walls = [[0, 0, 3, 0], [3, 0, 3, 2], [3, 2, 0, 2], [0, 2, 0, 0]]",
+                  'yaml = "missing.yaml"'), "map.yaml"),
+])
+def test_bad_scenarios_give_one_line_and_exit_2(tmp_path, text, expect):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    out = run_cli("check", str(path), cwd=tmp_path)
+    assert out.returncode == 2
+    lines = out.stderr.strip().splitlines()
+    assert len(lines) == 1 and "Traceback" not in out.stderr, out.stderr
+    assert lines[0].startswith("taiphero: error: ") and expect in lines[0], lines[0]
+    assert str(path) in lines[0] or "bad.toml" in lines[0]
+
+
+def test_bad_map_file_is_named(tmp_path):
+    (tmp_path / "room.yaml").write_text("image: room.pgm\nresolution: 0.05\n"
+                                        "origin: [0, 0, 0]\nnegate: 0\n"
+                                        "occupied_thresh: 0.65\nfree_thresh: 0.196\n")
+    (tmp_path / "room.pgm").write_bytes(b"P5\n10 10\n255\n" + b"\xfe" * 30)  # truncated
+    (tmp_path / "s.toml").write_text(GOOD.replace(
+        "walls = [[0, 0, 3, 0], [3, 0, 3, 2], [3, 2, 0, 2], [0, 2, 0, 0]]", 'yaml = "room.yaml"'))
+    out = run_cli("check", "s.toml", cwd=tmp_path)
+    assert out.returncode == 2 and len(out.stderr.strip().splitlines()) == 1, out.stderr
+    assert "room.yaml" in out.stderr and "image" in out.stderr
+
+
+def test_bad_flags_give_one_line_and_exit_2(tmp_path):
+    for args in (["nonsense"], ["check", "one", "--set", "pheromone.diffusion=0.9"],
+                 ["check", "onee"], ["bench", "--arch", "tpu"]):
+        out = run_cli(*args, cwd=tmp_path)
+        assert out.returncode == 2, (args, out.stderr)
+        assert len(out.stderr.strip().splitlines()) == 1, (args, out.stderr)
+        assert "Traceback" not in out.stderr
+
+
+def test_bench_quick_writes_json_records(tmp_path, capsys):
+    target = tmp_path / "bench.json"
+    assert main(["bench", "--quick", "--no-progress", "--json", str(target)]) == 0
+    records = json.loads(target.read_text())
+    assert records and all({"name", "impl", "value", "unit"} <= set(r) for r in records)
+    names = {(r["name"], r["impl"]) for r in records}
+    for impl in ("taichi", "cv2", "scipy", "numpy"):
+        assert ("stencil 120x200", impl) in names
+    assert ("raycast 30 robots", "taichi") in names and ("sector sums 3 robots", "taichi") in names
+    assert all(r["value"] > 0 for r in records)
+    assert "| stencil 120x200" in capsys.readouterr().out
