@@ -16,8 +16,9 @@ import taichi as ti
 
 P_MAX = 100.0
 # Below this many cells a launch runs on one thread: the thread-pool hand-off
-# costs more than the work (measured: 0.25 vs 0.68 Gcell/s at 120 x 200).
-SERIAL_BELOW_CELLS = 200_000
+# costs more than the work (measured on 2 cores: 0.21 vs 0.66 Gcell/s at 120 x 200,
+# 1.2 vs 1.8 at 512 x 512; parallel wins from about 1.7 million cells).
+SERIAL_BELOW_CELLS = 500_000
 
 
 def gaussian_blob(size: int = 11, sigma: float = 1.2, normalization: str = "peak") -> np.ndarray:

@@ -33,7 +33,7 @@ STENCIL_BYTES = 9
 COPY_BYTES = 8
 
 
-def best_rate(fn: Callable[[], object], work: float, min_time: float, repeats: int = 3) -> float:
+def best_rate(fn: Callable[[], object], work: float, min_time: float, repeats: int = 5) -> float:
     """work / seconds of one call, best of `repeats` timed rounds of >= min_time each."""
     fn()
     t0 = time.perf_counter()
@@ -216,10 +216,11 @@ def bench_sectors(robot_counts: Iterable[int], min_time: float, progress) -> lis
 def bandwidth_bound(records: list[dict]) -> list[dict]:
     """The stencil's share of the memory-bandwidth bound on the 2048x2048 grid.
 
-    Bound = measured copy bandwidth / 9 useful bytes per cell update.
+    Bound = the best measured copy bandwidth (bytes read + written per second,
+    taichi or numpy's memcpy) / 9 useful bytes per cell update.
     """
-    copy = next((r["value"] for r in records
-                 if r["name"] == "memory copy bandwidth" and r["impl"] == "taichi"), None)
+    copy = max((r["value"] for r in records if r["name"] == "memory copy bandwidth"),
+               default=None)
     out = []
     for r in records:
         if r["name"] == "stencil 2048x2048" and r["impl"] == "taichi" and copy:
@@ -233,7 +234,7 @@ def bandwidth_bound(records: list[dict]) -> list[dict]:
 def run(quick: bool = False, arch: str = "cpu", show_progress: bool = True) -> list[dict]:
     """All kernel benchmarks; `quick` runs small cases only (for tests and smoke runs)."""
     backend.init(arch)
-    min_time = 0.02 if quick else 0.25
+    min_time = 0.02 if quick else 0.15
     bar = tqdm(total=None, disable=not show_progress, unit=" case", leave=False)
 
     def progress(what: str):
