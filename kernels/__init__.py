@@ -6,8 +6,9 @@ versions of every kernel, for tests and benchmarks. Call taiphero.backend.init()
 before the first kernel.
 """
 
-from taiphero.kernels.lidar import scan
+from taiphero.kernels.lidar import RobotLayer, scan
 from taiphero.kernels.pheromone import deposit, evaporate_diffuse, gaussian_blob, merge
 from taiphero.kernels.sectors import sector_sums
 
-__all__ = ["deposit", "evaporate_diffuse", "gaussian_blob", "merge", "scan", "sector_sums"]
+__all__ = ["RobotLayer", "deposit", "evaporate_diffuse", "gaussian_blob", "merge", "scan",
+           "sector_sums"]

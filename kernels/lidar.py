@@ -2,11 +2,19 @@
 
 Rays run in continuous cell coordinates of the occupancy grid (see taiphero.grid)
 over an obstacle field (B, H, W) uint8, 1 = blocks the beam. A beam returns the
-distance to the first blocking cell it enters, plus Gaussian noise from the
-counter-based hash (world seed, scan counter, robot, beam): a world's scans
-are the same whether it runs alone or in a batch. Readings follow REP 117: +inf for no return within
-range_max (or a beam leaving the grid), -inf for a return closer than range_min.
-The DDA runs in float64 so that the numpy reference finds the same cells.
+distance to the first blocking cell it enters or to the first other robot of
+its world it meets, plus Gaussian noise from the counter-based hash (world seed,
+scan counter, robot, beam): a world's scans are the same whether it runs alone
+or in a batch. Readings follow REP 117: +inf for no return within range_max (or
+a beam leaving the grid), -inf for a return closer than range_min. The DDA runs
+in float64 so that the numpy reference finds the same cells.
+
+Robots are seen exactly, as oriented boxes (their footprint), not as cells: two
+robot grids (B, H, W) int32 hold, per cell, the largest and the smallest id
+(r + 1) of the robots whose box (grown by half a cell diagonal) covers it; a beam
+that enters such a cell tests those robots' boxes and stops once the DDA has
+passed the nearest box hit. Only a cell touched by three robots' grown boxes at
+once (three robots within 7 cm of one point) can hide the middle one there.
 """
 
 import functools
@@ -14,10 +22,12 @@ import math
 
 import numpy as np
 import taichi as ti
+
 from taiphero.kernels import rng
 
 _BIG = 1e30
-
+_NONE = 1 << 30  # 'no robot' in the smallest-id grid
+_HALF_DIAGONAL = 0.5 * math.sqrt(2.0)
 
 # Beams per parallel task: the heading's cos/sin are computed once per chunk and
 # each beam's direction is the chunk's rotation of a precomputed unit vector,
@@ -26,34 +36,46 @@ CHUNK = 45
 SERIAL_BELOW_RAYS = 4096
 
 
-@ti.kernel
-def _scan(occ: ti.template(), pose: ti.types.ndarray(ndim=3),
-          dirs: ti.types.ndarray(dtype=ti.f64, ndim=2),
-          out: ti.types.ndarray(dtype=ti.f32, ndim=3),
-          resolution: ti.f64, range_min: ti.f64, range_max: ti.f64, sigma: ti.f64,
-          seeds: ti.types.ndarray(dtype=ti.u32, ndim=1), counter: ti.u32,
-          serial: ti.template()):
-    H, W = occ.shape[1], occ.shape[2]
-    n = out.shape[2]
-    max_cells = range_max / resolution
-    ti.loop_config(serialize=serial)
-    for b, r, c in ti.ndrange(out.shape[0], out.shape[1], (n + CHUNK - 1) // CHUNK):
-        x = ti.cast(pose[b, r, 0], ti.f64)
-        y = ti.cast(pose[b, r, 1], ti.f64)
-        h = ti.cast(pose[b, r, 2], ti.f64)
-        ch = ti.cos(h)
-        sh = ti.sin(h)
-        for k in range(c * CHUNK, ti.min(c * CHUNK + CHUNK, n)):
-            dx = ch * dirs[k, 0] - sh * dirs[k, 1]
-            dy = sh * dirs[k, 0] + ch * dirs[k, 1]
-            out[b, r, k] = ti.cast(_ray(occ, b, H, W, x, y, dx, dy, max_cells, resolution,
-                                        range_min, range_max, sigma, seeds[b], counter, r, k),
-                                   ti.f32)
+@ti.func
+def _box_hit(x, y, dx, dy, rx, ry, rth, bx0, bx1, by0, by1):
+    """Entry distance of the ray (x, y) + t (dx, dy) into the box [bx0, bx1] x [by0, by1]
+    of a robot at (rx, ry) heading rth (all in cells); _BIG when it misses."""
+    c = ti.cos(rth)
+    s = ti.sin(rth)
+    ox = c * (x - rx) + s * (y - ry)
+    oy = -s * (x - rx) + c * (y - ry)
+    ux = c * dx + s * dy
+    uy = -s * dx + c * dy
+    t0 = -ti.f64(_BIG)
+    t1 = ti.f64(_BIG)
+    hit = True
+    if ux == 0:
+        if ox < bx0 or ox > bx1:
+            hit = False
+    else:
+        a = (bx0 - ox) / ux
+        b = (bx1 - ox) / ux
+        t0 = ti.max(t0, ti.min(a, b))
+        t1 = ti.min(t1, ti.max(a, b))
+    if uy == 0:
+        if oy < by0 or oy > by1:
+            hit = False
+    else:
+        a = (by0 - oy) / uy
+        b = (by1 - oy) / uy
+        t0 = ti.max(t0, ti.min(a, b))
+        t1 = ti.min(t1, ti.max(a, b))
+    result = ti.f64(_BIG)
+    if hit and t0 <= t1 and t1 >= 0:
+        result = ti.max(t0, 0.0)
+    return result
 
 
 @ti.func
-def _ray(occ: ti.template(), b, H, W, x, y, dx, dy, max_cells, resolution, range_min, range_max,
-         sigma, seed, counter, r, k):
+def _ray(occ: ti.template(), hi: ti.template(), lo: ti.template(), pose: ti.template(),
+         box: ti.template(),
+         with_robots: ti.template(), b, r, H, W, x, y, dx, dy, max_cells):
+    """(distance in cells, hit) of one beam."""
     ix = ti.cast(ti.floor(x), ti.i32)
     iy = ti.cast(ti.floor(y), ti.i32)
     sx = 1 if dx > 0 else -1
@@ -71,11 +93,22 @@ def _ray(occ: ti.template(), b, H, W, x, y, dx, dy, max_cells, resolution, range
     elif dy < 0:
         ty = (y - iy) / -dy
     t = ti.f64(0.0)
+    t_robot = ti.f64(_BIG)
     hit = False
     while t <= max_cells and 0 <= ix < W and 0 <= iy < H:
+        if t > t_robot:
+            break
         if occ[b, iy, ix] != 0:
             hit = True
             break
+        if ti.static(with_robots):
+            for other in ti.static(range(2)):
+                o = hi[b, iy, ix] - 1 if other == 0 else lo[b, iy, ix] - 1
+                if 0 <= o < _NONE - 1 and o != r:
+                    t_robot = ti.min(t_robot, _box_hit(
+                        x, y, dx, dy, ti.cast(pose[b, o, 0], ti.f64),
+                        ti.cast(pose[b, o, 1], ti.f64), ti.cast(pose[b, o, 2], ti.f64),
+                        box[0], box[1], box[2], box[3]))
         if tx < ty:
             t = tx
             tx += tdx
@@ -84,35 +117,134 @@ def _ray(occ: ti.template(), b, H, W, x, y, dx, dy, max_cells, resolution, range
             t = ty
             ty += tdy
             iy += sy
-    reading = ti.f64(ti.math.inf)
-    d = t * resolution
-    if hit and d <= range_max:
-        if sigma > 0:
-            d += sigma * rng.normal(rng.key4(seed, counter, r, k))
-        reading = d
-        if d < range_min:
-            reading = -ti.f64(ti.math.inf)
-        elif d > range_max:
+    if t_robot < ti.f64(_BIG) and (not hit or t_robot < t):
+        t = t_robot
+        hit = True
+    return t, hit
+
+
+@ti.kernel
+def _scan(occ: ti.template(), hi: ti.template(), lo: ti.template(),
+          box: ti.types.ndarray(ndim=1),
+          pose: ti.types.ndarray(ndim=3),
+          dirs: ti.types.ndarray(dtype=ti.f64, ndim=2),
+          out: ti.types.ndarray(dtype=ti.f32, ndim=3),
+          resolution: ti.f64, range_min: ti.f64, range_max: ti.f64, sigma: ti.f64,
+          seeds: ti.types.ndarray(dtype=ti.u32, ndim=1), counter: ti.u32,
+          with_robots: ti.template(), serial: ti.template()):
+    H, W = occ.shape[1], occ.shape[2]
+    n = out.shape[2]
+    max_cells = range_max / resolution
+    ti.loop_config(serialize=serial)
+    for b, r, c in ti.ndrange(out.shape[0], out.shape[1], (n + CHUNK - 1) // CHUNK):
+        x = ti.cast(pose[b, r, 0], ti.f64)
+        y = ti.cast(pose[b, r, 1], ti.f64)
+        h = ti.cast(pose[b, r, 2], ti.f64)
+        ch = ti.cos(h)
+        sh = ti.sin(h)
+        for k in range(c * CHUNK, ti.min(c * CHUNK + CHUNK, n)):
+            dx = ch * dirs[k, 0] - sh * dirs[k, 1]
+            dy = sh * dirs[k, 0] + ch * dirs[k, 1]
+            t, hit = _ray(occ, hi, lo, pose, box, with_robots, b, r, H, W, x, y, dx, dy,
+                          max_cells)
             reading = ti.f64(ti.math.inf)
-    return reading
+            d = t * resolution
+            if hit and d <= range_max:
+                if sigma > 0:
+                    d += sigma * rng.normal(rng.key4(seeds[b], counter, r, k))
+                reading = d
+                if d < range_min:
+                    reading = -ti.f64(ti.math.inf)
+                elif d > range_max:
+                    reading = ti.f64(ti.math.inf)
+            out[b, r, k] = ti.cast(reading, ti.f32)
+
+
+@ti.kernel
+def _stamp(hi: ti.template(), lo: ti.template(), pose: ti.types.ndarray(ndim=3),
+           box: ti.types.ndarray(ndim=1), reach: ti.f64, clear: ti.template()):
+    H, W = hi.shape[1], hi.shape[2]
+    grow = ti.f64(_HALF_DIAGONAL)  # a cell whose square meets the box has its centre
+    for b, r in ti.ndrange(pose.shape[0], pose.shape[1]):  # within half a diagonal of it
+        x = ti.cast(pose[b, r, 0], ti.f64)
+        y = ti.cast(pose[b, r, 1], ti.f64)
+        c = ti.cos(ti.cast(pose[b, r, 2], ti.f64))
+        s = ti.sin(ti.cast(pose[b, r, 2], ti.f64))
+        x0 = ti.max(ti.cast(ti.floor(x - reach), ti.i32), 0)
+        x1 = ti.min(ti.cast(ti.floor(x + reach), ti.i32), W - 1)
+        y0 = ti.max(ti.cast(ti.floor(y - reach), ti.i32), 0)
+        y1 = ti.min(ti.cast(ti.floor(y + reach), ti.i32), H - 1)
+        for iy, ix in ti.ndrange((y0, y1 + 1), (x0, x1 + 1)):
+            u = c * (ix + 0.5 - x) + s * (iy + 0.5 - y)
+            v = -s * (ix + 0.5 - x) + c * (iy + 0.5 - y)
+            if box[0] - grow <= u <= box[1] + grow and box[2] - grow <= v <= box[3] + grow:
+                if ti.static(clear):
+                    if hi[b, iy, ix] == r + 1:
+                        hi[b, iy, ix] = 0
+                    if lo[b, iy, ix] == r + 1:
+                        lo[b, iy, ix] = _NONE
+                else:  # atomics keep the result independent of thread order
+                    ti.atomic_max(hi[b, iy, ix], r + 1)
+                    ti.atomic_min(lo[b, iy, ix], r + 1)
+
+
+class RobotLayer:
+    """The robots of every world as the laser sees them, stamped into a robot grid.
+
+    Owns the Taichi fields `hi` and `lo` (B, H, W) int32 (see the module docstring).
+    The robots' boxes are their footprint [x0, x1, y0, y1] in the robot frame. Call `update(pose)` with the
+    same pose array (B, R, 3, cell coordinates) that `scan` then gets: the scanning
+    robots are the robots seen.
+    """
+
+    def __init__(self, n_worlds: int, shape: tuple[int, int],
+                 footprint_m: tuple[float, float, float, float], resolution: float):
+        self.hi = ti.field(ti.i32, (n_worlds, *shape))
+        self.lo = ti.field(ti.i32, (n_worlds, *shape))
+        self.lo.fill(_NONE)
+        self.box = np.asarray(footprint_m, np.float64) / resolution
+        x0, x1, y0, y1 = footprint_m
+        corner = max(math.hypot(x, y) for x in (x0, x1) for y in (y0, y1))
+        # the bounding circle plus one cell, so every cell the box touches is stamped
+        self.reach = corner / resolution + 1.0
+        self._last: np.ndarray | None = None
+
+    def update(self, pose: np.ndarray) -> None:
+        if self._last is not None:
+            _stamp(self.hi, self.lo, self._last, self.box, self.reach, True)
+        self._last = np.array(pose, dtype=np.float32)
+        _stamp(self.hi, self.lo, self._last, self.box, self.reach, False)
+
+
+_NO_BOX = np.zeros(4)
+
+
+@functools.cache
+def _no_robots():
+    """Placeholder grids for scans without robots (never read: with_robots is False)."""
+    return ti.field(ti.i32, (1, 1, 1)), ti.field(ti.i32, (1, 1, 1))
 
 
 def scan(occ, pose, out, resolution: float, range_min: float = 0.12, range_max: float = 3.5,
-         sigma: float = 0.01, seeds=None, counter: int = 0, angle0: float = 0.0) -> None:
+         sigma: float = 0.01, seeds=None, counter: int = 0, angle0: float = 0.0,
+         robots: RobotLayer | None = None) -> None:
     """Cast out.shape[2] beams per robot, evenly over 360 deg from heading + angle0.
 
     pose: float32 (B, R, 3) continuous cell coordinates and grid-frame heading;
     out: float32 (B, R, beams), metres (REP 117 infinities), overwritten.
     seeds: uint32 (B,), one noise seed per world (default zeros); counter numbers
     the scan (e.g. the scan index) so each scan draws fresh noise.
+    robots: the other robots to see (a RobotLayer already updated to their poses).
     """
     if not 0 <= range_min < range_max:
         raise ValueError("need 0 <= range_min < range_max")
     seeds = world_seeds(out.shape[0], seeds)
     # the thread pool's hand-off costs more than a few robots' scans (measured)
     serial = out.shape[0] * out.shape[1] * out.shape[2] < SERIAL_BELOW_RAYS
-    _scan(occ, pose, beam_directions(out.shape[2], angle0), out, resolution, range_min,
-          range_max, sigma, seeds, counter & 0xFFFFFFFF, serial)
+    hi, lo = (robots.hi, robots.lo) if robots else _no_robots()
+    box = robots.box if robots else _NO_BOX
+    _scan(occ, hi, lo, box, pose, beam_directions(out.shape[2], angle0), out, resolution,
+          range_min, range_max, sigma, seeds, counter & 0xFFFFFFFF, robots is not None, serial)
 
 
 @functools.lru_cache(maxsize=16)

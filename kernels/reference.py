@@ -6,6 +6,7 @@ stencil, which the benchmark times as the numpy-slicing implementation).
 import math
 
 import numpy as np
+
 from taiphero.kernels import rng
 from taiphero.kernels.lidar import beam_directions, world_seeds
 from taiphero.kernels.pheromone import P_MAX
@@ -84,9 +85,37 @@ def sector_sums(maps, pose, n_sectors, radius_m, resolution, angle_deg=180.0, pe
     return out.astype(np.float32)
 
 
+def box_hits(pose, dx, dy, box):
+    """(B, R, K) entry distance (cells) of each ray into the nearest other robot's box."""
+    B, R, K = dx.shape
+    best = np.full((B, R, K), _BIG)
+    x, y = pose[:, :, None, 0].astype(np.float64), pose[:, :, None, 1].astype(np.float64)
+    for o in range(R):
+        rx = pose[:, o, 0].astype(np.float64)[:, None, None]
+        ry = pose[:, o, 1].astype(np.float64)[:, None, None]
+        c = np.cos(pose[:, o, 2].astype(np.float64))[:, None, None]
+        s = np.sin(pose[:, o, 2].astype(np.float64))[:, None, None]
+        ox, oy = c * (x - rx) + s * (y - ry), -s * (x - rx) + c * (y - ry)
+        ux, uy = c * dx + s * dy, -s * dx + c * dy
+        t0, t1 = np.full(dx.shape, -_BIG), np.full(dx.shape, _BIG)
+        hit = np.ones(dx.shape, bool)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            for u, origin, lo, hi in ((ux, ox, box[0], box[1]), (uy, oy, box[2], box[3])):
+                a, b = (lo - origin) / u, (hi - origin) / u
+                zero = u == 0
+                hit &= ~(zero & ((origin < lo) | (origin > hi)))
+                t0 = np.where(zero, t0, np.maximum(t0, np.minimum(a, b)))
+                t1 = np.where(zero, t1, np.minimum(t1, np.maximum(a, b)))
+        t = np.where(hit & (t0 <= t1) & (t1 >= 0), np.maximum(t0, 0.0), _BIG)
+        t[:, o, :] = _BIG  # a robot does not see itself
+        best = np.minimum(best, t)
+    return best
+
+
 def scan(occ, pose, beams, resolution, range_min=0.12, range_max=3.5, sigma=0.01,
-         seeds=None, counter=0, angle0=0.0):
-    """(B, R, beams) ranges by the same DDA, vectorized over all rays."""
+         seeds=None, counter=0, angle0=0.0, robot_box=None):
+    """(B, R, beams) ranges by the same DDA, vectorized over all rays; with robot_box
+    (footprint [x0, x1, y0, y1] in cells) every other robot is tested directly."""
     B, H, W = occ.shape
     R = pose.shape[1]
     b, r, k = np.meshgrid(np.arange(B), np.arange(R), np.arange(beams), indexing="ij")
@@ -121,6 +150,11 @@ def scan(occ, pose, beams, resolution, range_min=0.12, range_max=3.5, sigma=0.01
         ix = np.where(step_x, ix + sx, ix)
         ty = np.where(step_y, ty + tdy, ty)
         iy = np.where(step_y, iy + sy, iy)
+    if robot_box is not None:
+        t_robot = box_hits(pose, dx, dy, robot_box)
+        closer = t_robot < np.where(hit, t, _BIG)
+        t = np.where(closer, t_robot, t)
+        hit = hit | closer
     d = t * resolution
     valid = hit & (d <= range_max)
     seeds = world_seeds(B, seeds)

@@ -5,11 +5,11 @@ import math
 import numpy as np
 import pytest
 import taichi as ti
-from taiphero.kernels import reference as ref
-from taiphero.kernels import rng
 
 from taiphero import backend
 from taiphero import kernels as K
+from taiphero.kernels import reference as ref
+from taiphero.kernels import rng
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -355,3 +355,68 @@ def test_rng_twins_agree():
     expect = rng.normal_np(rng.key4_np(keys, 3, np.arange(keys.size), 7))
     np.testing.assert_allclose(got, expect, rtol=1e-12, atol=1e-12)
     assert abs(got.mean()) < 0.03 and abs(got.std() - 1) < 0.03
+
+
+# --- lidar with robots ------------------------------------------------------------
+
+FOOTPRINT = (-0.105, 0.041, -0.105, 0.105)  # Burger navigation footprint, robot frame (m)
+
+
+def separated_robots(gen, B, R, H, W, res, min_gap_m=0.35):
+    pose = np.zeros((B, R, 3), np.float32)
+    for b in range(B):
+        placed = []
+        while len(placed) < R:
+            p = (gen.uniform(8, W - 8), gen.uniform(8, H - 8), gen.uniform(-math.pi, math.pi))
+            if all(math.hypot(p[0] - q[0], p[1] - q[1]) * res > min_gap_m for q in placed):
+                placed.append(p)
+        pose[b] = placed
+    return pose
+
+
+@pytest.mark.parametrize("R", [2, 6])
+def test_scan_sees_other_robots_like_the_reference(R):
+    gen = np.random.default_rng(9)
+    B, H, W, res = 3, 50, 60, 0.05
+    occ = random_walls(gen, B, H, W, p=0.01)
+    pose = separated_robots(gen, B, R, H, W, res)
+    for b in range(B):  # keep robots off wall cells
+        for r in range(R):
+            occ[b, int(pose[b, r, 1]) - 3:int(pose[b, r, 1]) + 4,
+                int(pose[b, r, 0]) - 3:int(pose[b, r, 0]) + 4] = 0
+    layer = K.RobotLayer(B, (H, W), FOOTPRINT, res)
+    out = np.zeros((B, R, 360), np.float32)
+    for step in range(3):  # robots move between scans: stale stamps must go
+        layer.update(pose)
+        K.scan(field(occ), pose, out, res, seeds=[1, 2, 3], counter=step, robots=layer)
+        expect = ref.scan(occ, pose, 360, res, seeds=[1, 2, 3], counter=step,
+                          robot_box=np.asarray(FOOTPRINT) / res)
+        np.testing.assert_array_equal(np.isinf(out), np.isinf(expect))
+        fin = np.isfinite(expect)
+        np.testing.assert_allclose(out[fin], expect[fin], atol=1e-5)
+        without = ref.scan(occ, pose, 360, res, seeds=[1, 2, 3], counter=step)
+        assert (np.nan_to_num(without, posinf=9) > np.nan_to_num(expect, posinf=9) + 0.05).any()
+        pose = pose.copy()
+        pose[:, :, 2] += 0.3
+        pose[:, :, 0] += gen.uniform(-1, 1, (B, R)).astype(np.float32)
+
+
+def test_one_robot_sees_the_other_and_not_itself():
+    H = W = 100
+    occ = np.zeros((1, H, W), np.uint8)
+    res = 0.05
+    # A at (1.0, 2.5) facing +x; B 1 m ahead, facing A: A's beam 0 meets B's front face
+    pose = np.array([[[20.0, 50.0, 0.0], [40.0, 50.0, math.pi]]], np.float32)
+    layer = K.RobotLayer(1, (H, W), FOOTPRINT, res)
+    layer.update(pose)
+    out = np.zeros((1, 2, 360), np.float32)
+    K.scan(field(occ), pose, out, res, sigma=0.0, robots=layer)
+    assert out[0, 0, 0] == pytest.approx(1.0 - 0.041, abs=1e-5)
+    assert out[0, 1, 0] == pytest.approx(1.0 - 0.041, abs=1e-5)
+    assert np.isposinf(out[0, 0, 180])  # nothing behind A: its own body is not seen
+    moved = pose.copy()
+    moved[0, 1, :2] = (20.0, 80.0)  # B drives out of A's line of sight: its old stamp goes
+    layer.update(moved)
+    K.scan(field(occ), moved, out, res, sigma=0.0, robots=layer)
+    assert np.isposinf(out[0, 0, 0])
+    assert out[0, 0, 90] == pytest.approx(1.5 - 0.105, abs=1e-5)  # B's side, seen at 90 deg
