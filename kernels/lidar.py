@@ -192,9 +192,9 @@ class RobotLayer:
     """The robots of every world as the laser sees them, stamped into a robot grid.
 
     Owns the Taichi fields `hi` and `lo` (B, H, W) int32 (see the module docstring).
-    The robots' boxes are their footprint [x0, x1, y0, y1] in the robot frame. Call `update(pose)` with the
-    same pose array (B, R, 3, cell coordinates) that `scan` then gets: the scanning
-    robots are the robots seen.
+    The robots' boxes are their footprint [x0, x1, y0, y1] in the robot frame. Call
+    `update(pose)` with the same pose array (B, R, 3, cell coordinates) that `scan`
+    then gets: the scanning robots are the robots seen.
     """
 
     def __init__(self, n_worlds: int, shape: tuple[int, int],
