@@ -213,6 +213,72 @@ def bench_sectors(robot_counts: Iterable[int], min_time: float, progress) -> lis
     return out
 
 
+def bench_planner(min_time: float, progress) -> list[dict]:
+    """D* Lite on scenario two's costmap, home to resource B: the first plan (search
+    seeded by a Dijkstra field, then path extraction) and the repair after 20 cells
+    next to the path turn lethal (an obstacle the laser saw) and clear again."""
+    from taiphero.costmap import Costmap
+    from taiphero.planner import DStarLite
+
+    scenario = load_scenario("two")
+    cm = Costmap(scenario_map(scenario))
+    frame = cm.frame
+    hx, hy = frame.cell_of(scenario.home.x, scenario.home.y)
+    r = scenario.resources[0]
+    gx, gy = frame.cell_of(r.x, r.y)
+    start, goal = (int(hy), int(hx)), (int(gy), int(gx))
+    cost = cm.traversal_cost()
+    progress("planner first plan")
+
+    def first():
+        DStarLite(cost, goal).plan(start)
+
+    out = [_record("D* Lite first plan, scenario two", "python", 1e3 / best_rate(
+        first, 1.0, min_time), "ms")]
+    path = DStarLite(cost, goal).plan(start)
+    iy, ix = path[len(path) // 2]
+    block = [(iy + dy, ix + dx) for dy in range(-2, 2) for dx in range(-2, 3)]
+    planner = DStarLite(cost, goal)
+    planner.plan(start)
+    state = [True]
+
+    def replan():
+        for y, x in block:
+            cm.sensed[y, x] = state[0]
+        state[0] = not state[0]
+        planner.update_cells(cm.update(), cm.traversal_cost())
+        planner.plan(start)
+
+    progress("planner replan")
+    out.append(_record("D* Lite replan after a local change, scenario two", "python",
+                       1e3 / best_rate(replan, 1.0, min_time), "ms"))
+    return out
+
+
+def bench_drive(sim_s: float, progress) -> list[dict]:
+    """Real-time factor of a drive-only run (physics, laser, costmaps, D* Lite, local
+    control) of 3 robots shuttling between random goals in scenario one."""
+    from taiphero import drive
+
+    scenario = load_scenario("one")
+    occ = scenario_map(scenario)
+    gen = np.random.default_rng(5)
+    iy, ix = np.nonzero(ndimage.distance_transform_edt(occ.free_mask()) * occ.frame.resolution
+                        > 0.4)
+    pick = gen.choice(len(iy), 64, replace=False)
+    goals = np.stack(occ.frame.cell_center(ix[pick], iy[pick]), axis=1)
+    progress("drive-only 3 robots")
+    res = drive.realtime_factor(occ, 3, (scenario.home.x, scenario.home.y), goals, sim_s)
+    out = [_record("drive-only 3 robots, scenario one", "real-time factor",
+                   res["realtime_factor"], "x", sim_s=sim_s),
+           _record("drive-only 3 robots, scenario one", "robot-seconds per second",
+                   res["robot_seconds_per_s"], "robot-s/s")]
+    for phase in ("sense", "plan+control", "act"):
+        out.append(_record("drive-only 3 robots, scenario one", f"{phase} share",
+                           100 * res[f"{phase}_s"] / res["wall_s"], "%"))
+    return out
+
+
 def bandwidth_bound(records: list[dict]) -> list[dict]:
     """The stencil's share of the memory-bandwidth bound on the 2048x2048 grid.
 
@@ -250,6 +316,8 @@ def run(quick: bool = False, arch: str = "cpu", show_progress: bool = True) -> l
     counts = (3, 30) if quick else (3, 30, 300, 3000)
     records += bench_raycast(counts, min_time, progress, numpy_upto=30)
     records += bench_sectors((3, 300) if quick else (3, 3000), min_time, progress)
+    records += bench_planner(min_time, progress)
+    records += bench_drive(10.0 if quick else 120.0, progress)
     bar.close()
     arch_used = backend.current()
     for r in records:

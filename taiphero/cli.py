@@ -60,6 +60,56 @@ def _cmd_check(args) -> int:
     return 0
 
 
+def _cmd_drive(args) -> int:
+    import csv
+
+    from tqdm import tqdm
+
+    from taiphero import drive
+    from taiphero.config import load_scenario
+    from taiphero.world import scenario_map
+
+    scenario = load_scenario(args.scenario, args.set)
+    occ = scenario_map(scenario)
+    robots = args.robots or scenario.robots.count
+    with tqdm(total=robots * args.goals, unit=" goal", disable=args.no_progress) as bar:
+        rows = drive.goal_run(occ, (scenario.home.x, scenario.home.y), robots, args.goals,
+                              args.seed, args.timeout, progress=bar.update)
+    ok = sum(r["status"] == "succeeded" for r in rows)
+    mean_t = sum(r["time_s"] for r in rows) / max(1, len(rows))
+    print(f"{scenario.name}: {ok} of {len(rows)} goals reached, mean {mean_t:.1f} s per goal")
+    for r in rows:
+        if r["status"] != "succeeded":
+            print(f"  robot {r['robot']} goal {r['goal']} ({r['goal_x']:.2f}, "
+                  f"{r['goal_y']:.2f}): {r['status']} ({r['reason']})")
+    if args.out:
+        with open(args.out, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+    return 0 if ok == len(rows) else 1
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, not {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, not {value}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, not {text!r}") from None
+    if not value > 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, not {text}")
+    return value
+
+
 def _cmd_bench(args) -> int:
     from taiphero import bench
     from taiphero.reports.tables import markdown_table
@@ -93,6 +143,22 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--save-map", metavar="FILE.yaml",
                    help="write the occupancy map in ROS map_server format (YAML + PGM)")
     s.set_defaults(func=_cmd_check)
+
+    s = sub.add_parser("drive", help="navigation check: robots drive to random goals",
+                       description="Drive-only run (physics, laser, costmap, D* Lite, local "
+                       "controller; no pheromone): each robot drives to GOALS random reachable "
+                       "goals in turn. Exit code 1 if any goal was not reached.")
+    s.add_argument("scenario", help="built-in name or path to a TOML")
+    s.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override a scenario value")
+    s.add_argument("--robots", type=_positive_int, help="number of robots (default: scenario)")
+    s.add_argument("--goals", type=_positive_int, default=10, help="goals per robot (10)")
+    s.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    s.add_argument("--timeout", type=_positive_float, default=120.0,
+                   help="seconds allowed per goal (120)")
+    s.add_argument("--out", metavar="FILE.csv", help="write one row per goal")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.set_defaults(func=_cmd_drive)
 
     s = sub.add_parser("bench", help="benchmark the kernels against numpy, scipy and OpenCV")
     s.add_argument("--json", metavar="FILE", help="also write the records as JSON")

@@ -189,6 +189,34 @@ def footprint_polygons(poses: np.ndarray, inset: float = 0.0) -> np.ndarray:
     return np.stack([x, y], axis=-1)
 
 
+def footprint_points(poses, inset: float = 0.0, spacing: float = 0.01) -> np.ndarray:
+    """World points (n, k, 2) filling each footprint shrunk by ``inset`` (a 1 cm lattice)."""
+    p = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
+    (x0, y0), (x1, y1) = FOOTPRINT.min(axis=0), FOOTPRINT.max(axis=0)
+    lx = np.arange(x0 + inset, x1 - inset + 1e-12, spacing)
+    ly = np.arange(y0 + inset, y1 - inset + 1e-12, spacing)
+    gx, gy = np.meshgrid(np.append(lx, x1 - inset), np.append(ly, y1 - inset))
+    gx, gy = gx.ravel(), gy.ravel()
+    c, s = np.cos(p[:, 2])[:, None], np.sin(p[:, 2])[:, None]
+    return np.stack([p[:, 0, None] + c * gx - s * gy, p[:, 1, None] + s * gx + c * gy], -1)
+
+
+def in_wall(occ_map: OccupancyMap, pts: np.ndarray, unknown_is_wall: bool = True) -> np.ndarray:
+    """True for world points (..., 2) in a wall cell (as PhysicsWorld builds them) or off
+    the grid."""
+    frame = occ_map.frame
+    ix, iy = frame.cell_of(pts[..., 0], pts[..., 1])
+    h, w = frame.shape
+    walls = wall_mask(occ_map, unknown_is_wall)[np.clip(iy, 0, h - 1), np.clip(ix, 0, w - 1)]
+    return walls | ~frame.inside(ix, iy)
+
+
+def penetrates_wall(occ_map: OccupancyMap, poses, depth: float = 0.02) -> np.ndarray:
+    """(n,) True where a robot's footprint reaches more than ``depth`` into a wall: the
+    footprint shrunk by ``depth`` already touches a wall cell (the run invariant)."""
+    return in_wall(occ_map, footprint_points(poses, inset=depth)).any(axis=-1)
+
+
 def spawn_jitter(index: int, scale: float = 1e-3) -> tuple[float, float]:
     """Deterministic small offset (m) for the ``index``-th robot sharing a start point.
 

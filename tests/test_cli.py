@@ -108,3 +108,15 @@ def test_bench_quick_writes_json_records(tmp_path, capsys):
     assert ("raycast 30 robots", "taichi") in names and ("sector sums 3 robots", "taichi") in names
     assert all(r["value"] > 0 for r in records)
     assert "| stencil 120x200" in capsys.readouterr().out
+
+
+def test_drive_reports_every_goal(tmp_path, capsys):
+    import pandas as pd
+
+    target = tmp_path / "goals.csv"
+    assert main(["drive", "one", "--robots", "2", "--goals", "2", "--seed", "3",
+                 "--no-progress", "--out", str(target)]) == 0
+    assert "4 of 4 goals reached" in capsys.readouterr().out
+    rows = pd.read_csv(target)
+    assert len(rows) == 4 and set(rows["status"]) == {"succeeded"}
+    assert (rows["final_error_m"] <= 0.05).all() and sorted(rows["robot"].unique()) == [0, 1]

@@ -42,24 +42,8 @@ def _walls(m):
     return m.occupied_mask() | m.unknown_mask()
 
 
-def _footprint_points(poses, inset, spacing=0.01):
-    """World points (n, k, 2) filling each footprint shrunk by ``inset``."""
-    p = np.asarray(poses, dtype=np.float64).reshape(-1, 3)
-    lx = np.arange(-0.105 + inset, 0.041 - inset + 1e-12, spacing)
-    ly = np.arange(-0.105 + inset, 0.105 - inset + 1e-12, spacing)
-    gx, gy = np.meshgrid(np.append(lx, 0.041 - inset), np.append(ly, 0.105 - inset))
-    gx, gy = gx.ravel(), gy.ravel()
-    c, s = np.cos(p[:, 2])[:, None], np.sin(p[:, 2])[:, None]
-    return np.stack([p[:, 0, None] + c * gx - s * gy, p[:, 1, None] + s * gx + c * gy], -1)
-
-
-def _in_wall(m, pts):
-    """True for points in a wall cell or off the grid."""
-    ix, iy = m.frame.cell_of(pts[..., 0], pts[..., 1])
-    inside = m.frame.inside(ix, iy)
-    h, w = m.frame.shape
-    walls = _walls(m)[np.clip(iy, 0, h - 1), np.clip(ix, 0, w - 1)]
-    return walls | ~inside
+_footprint_points = ph.footprint_points
+_in_wall = ph.in_wall
 
 
 def _overlap_depth(pa, pb):

@@ -1,0 +1,294 @@
+"""A move_base-style costmap: static layer, sensed-obstacle layer, inflation.
+
+Values and formulas follow ROS costmap_2d as configured by turtlebot3_navigation
+(inflation_radius 1.0 m, cost_scaling_factor 3.0, robot radius 0.105 m):
+
+- ``LETHAL`` (254) on an obstacle cell, ``INSCRIBED`` (253) where the cell centre
+  lies within the inscribed radius of an obstacle cell centre, then
+  ``int(252 * exp(-k * (d - r_inscribed)))`` up to the inflation radius, 0 beyond
+  (costmap_2d's InflationLayer::computeCost, ``(unsigned char)((INSCRIBED-1) *
+  factor)``, so the value is truncated, not rounded).
+- ``NO_INFORMATION`` (255) on unknown cells when unknown space is not lethal;
+  as in InflationLayer::updateCosts, an unknown cell takes an inflated cost only
+  when it is inscribed or lethal (``inflate_unknown`` false).
+
+Layers: ``static_lethal`` (the map's occupied cells, and its unknown cells with
+``unknown_is_lethal=True``) never changes; ``sensed`` is the obstacle layer that
+laser scans mark and clear (``mark_and_clear``) and that the "clear costmap"
+recovery wipes (``clear_sensed``). ``update()`` recomputes the inflated ``cost``
+only in the window that a change of lethal cells can reach (the changed cells'
+bounding box padded by the inflation radius, as costmap_2d's update bounds) and
+returns the flat indices of the cells whose cost changed, which is what an
+incremental planner (taiphero.planner.DStarLite.update_cells) needs.
+
+``step_cost`` turns costs into the per-cell traversal cost the planner uses.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import ndimage
+
+from taiphero.maps import OccupancyMap
+
+LETHAL = 254
+INSCRIBED = 253
+FREE = 0
+NO_INFORMATION = 255
+
+INFLATION_RADIUS = 1.0
+COST_SCALING_FACTOR = 3.0
+INSCRIBED_RADIUS = 0.105
+
+# navfn (move_base's default global planner, used by turtlebot3_navigation)
+NEUTRAL_COST = 50.0
+COST_FACTOR = 0.8
+
+
+def cost_of_distance(
+    d,
+    inscribed_radius: float = INSCRIBED_RADIUS,
+    inflation_radius: float = INFLATION_RADIUS,
+    cost_scaling: float = COST_SCALING_FACTOR,
+) -> np.ndarray:
+    """Inflation cost (uint8) of cells whose centres lie ``d`` metres from the nearest obstacle."""
+    d = np.asarray(d, dtype=np.float64)
+    out = np.zeros(d.shape, dtype=np.uint8)
+    mid = (d > inscribed_radius) & (d <= inflation_radius)
+    # (unsigned char)((INSCRIBED - 1) * exp(-k (d - r))): truncation toward zero
+    out[mid] = ((INSCRIBED - 1) * np.exp(-cost_scaling * (d[mid] - inscribed_radius))).astype(
+        np.uint8
+    )
+    out[d <= inscribed_radius] = INSCRIBED
+    out[d == 0] = LETHAL
+    return out
+
+
+def inflate(
+    lethal_mask,
+    resolution: float,
+    inscribed_radius: float = INSCRIBED_RADIUS,
+    inflation_radius: float = INFLATION_RADIUS,
+    cost_scaling: float = COST_SCALING_FACTOR,
+) -> np.ndarray:
+    """Inflated cost (uint8, same shape) of a boolean mask of lethal cells.
+
+    d = Euclidean distance between cell centres (exact EDT) times ``resolution``.
+    """
+    lethal = np.asarray(lethal_mask, dtype=bool)
+    if not lethal.any():
+        return np.zeros(lethal.shape, dtype=np.uint8)
+    d = ndimage.distance_transform_edt(~lethal) * resolution
+    return cost_of_distance(d, inscribed_radius, inflation_radius, cost_scaling)
+
+
+def step_cost(cost, neutral_cost: float = NEUTRAL_COST, cost_factor: float = COST_FACTOR):
+    """Per-cell traversal cost (float64) for the planner, in units of a free cell.
+
+    navfn's cell cost ``neutral_cost + cost_factor * cost`` (50 + 0.8 c), divided by
+    the neutral cost so that a free cell costs exactly 1 per cell length: a cell of
+    cost c costs ``1 + 0.016 c`` (1 + c / 252 * 4.03; at most 5.03 next to the
+    inscribed zone). Lethal (254), inscribed (253) and no-information (255) cells are
+    impassable (inf): the robot's centre must never enter the inscribed zone.
+    """
+    cost = np.asarray(cost)
+    out = (neutral_cost + cost_factor * cost.astype(np.float64)) / neutral_cost
+    out[cost >= INSCRIBED] = np.inf
+    return out
+
+
+class Costmap:
+    """Static + sensed obstacle layers and their inflated cost, on an OccupancyMap's grid.
+
+    Attributes: ``static_lethal`` and ``sensed`` (bool (H, W)), ``cost`` (uint8 (H, W),
+    as of the last update()), ``frame`` (the map's GridFrame). Cells with occupancy
+    >= ``occupied_threshold`` are static obstacles; unknown cells too when
+    ``unknown_is_lethal``, else they read NO_INFORMATION. Writing ``sensed`` directly
+    is allowed; update() picks the change up.
+    """
+
+    def __init__(
+        self,
+        occupancy: OccupancyMap,
+        inscribed_radius: float = INSCRIBED_RADIUS,
+        inflation_radius: float = INFLATION_RADIUS,
+        cost_scaling: float = COST_SCALING_FACTOR,
+        unknown_is_lethal: bool = True,
+        occupied_threshold: int = 65,
+    ):
+        self.frame = occupancy.frame
+        self.resolution = self.frame.resolution
+        self.inscribed_radius = float(inscribed_radius)
+        self.inflation_radius = float(inflation_radius)
+        self.cost_scaling = float(cost_scaling)
+        static = occupancy.occupied_mask(occupied_threshold)
+        unknown = occupancy.unknown_mask()
+        if unknown_is_lethal:
+            static = static | unknown
+            unknown = np.zeros_like(unknown)
+        self.static_lethal = static
+        self.sensed = np.zeros_like(static)
+        # unknown cells that are not lethal show NO_INFORMATION
+        self._unknown = unknown & ~static
+        # cells a lethal cell can influence: ceil(radius / resolution), plus one for safety
+        self._pad = int(math.ceil(self.inflation_radius / self.resolution)) + 1
+        self._lethal = static.copy()  # the combined lethal mask the cost was computed from
+        self.cost = self._costs(self._lethal, self._unknown)
+        self.version = 0  # +1 at every update() that changed a cost
+        self._changed_at = np.zeros(self.frame.shape, dtype=np.int64)  # version per cell
+
+    # --- layers ----------------------------------------------------------------
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.frame.shape
+
+    def lethal(self) -> np.ndarray:
+        """Combined lethal mask: static or sensed."""
+        return self.static_lethal | self.sensed
+
+    def _costs(self, lethal: np.ndarray, unknown: np.ndarray) -> np.ndarray:
+        cost = inflate(
+            lethal, self.resolution, self.inscribed_radius, self.inflation_radius,
+            self.cost_scaling,
+        )
+        # InflationLayer (inflate_unknown false): unknown keeps NO_INFORMATION unless
+        # the inflated cost there is inscribed or lethal
+        cost[unknown & (cost < INSCRIBED)] = NO_INFORMATION
+        return cost
+
+    def mark_and_clear(
+        self,
+        x: float,
+        y: float,
+        theta: float,
+        ranges,
+        angles,
+        range_max: float,
+        obstacle_range: float = 3.0,
+        raytrace_range: float = 3.5,
+    ) -> None:
+        """Apply one laser scan taken from the world pose (x, y, theta) to the sensed layer.
+
+        ``angles`` are beam directions relative to ``theta`` (rad), ``ranges`` in metres
+        (REP 117: +inf = no return, -inf = too close). For every beam the cells from
+        the sensor's cell to the end cell, both included, are cleared (the cells of
+        costmap_2d's raytraceLine / bresenham2D, all beams at once in numpy), then
+        the hit cells of beams with ``range <= obstacle_range`` are marked: marking
+        wins over clearing within one scan, as in ObstacleLayer::updateBounds.
+
+        - a return at r: clear up to min(r, raytrace_range), mark if r <= obstacle_range;
+        - no return (+inf, or r >= range_max): clear along the full raytrace_range;
+        - -inf, NaN, r <= 0: the beam is skipped.
+        Static lethal cells live in their own layer and are never cleared.
+        """
+        r = np.asarray(ranges, dtype=np.float64).ravel()
+        a = np.broadcast_to(np.asarray(angles, dtype=np.float64).ravel(), r.shape)
+        noreturn = np.isposinf(r) | (np.isfinite(r) & (r >= range_max))
+        ret = np.isfinite(r) & (r > 0) & ~noreturn
+        use = noreturn | ret
+        if not use.any():
+            return
+        r, a, noreturn, ret = r[use], a[use], noreturn[use], ret[use]
+        frame = self.frame
+        h, w = frame.shape
+        res = frame.resolution
+        cx0, cy0 = frame.world_to_cell(x, y)
+        cx0, cy0 = float(cx0), float(cy0)
+        phi = float(frame.heading_to_grid(theta)) + a
+        ux, uy = np.cos(phi) / res, np.sin(phi) / res
+        ix0, iy0 = math.floor(cx0), math.floor(cy0)
+
+        # --- clearing
+        length = np.where(noreturn, raytrace_range, np.minimum(r, raytrace_range))
+        ex = np.floor(cx0 + ux * length).astype(np.int64) - ix0
+        ey = np.floor(cy0 + uy * length).astype(np.int64) - iy0
+        n = np.maximum(np.abs(ex), np.abs(ey))
+        k = np.arange(int(n.max()) + 1)
+        take = k[None, :] <= n[:, None]
+        nn = np.maximum(n, 1)[:, None]
+        kk = k[None, :]
+        # costmap_2d's bresenham2D: the minor coordinate after k major steps is
+        # floor((n // 2 + k |e|) / n) = round-half-up(k |e| / n), with e's sign
+        sx = ix0 + np.sign(ex)[:, None] * ((2 * kk * np.abs(ex)[:, None] + nn) // (2 * nn))
+        sy = iy0 + np.sign(ey)[:, None] * ((2 * kk * np.abs(ey)[:, None] + nn) // (2 * nn))
+        sx, sy = sx[take], sy[take]
+        ok = (sx >= 0) & (sx < w) & (sy >= 0) & (sy < h)
+        self.sensed[sy[ok], sx[ok]] = False
+
+        # --- marking
+        mark = ret & (r <= obstacle_range)
+        if mark.any():
+            mx = np.floor(cx0 + ux[mark] * r[mark]).astype(np.int64)
+            my = np.floor(cy0 + uy[mark] * r[mark]).astype(np.int64)
+            ok = (mx >= 0) & (mx < w) & (my >= 0) & (my < h)
+            self.sensed[my[ok], mx[ok]] = True
+
+    def clear_sensed(self) -> None:
+        """move_base's "clear costmap" recovery: forget every sensed obstacle."""
+        self.sensed[:] = False
+
+    def update(self) -> np.ndarray:
+        """Recompute the inflated cost after layer changes.
+
+        Returns the flat indices (``iy * width + ix``, int64, ascending) of the cells
+        whose ``cost`` changed since the last update. A consumer that does not see
+        every update() (several planners on one costmap, or update() called elsewhere)
+        should keep ``version`` and ask ``changed_since`` instead.
+        """
+        lethal = self.static_lethal | self.sensed
+        diff = lethal != self._lethal
+        if not diff.any():
+            return np.empty(0, dtype=np.int64)
+        h, w = self.shape
+        ys, xs = np.nonzero(diff)
+        p = self._pad
+        # cells whose cost can change ...
+        y0, y1 = max(int(ys.min()) - p, 0), min(int(ys.max()) + p + 1, h)
+        x0, x1 = max(int(xs.min()) - p, 0), min(int(xs.max()) + p + 1, w)
+        # ... and the lethal cells that can influence them
+        oy0, oy1 = max(y0 - p, 0), min(y1 + p, h)
+        ox0, ox1 = max(x0 - p, 0), min(x1 + p, w)
+        sub = self._costs(lethal[oy0:oy1, ox0:ox1], self._unknown[oy0:oy1, ox0:ox1])
+        new = sub[y0 - oy0 : y1 - oy0, x0 - ox0 : x1 - ox0]
+        old = self.cost[y0:y1, x0:x1]
+        cy, cx = np.nonzero(new != old)
+        old[...] = new
+        self._lethal = lethal
+        idx = (cy + y0).astype(np.int64) * w + (cx + x0)
+        if idx.size:
+            self.version += 1
+            self._changed_at.flat[idx] = self.version
+        return idx
+
+    def changed_since(self, version: int) -> np.ndarray:
+        """Flat indices (ascending) of the cells whose cost changed after ``version``."""
+        return np.flatnonzero(self._changed_at > version)
+
+    # --- queries ---------------------------------------------------------------
+
+    def traversal_cost(self) -> np.ndarray:
+        """``step_cost(self.cost)``: the planner's per-cell cost."""
+        return step_cost(self.cost)
+
+    def cost_at(self, x, y):
+        """Cost at world (x, y); NO_INFORMATION off the grid."""
+        ix, iy = self.frame.cell_of(x, y)
+        ok = self.frame.inside(ix, iy)
+        h, w = self.shape
+        v = self.cost[np.clip(iy, 0, h - 1), np.clip(ix, 0, w - 1)]
+        return np.where(ok, v, NO_INFORMATION)
+
+    def is_lethal_at(self, x, y):
+        """True where world (x, y) lies in a static or sensed obstacle cell, or off the grid.
+
+        Reads the layers directly, so it reflects marks not yet passed to update().
+        """
+        ix, iy = self.frame.cell_of(x, y)
+        ok = self.frame.inside(ix, iy)
+        h, w = self.shape
+        iy, ix = np.clip(iy, 0, h - 1), np.clip(ix, 0, w - 1)
+        v = self.static_lethal[iy, ix] | self.sensed[iy, ix]
+        return np.where(ok, v, True)

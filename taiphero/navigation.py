@@ -1,0 +1,285 @@
+"""move_base for one robot: global D* Lite plan, a DWA-style local controller, recoveries.
+
+The thesis's robots reach every goal through ROS move_base (navfn global planner,
+DWA local planner, recovery behaviours) and get success or failure back. Here a
+`Navigator` does the same per robot, on the robot's own `Costmap` (static map plus
+the obstacles its laser sees, inflated as turtlebot3_navigation configures it):
+
+- global plan: a D* Lite search rooted at the goal (taiphero.planner), repaired
+  incrementally with the cells whose cost changed, every `planner_period_s` (as
+  move_base's planner_frequency) or when the robot strays from the path;
+- local control (10 Hz): velocity samples in the dynamic window the Burger's
+  acceleration allows, each rolled out for `sim_time_s` as a constant-velocity arc
+  and scored by distance and heading to a carrot on the path, obstacle cost and
+  speed (DWA's trajectory scoring); arcs through lethal or inscribed cells are
+  refused; the top speed shrinks with the free distance ahead seen by the laser;
+- outcome: SUCCEEDED within `xy_goal_tolerance`, ABORTED after `timeout_s`, when
+  no path exists, or when recoveries do not help;
+- recoveries when stuck (no valid arc, or less than `oscillation_distance_m`
+  progress in `oscillation_timeout_s`): clear the sensed obstacles and replan,
+  rotate in place, back off; after `max_recoveries` without progress, abort.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from taiphero import physics
+from taiphero.costmap import INSCRIBED, Costmap
+from taiphero.planner import DStarLite
+
+
+class Status(enum.Enum):
+    IDLE = "idle"
+    ACTIVE = "active"
+    SUCCEEDED = "succeeded"
+    ABORTED = "aborted"
+
+
+@dataclass(frozen=True)
+class NavParams:
+    """move_base / DWA settings (turtlebot3_navigation values where it has them)."""
+
+    xy_goal_tolerance: float = 0.05  # m (dwa_local_planner_params_burger)
+    timeout_s: float = 120.0  # default goal timeout; callers usually set their own
+    dt: float = 0.1  # controller period, s (controller_frequency 10 Hz)
+    planner_period_s: float = 1.0  # global replanning period, s
+    stray_distance_m: float = 0.5  # replan at once when this far from the path
+    lookahead_m: float = 0.35  # carrot distance along the path (DWA forward_point 0.325)
+    sim_time_s: float = 1.5  # DWA sim_time
+    rollout_points: int = 10
+    v_samples: int = 8
+    w_samples: int = 15
+    max_v: float = physics.MAX_V
+    max_w: float = 2.75  # DWA max_vel_theta
+    acc_v: float = physics.ACC_V
+    acc_w: float = physics.ACC_W
+    slow_distance_m: float = 0.6  # free distance ahead below which the top speed shrinks
+    stop_distance_m: float = 0.15  # ... and reaches its minimum
+    oscillation_timeout_s: float = 10.0  # move_base oscillation_timeout
+    oscillation_distance_m: float = 0.2  # move_base oscillation_distance
+    patience_s: float = 3.0  # no valid arc for this long counts as stuck
+    max_recoveries: int = 3
+    rotate_speed: float = 1.0  # rad/s, in-place rotation recovery
+    backoff_speed: float = 0.1  # m/s
+    backoff_s: float = 1.5
+
+
+# score weights of a rolled-out arc (distance to carrot in m, heading error in rad,
+# cost / 252, speed deficit / max_v); chosen on the built-in arenas' goal tests
+W_DIST, W_HEADING, W_COST, W_SPEED = 1.0, 0.25, 0.6, 0.15
+
+
+def wrap(a):
+    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
+
+
+def arcs(v: np.ndarray, w: np.ndarray, times: np.ndarray):
+    """Robot-frame (x, y, theta) after each time of constant-velocity arcs; (S, T) each."""
+    v, w, t = v[:, None], w[:, None], times[None, :]
+    th = w * t
+    small = np.abs(w) < 1e-6
+    safe_w = np.where(small, 1.0, w)
+    x = np.where(small, v * t, v / safe_w * np.sin(th))
+    y = np.where(small, 0.0, v / safe_w * (1.0 - np.cos(th)))
+    return x, y, th
+
+
+class Navigator:
+    """One robot's move_base: `set_goal`, then `observe` each scan and `control` each step."""
+
+    def __init__(self, costmap: Costmap, params: NavParams | None = None):
+        self.costmap = costmap
+        self.p = params or NavParams()
+        self.frame = costmap.frame
+        self.status = Status.IDLE
+        self.reason = ""
+        self.goal: tuple[float, float] | None = None
+        self.dstar: DStarLite | None = None
+        self.path: np.ndarray | None = None  # (N, 2) world points
+        self._times = np.linspace(self.p.sim_time_s / self.p.rollout_points, self.p.sim_time_s,
+                                  self.p.rollout_points)
+        self.front_clearance = math.inf
+        self.rear_clearance = math.inf
+        self.plans = 0
+        self._planned_version = 0
+
+    # --- the action interface --------------------------------------------------------
+
+    def set_goal(self, x: float, y: float, t: float, timeout_s: float | None = None,
+                 tolerance: float | None = None) -> None:
+        self.goal = (float(x), float(y))
+        self.tolerance = self.p.xy_goal_tolerance if tolerance is None else float(tolerance)
+        self.deadline = t + (self.p.timeout_s if timeout_s is None else float(timeout_s))
+        self.status, self.reason = Status.ACTIVE, ""
+        self.dstar = None
+        self.path = None
+        self._next_plan = t
+        self._recovery: list[tuple[float, float, float]] = []  # (until, v, w)
+        self._recoveries = 0
+        self._invalid_since: float | None = None
+        self._anchor = None  # (t, x, y) of the oscillation check
+
+    def cancel(self) -> None:
+        self.status, self.reason = Status.IDLE, "cancelled"
+        self.goal = None
+
+    def _finish(self, status: Status, reason: str) -> tuple[float, float]:
+        self.status, self.reason = status, reason
+        self._recovery = []
+        return 0.0, 0.0
+
+    # --- sensing ------------------------------------------------------------------------
+
+    def observe(self, pose, ranges: np.ndarray, angles: np.ndarray, range_max: float) -> None:
+        """One laser scan from the (estimated) pose: marks and clears the sensed layer."""
+        x, y, th = (float(v) for v in pose)
+        self.costmap.mark_and_clear(x, y, th, ranges, angles, range_max)
+        self.costmap.update()  # the controller sees new obstacles at once
+        r = np.where(np.isneginf(ranges), 0.0, ranges)
+        front = np.abs(wrap(angles)) < math.radians(30)
+        rear = np.abs(wrap(angles - math.pi)) < math.radians(30)
+        self.front_clearance = float(r[front].min()) if front.any() else math.inf
+        self.rear_clearance = float(r[rear].min()) if rear.any() else math.inf
+
+    # --- planning -----------------------------------------------------------------------
+
+    def _plan(self, x: float, y: float, t: float) -> bool:
+        self.costmap.update()
+        changed = self.costmap.changed_since(self._planned_version)
+        self._planned_version = self.costmap.version
+        cell_cost = self.costmap.traversal_cost()
+        start = self.frame.cell_of(x, y)
+        start = (int(start[1]), int(start[0]))
+        if self.dstar is None:
+            gx, gy = self.frame.cell_of(*self.goal)
+            self.dstar = DStarLite(cell_cost, (int(gy), int(gx)))
+        elif changed.size:
+            self.dstar.update_cells(changed, cell_cost)
+        cells = self.dstar.plan(start)
+        self.plans += 1
+        self._next_plan = t + self.p.planner_period_s
+        if cells is None:
+            self.path = None
+            return False
+        iy, ix = np.asarray(cells, dtype=np.int64).T
+        pts = np.stack(self.frame.cell_center(ix, iy), axis=1)
+        pts[-1] = self.goal  # end exactly at the goal, not its cell centre
+        self.path = pts
+        return True
+
+    def _carrot(self, x: float, y: float) -> tuple[np.ndarray, float]:
+        """The path point lookahead_m beyond the closest one, and the distance to the path."""
+        d = np.hypot(self.path[:, 0] - x, self.path[:, 1] - y)
+        i = int(np.argmin(d))
+        seg = np.hypot(*np.diff(self.path[i:], axis=0).T)
+        along = np.concatenate([[0.0], np.cumsum(seg)])
+        j = i + int(np.searchsorted(along, self.p.lookahead_m))
+        return self.path[min(j, len(self.path) - 1)], float(d[i])
+
+    # --- control ------------------------------------------------------------------------
+
+    def control(self, pose, velocity, t: float) -> tuple[float, float]:
+        """(v, w) for this control step from the (estimated) pose and current velocity."""
+        if self.status is not Status.ACTIVE:
+            return 0.0, 0.0
+        x, y, th = (float(v) for v in pose)
+        gx, gy = self.goal
+        if math.hypot(gx - x, gy - y) <= self.tolerance:
+            return self._finish(Status.SUCCEEDED, "goal reached")
+        if t >= self.deadline:
+            return self._finish(Status.ABORTED, "timeout")
+        if self._recovery:
+            return self._recover(t)
+        if self._anchor is None:
+            self._anchor = (t, x, y)
+        elif math.hypot(x - self._anchor[1], y - self._anchor[2]) >= self.p.oscillation_distance_m:
+            self._anchor = (t, x, y)
+            self._recoveries = 0
+        elif t - self._anchor[0] >= self.p.oscillation_timeout_s:
+            return self._start_recovery(t, "no progress")
+
+        need = self.path is None or t >= self._next_plan
+        if not need:
+            _, off = self._carrot(x, y)
+            need = off > self.p.stray_distance_m
+        if need and not self._plan(x, y, t):
+            self.costmap.clear_sensed()  # the way may only be blocked by stale obstacles
+            if not self._plan(x, y, t):
+                return self._finish(Status.ABORTED, "no path")
+        carrot, _ = self._carrot(x, y)
+        cmd = self._best_arc(x, y, th, float(velocity[0]), float(velocity[1]), carrot)
+        if cmd is None:
+            self._invalid_since = t if self._invalid_since is None else self._invalid_since
+            if t - self._invalid_since >= self.p.patience_s:
+                return self._start_recovery(t, "no valid trajectory")
+            return 0.0, 0.0
+        self._invalid_since = None
+        return cmd
+
+    def _best_arc(self, x, y, th, v0, w0, carrot) -> tuple[float, float] | None:
+        p = self.p
+        room = (self.front_clearance - p.stop_distance_m) / (p.slow_distance_m - p.stop_distance_m)
+        v_top = p.max_v * min(max(room, 0.1), 1.0)
+        dist_goal = math.hypot(self.goal[0] - x, self.goal[1] - y)
+        v_top = min(v_top, max(0.6 * dist_goal, 0.03))  # arrive, don't overshoot
+        v_lo = max(0.0, v0 - p.acc_v * p.dt)
+        v_hi = max(min(v_top, v0 + p.acc_v * p.dt), v_lo)
+        vs = np.linspace(v_lo, v_hi, p.v_samples)
+        ws = np.linspace(max(-p.max_w, w0 - p.acc_w * p.dt), min(p.max_w, w0 + p.acc_w * p.dt),
+                         p.w_samples)
+        V, Wm = np.meshgrid(vs, ws, indexing="ij")
+        V, Wm = V.ravel(), Wm.ravel()
+        ax, ay, ath = arcs(V, Wm, self._times)
+        c, s = math.cos(th), math.sin(th)
+        wx, wy = x + c * ax - s * ay, y + s * ax + c * ay
+        cost = self.costmap.cost_at(wx, wy)
+        here = int(self.costmap.cost_at(x, y))
+        # an arc may not enter lethal, unknown or inscribed cells, except to escape
+        # when the robot already stands in an inscribed cell
+        limit = INSCRIBED + 1 if here >= INSCRIBED else INSCRIBED
+        ok = (cost < limit).all(axis=1)
+        if not ok.any():
+            return None
+        ex, ey, eth = wx[:, -1], wy[:, -1], th + ath[:, -1]
+        dist = np.hypot(carrot[0] - ex, carrot[1] - ey)
+        heading = np.abs(wrap(np.arctan2(carrot[1] - ey, carrot[0] - ex) - eth))
+        heading = np.where(dist < 0.05, 0.0, heading)
+        score = (W_DIST * dist + W_HEADING * heading
+                 + W_COST * np.minimum(cost, 252).max(axis=1) / 252.0
+                 + W_SPEED * (p.max_v - V) / p.max_v)
+        score[~ok] = np.inf
+        k = int(np.argmin(score))
+        return float(V[k]), float(Wm[k])
+
+    # --- recoveries ---------------------------------------------------------------------
+
+    def _start_recovery(self, t: float, why: str) -> tuple[float, float]:
+        self._recoveries += 1
+        if self._recoveries > self.p.max_recoveries:
+            return self._finish(Status.ABORTED, f"stuck ({why})")
+        self.costmap.clear_sensed()
+        self._next_plan = t  # replan on the cleared costmap
+        p = self.p
+        steps = [(2 * math.pi / p.rotate_speed, 0.0, p.rotate_speed)]
+        if self.rear_clearance > 0.3:
+            steps.append((p.backoff_s, -p.backoff_speed, 0.0))
+        self._recovery, until = [], t
+        for duration, v, w in steps:
+            until += duration
+            self._recovery.append((until, v, w))
+        self._anchor = None
+        self._invalid_since = None
+        return self._recover(t)
+
+    def _recover(self, t: float) -> tuple[float, float]:
+        while self._recovery and t >= self._recovery[0][0]:
+            self._recovery.pop(0)
+        if not self._recovery:
+            return 0.0, 0.0
+        _, v, w = self._recovery[0]
+        return v, w

@@ -1,0 +1,333 @@
+"""Costmap: inflation values, laser marking and clearing, incremental updates."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from taiphero.config import load_scenario
+from taiphero.costmap import (
+    INSCRIBED,
+    LETHAL,
+    NO_INFORMATION,
+    Costmap,
+    cost_of_distance,
+    inflate,
+    step_cost,
+)
+from taiphero.grid import GridFrame
+from taiphero.maps import OccupancyMap, rasterize_walls
+from taiphero.world import scenario_map
+
+
+def brute_inflate(lethal, res, r_in=0.105, r_inf=1.0, k=3.0):
+    """Per-cell ROS computeCost from the nearest lethal cell centre, by exhaustive search."""
+    h, w = lethal.shape
+    ys, xs = np.nonzero(lethal)
+    out = np.zeros((h, w), dtype=np.uint8)
+    if ys.size == 0:
+        return out
+    for iy in range(h):
+        for ix in range(w):
+            d2 = int(((ys - iy) ** 2 + (xs - ix) ** 2).min())
+            d = math.sqrt(d2) * res
+            if d2 == 0:
+                out[iy, ix] = 254
+            elif d <= r_in:
+                out[iy, ix] = 253
+            elif d <= r_inf:
+                out[iy, ix] = int(252 * math.exp(-k * (d - r_in)))
+    return out
+
+
+@pytest.mark.parametrize(
+    "shape, res, density, params",
+    [
+        ((30, 40), 0.05, 0.03, {}),
+        ((40, 50), 0.1, 0.01, {}),  # many cells beyond 1 m
+        ((25, 20), 0.05, 0.1, {"inscribed_radius": 0.2, "inflation_radius": 0.5,
+                               "cost_scaling": 10.0}),
+    ],
+)
+def test_inflation_equals_brute_force(shape, res, density, params):
+    rng = np.random.default_rng(3)
+    lethal = rng.random(shape) < density
+    lethal[0, 0] = True
+    got = inflate(lethal, res, **params)
+    assert got.dtype == np.uint8
+    want = brute_inflate(
+        lethal, res, params.get("inscribed_radius", 0.105), params.get("inflation_radius", 1.0),
+        params.get("cost_scaling", 3.0),
+    )
+    np.testing.assert_array_equal(got, want)
+    assert (got == 0).any() or shape[0] * res < 2.0
+    assert (got == LETHAL).sum() == lethal.sum()
+
+
+def test_inflation_without_obstacles_is_free():
+    assert not inflate(np.zeros((5, 7), bool), 0.05).any()
+
+
+def test_inflation_codes_and_formula():
+    lethal = np.zeros((61, 61), bool)
+    lethal[30, 30] = True
+    c = inflate(lethal, 0.05)
+    # (dx, dy) cells from the obstacle -> cost; 252 exp(-3 (d - 0.105)), truncated
+    expect = {
+        (0, 0): 254,
+        (1, 0): 253,  # 0.05 m
+        (1, 1): 253,  # 0.071 m
+        (2, 0): 253,  # 0.100 m <= 0.105
+        (2, 1): 246,  # 0.112 m: 246.9
+        (3, 0): 220,  # 0.150 m: 220.2
+        (10, 0): 77,  # 0.500 m: 77.05
+        (20, 0): 17,  # 1.000 m: 17.19 (the inflation radius itself is inflated)
+        (21, 0): 0,  # 1.050 m
+        (15, 15): 0,  # 1.061 m
+    }
+    for (dx, dy), v in expect.items():
+        assert c[30 + dy, 30 + dx] == v, (dx, dy)
+        assert c[30 - dx, 30 - dy] == v, (dx, dy)
+    # just past the inscribed radius: 252 * exp(-3e-7) = 251.9999 truncates to 251
+    np.testing.assert_array_equal(
+        cost_of_distance([0.0, 0.05, 0.105, 0.1050001, 1.0, 1.0000001]),
+        [LETHAL, INSCRIBED, INSCRIBED, 251, 17, 0],
+    )
+
+
+def test_step_cost():
+    sc = step_cost(np.array([0, 100, 252, 253, 254, 255], dtype=np.uint8))
+    np.testing.assert_allclose(sc[:3], [1.0, 1.0 + 0.016 * 100, 1.0 + 0.016 * 252])
+    assert np.isinf(sc[3:]).all()
+
+
+# --- laser marking and clearing ------------------------------------------------------------
+
+
+@pytest.fixture
+def room():
+    """A 4 m x 4 m room (walls on the lines x, y = 0 and 4), origin (-0.25, -0.25)."""
+    walls = [[0, 0, 4, 0], [4, 0, 4, 4], [4, 4, 0, 4], [0, 4, 0, 0]]
+    return rasterize_walls(walls, resolution=0.05, thickness=0.05)
+
+
+ANGLES = np.deg2rad(np.arange(360.0))
+
+
+def cell(frame, x, y):
+    ix, iy = frame.cell_of(x, y)
+    return int(iy), int(ix)
+
+
+def test_obstacle_marked_then_seen_through(room):
+    cm = Costmap(room)
+    fresh = cm.cost.copy()
+    x, y = 1.01, 2.01
+    ranges = np.full(360, np.inf)
+    ranges[0] = 1.02  # a box 1.02 m ahead
+    cm.mark_and_clear(x, y, 0.0, ranges, ANGLES, range_max=3.5)
+    hit = cell(cm.frame, x + 1.02, y)
+    assert cm.sensed[hit] and cm.sensed.sum() == 1
+    assert bool(cm.is_lethal_at(x + 1.02, y))  # the layer, before update()
+    assert cm.cost[hit] == 0
+    changed = cm.update()
+    assert cm.cost[hit] == LETHAL
+    assert cm.cost[hit[0], hit[1] - 1] == INSCRIBED
+    assert hit[0] * cm.frame.width + hit[1] in changed
+    assert int(cm.cost_at(x + 1.02, y)) == LETHAL
+
+    # the next scan sees through where the box was: every ray is a no-return
+    cm.mark_and_clear(x, y, 0.0, np.full(360, np.inf), ANGLES, range_max=3.5)
+    assert not cm.sensed.any()
+    changed = cm.update()
+    assert hit[0] * cm.frame.width + hit[1] in changed
+    # the 3.5 m rays crossed three walls: static cells are never cleared
+    np.testing.assert_array_equal(cm.cost, fresh)
+    assert (cm.cost[cm.static_lethal] == LETHAL).all()
+    np.testing.assert_array_equal(cm.static_lethal, room.occupied_mask())
+
+
+def test_beam_rules(room):
+    cm = Costmap(room)
+    x, y = 1.01, 2.01
+    four = np.array([0.0, np.pi / 2, np.pi, -np.pi / 2])
+    # -inf (too close) and NaN beams neither clear nor mark
+    pre = [cell(cm.frame, x + 0.5, y), cell(cm.frame, x, y + 0.5)]
+    for c in pre:
+        cm.sensed[c] = True
+    cm.mark_and_clear(x, y, 0.0, [-np.inf, np.nan, np.inf, np.inf], four, range_max=3.5)
+    assert all(cm.sensed[c] for c in pre)
+    # a return beyond obstacle_range clears but does not mark; r >= range_max is no return
+    cm.mark_and_clear(x, y, 0.0, [2.5, 3.5, 0.5, 0.7], four, range_max=3.5, obstacle_range=2.0)
+    assert not cm.sensed[pre[0]] and not cm.sensed[pre[1]]
+    assert not cm.sensed[cell(cm.frame, x + 2.5, y)]
+    assert cm.sensed[cell(cm.frame, x - 0.5, y)] and cm.sensed[cell(cm.frame, x, y - 0.7)]
+    assert cm.sensed.sum() == 2
+    # the heading rotates the scan
+    cm.clear_sensed()
+    cm.mark_and_clear(x, y, np.pi / 2, [0.8], [0.0], range_max=3.5)
+    assert cm.sensed[cell(cm.frame, x, y + 0.8)] and cm.sensed.sum() == 1
+
+
+def bresenham_ros(x0, y0, x1, y1):
+    """costmap_2d's raytraceLine + bresenham2D (no length limit), as a list of cells."""
+    dx, dy = x1 - x0, y1 - y0
+    sx, sy = (dx > 0) - (dx < 0), (dy > 0) - (dy < 0)
+    ax, ay = abs(dx), abs(dy)
+    cells = []
+    x, y = x0, y0
+    if ax >= ay:
+        err = ax // 2
+        for _ in range(ax):
+            cells.append((y, x))
+            x += sx
+            err += ay
+            if err >= ax:
+                y += sy
+                err -= ax
+    else:
+        err = ay // 2
+        for _ in range(ay):
+            cells.append((y, x))
+            y += sy
+            err += ax
+            if err >= ay:
+                x += sx
+                err -= ay
+    cells.append((y, x))
+    return cells
+
+
+def test_clearing_matches_scalar_bresenham():
+    frame = GridFrame(90, 70, 0.05, (-1.0, -0.5, 0.3))  # a rotated grid
+    cm = Costmap(OccupancyMap(np.zeros(frame.shape, np.int8), frame))
+    rng = np.random.default_rng(11)
+    for _ in range(5):
+        x, y = rng.uniform(-0.5, 1.5), rng.uniform(0.0, 2.5)
+        theta = rng.uniform(-np.pi, np.pi)
+        ranges = rng.uniform(0.05, 4.0, 360)
+        ranges[rng.random(360) < 0.2] = np.inf
+        ranges[rng.random(360) < 0.05] = -np.inf
+        cm.sensed[:] = True
+        cm.mark_and_clear(x, y, theta, ranges, ANGLES, range_max=3.8, obstacle_range=3.0,
+                          raytrace_range=3.5)
+        want = np.ones(frame.shape, bool)
+        cx0, cy0 = frame.world_to_cell(x, y)
+        o = (math.floor(cx0), math.floor(cy0))
+        marks = []
+        for r, a in zip(ranges, ANGLES, strict=True):
+            if r == -np.inf:
+                continue
+            length = 3.5 if (r == np.inf or r >= 3.8) else min(r, 3.5)
+            ex, ey = frame.world_to_cell(x + length * math.cos(theta + a),
+                                         y + length * math.sin(theta + a))
+            for cy, cx in bresenham_ros(*o, math.floor(ex), math.floor(ey)):
+                if 0 <= cy < frame.height and 0 <= cx < frame.width:
+                    want[cy, cx] = False
+            if r != np.inf and r <= 3.0:
+                marks.append(cell(frame, x + r * math.cos(theta + a), y + r * math.sin(theta + a)))
+        for c in marks:
+            if 0 <= c[0] < frame.height and 0 <= c[1] < frame.width:
+                want[c] = True
+        np.testing.assert_array_equal(cm.sensed, want)
+
+
+def test_bresenham_reference_is_8_connected():
+    cells = bresenham_ros(0, 0, 7, -3)
+    assert cells[0] == (0, 0) and cells[-1] == (-3, 7) and len(cells) == 8
+    assert all(max(abs(a[0] - b[0]), abs(a[1] - b[1])) == 1
+               for a, b in zip(cells, cells[1:], strict=False))
+
+
+# --- incremental update ---------------------------------------------------------------------
+
+
+def full_cost(cm, occ, unknown_is_lethal):
+    static = occ.occupied_mask() | (occ.unknown_mask() if unknown_is_lethal else False)
+    lethal = static | cm.sensed
+    cost = inflate(lethal, occ.frame.resolution)
+    if not unknown_is_lethal:
+        cost[occ.unknown_mask() & ~static & (cost < INSCRIBED)] = NO_INFORMATION
+    return cost
+
+
+@pytest.mark.parametrize("unknown_is_lethal", [True, False])
+def test_update_returns_exactly_the_changed_cells(unknown_is_lethal):
+    occ = scenario_map(load_scenario("one"))
+    cm = Costmap(occ, unknown_is_lethal=unknown_is_lethal)
+    np.testing.assert_array_equal(cm.cost, full_cost(cm, occ, unknown_is_lethal))
+    if not unknown_is_lethal:
+        assert (cm.cost == NO_INFORMATION).any()
+    rng = np.random.default_rng(5)
+    h, w = cm.shape
+    free = np.argwhere(occ.free_mask())
+    total = 0
+    for step in range(25):
+        op = step % 5
+        if op in (0, 1):  # a scan with a few random returns from a random free cell
+            iy, ix = free[rng.integers(len(free))]
+            x, y = occ.frame.cell_center(ix, iy)
+            ranges = np.full(360, np.inf)
+            some = rng.choice(360, size=12, replace=False)
+            ranges[some] = rng.uniform(0.2, 3.4, 12)
+            cm.mark_and_clear(float(x), float(y), rng.uniform(-3, 3), ranges, ANGLES, 3.5)
+        elif op == 2:  # a blob of sensed cells
+            iy, ix = rng.integers(h), rng.integers(w)
+            cm.sensed[max(iy - 3, 0) : iy + 3, max(ix - 2, 0) : ix + 4] = True
+        elif op == 3:  # forget a few
+            ys, xs = np.nonzero(cm.sensed)
+            if ys.size:
+                pick = rng.choice(ys.size, size=min(5, ys.size), replace=False)
+                cm.sensed[ys[pick], xs[pick]] = False
+        elif rng.random() < 0.5:
+            cm.clear_sensed()
+        before = cm.cost.copy()
+        changed = cm.update()
+        want = full_cost(cm, occ, unknown_is_lethal)
+        np.testing.assert_array_equal(cm.cost, want)
+        np.testing.assert_array_equal(changed, np.flatnonzero(before != want))
+        total += changed.size
+        assert cm.update().size == 0  # nothing new since
+    assert total > 500
+
+
+def test_clear_sensed(room):
+    cm = Costmap(room)
+    fresh = cm.cost.copy()
+    cm.sensed[30:33, 40:45] = True
+    first = cm.update()
+    assert first.size > 15
+    cm.clear_sensed()
+    assert not cm.sensed.any()
+    back = cm.update()
+    np.testing.assert_array_equal(cm.cost, fresh)
+    np.testing.assert_array_equal(np.sort(back), np.sort(first))
+
+
+def test_changed_since_serves_consumers_that_miss_updates(room):
+    cm = Costmap(room)
+    fresh = cm.cost.copy()
+    v0 = cm.version
+    cm.sensed[30:33, 40:45] = True
+    a = cm.update()
+    v1 = cm.version
+    cm.sensed[60:62, 20:22] = True
+    b = cm.update()
+    assert cm.version == v1 + 1
+    assert cm.update().size == 0 and cm.version == v1 + 1
+    np.testing.assert_array_equal(cm.changed_since(v1), b)
+    np.testing.assert_array_equal(cm.changed_since(v0), np.union1d(a, b))
+    np.testing.assert_array_equal(cm.changed_since(v0), np.flatnonzero(cm.cost != fresh))
+    assert cm.changed_since(cm.version).size == 0
+
+
+def test_queries_off_grid_and_on_walls(room):
+    cm = Costmap(room)
+    assert int(cm.cost_at(-5.0, 0.0)) == NO_INFORMATION
+    assert bool(cm.is_lethal_at(-5.0, 0.0))
+    assert int(cm.cost_at(0.0, 2.0)) == LETHAL and bool(cm.is_lethal_at(0.0, 2.0))
+    assert int(cm.cost_at(2.0, 2.0)) == 0 and not bool(cm.is_lethal_at(2.0, 2.0))
+    np.testing.assert_array_equal(cm.cost_at([2.0, 0.0], [2.0, 2.0]), [0, LETHAL])
+    assert np.isinf(cm.traversal_cost()[cm.static_lethal]).all()

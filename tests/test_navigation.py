@@ -1,0 +1,123 @@
+"""move_base behaviour: reaching goals, timeouts, no path, recoveries, robots passing."""
+
+import math
+
+import numpy as np
+import pytest
+
+from taiphero import physics
+from taiphero.config import load_scenario
+from taiphero.costmap import Costmap
+from taiphero.drive import DriveSim, random_goals
+from taiphero.maps import load_ros_map
+from taiphero.navigation import Navigator, NavParams, Status, arcs
+from taiphero.world import scenario_map
+
+
+def drive_to_goals(m, home, n_goals, seed):
+    start = physics.grid_start_poses(m, 1, home)
+    sim = DriveSim(m, start, seed=seed)
+    goals = random_goals(m, tuple(start[0, :2]), n_goals, seed)
+    reached, deepest = 0, False
+    for gx, gy in goals:
+        sim.nav[0].set_goal(gx, gy, sim.t, timeout_s=120)
+        while sim.nav[0].status is Status.ACTIVE:
+            sim.step()
+            deepest |= bool(physics.penetrates_wall(m, sim.physics.poses()).any())
+        pose = sim.physics.poses()[0]
+        if sim.nav[0].status is Status.SUCCEEDED:
+            assert math.hypot(pose[0] - gx, pose[1] - gy) <= 0.05 + 1e-9
+            reached += 1
+    return reached, deepest
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["one", "two"])
+def test_reaches_50_random_goals_in_builtin_arenas(name):
+    sc = load_scenario(name)
+    reached, deep = drive_to_goals(scenario_map(sc), (sc.home.x, sc.home.y), 50, seed=3)
+    assert reached == 50
+    assert not deep  # no footprint more than 2 cm into a wall, at any step
+
+
+@pytest.mark.slow
+def test_reaches_50_random_goals_in_turtlebot3_world(shared_maps_dir):
+    m = load_ros_map(shared_maps_dir / "turtlebot3_world.yaml")
+    reached, deep = drive_to_goals(m, (-2.0, -0.5), 50, seed=4)
+    assert reached == 50
+    assert not deep
+
+
+def test_two_robots_crossing_in_the_corridor_both_arrive():
+    m = scenario_map(load_scenario("two"))
+    a, b = (4.1, 2.6, math.pi / 2), (4.1, 6.6, -math.pi / 2)  # the corridor: x 3.6..4.6
+    sim = DriveSim(m, [a, b], seed=5)
+    sim.nav[0].set_goal(4.1, 6.6, 0.0, timeout_s=120)
+    sim.nav[1].set_goal(4.1, 2.6, 0.0, timeout_s=120)
+    saw_other = False
+    while any(n.status is Status.ACTIVE for n in sim.nav):
+        sim.step()
+        p = sim.physics.poses()
+        assert not physics.penetrates_wall(m, p).any()
+        gap = math.hypot(*(p[0, :2] - p[1, :2]))
+        if sim.steps % sim.scan_every == 1 and gap < 2.0:
+            # robot 0's beam toward robot 1 ends near robot 1, not at a wall behind it
+            bearing = math.atan2(p[1, 1] - p[0, 1], p[1, 0] - p[0, 0]) - p[0, 2]
+            k = round((bearing % (2 * math.pi)) / (2 * math.pi) * 360) % 360
+            saw_other |= abs(float(sim.ranges[0, 0, k]) - gap) < 0.15
+    assert [n.status for n in sim.nav] == [Status.SUCCEEDED, Status.SUCCEEDED]
+    assert saw_other
+
+
+def test_unreachable_goal_and_timeout_are_reported():
+    m = scenario_map(load_scenario("one"))
+    sim = DriveSim(m, [(0.6, 0.6, 0.0)])
+    sim.nav[0].set_goal(3.0, 0.0, 0.0)  # on the bottom wall
+    sim.run_until_done(10)
+    assert sim.nav[0].status is Status.ABORTED and sim.nav[0].reason == "no path"
+    sim.nav[0].set_goal(6.0, 3.5, sim.t, timeout_s=3.0)  # far: 3 s are not enough
+    sim.run_until_done(10)
+    assert sim.nav[0].status is Status.ABORTED and sim.nav[0].reason == "timeout"
+    assert sim.t == pytest.approx(10 * 0.1 + 3.0, abs=0.25) or sim.t < 4.5
+
+
+def test_stuck_robot_recovers_then_aborts():
+    m = scenario_map(load_scenario("one"))
+    nav = Navigator(Costmap(m), NavParams(patience_s=1.0, max_recoveries=2))
+    nav.set_goal(5.0, 3.0, 0.0, timeout_s=1000)
+    pose, t, commands = np.array([2.0, 2.0, 0.0]), 0.0, []
+    # a ring of sensed obstacles 0.3 m around the robot: no arc is valid
+    ang = np.linspace(0, 2 * math.pi, 360, endpoint=False)
+    ranges = np.full(360, 0.3)
+    while nav.status is Status.ACTIVE and t < 200:
+        nav.observe(pose, ranges, ang, 3.5)
+        commands.append(nav.control(pose, (0.0, 0.0), t))
+        t += 0.1  # the robot never moves
+    cmds = np.array(commands)
+    assert nav.status is Status.ABORTED and nav.reason.startswith("stuck")
+    rotating = (cmds[:, 0] == 0) & (cmds[:, 1] == nav.p.rotate_speed)
+    starts = np.flatnonzero(rotating[1:] & ~rotating[:-1]) + 1
+    assert len(starts) == 2  # one full in-place turn per recovery, then it gave up
+    assert rotating.sum() >= 2 * 60
+    assert (cmds[:, 0] < 0).sum() == 0  # no backing off into the ring behind it
+
+
+def test_controller_respects_limits_and_slows_near_obstacles():
+    m = scenario_map(load_scenario("one"))
+    nav = Navigator(Costmap(m))
+    nav.set_goal(6.0, 2.3, 0.0)
+    pose = np.array([1.0, 2.3, 0.0])
+    ang = np.arange(360) * (2 * math.pi / 360)
+    nav.observe(pose, np.full(360, np.inf), ang, 3.5)
+    v, w = nav.control(pose, (0.2, 0.0), 0.0)
+    assert 0.15 < v <= 0.22 and abs(w) <= 2.75
+    nav.observe(pose, np.where(np.abs((ang + math.pi) % (2 * math.pi) - math.pi) < 0.3, 0.25,
+                               np.inf), ang, 3.5)
+    v_near, _ = nav.control(pose, (0.2, 0.0), 0.1)
+    assert v_near < 0.1
+
+
+def test_arcs_are_unicycle_motion():
+    x, y, th = arcs(np.array([0.2, 0.2]), np.array([0.0, 1.0]), np.array([1.0]))
+    assert (x[0, 0], y[0, 0], th[0, 0]) == pytest.approx((0.2, 0.0, 0.0))
+    assert (x[1, 0], y[1, 0]) == pytest.approx((0.2 * math.sin(1.0), 0.2 * (1 - math.cos(1.0))))

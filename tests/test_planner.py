@@ -1,0 +1,391 @@
+"""D* Lite against a from-scratch Dijkstra, after every change of a random sequence."""
+
+from __future__ import annotations
+
+import heapq
+import math
+
+import numpy as np
+import pytest
+
+from taiphero.config import load_scenario
+from taiphero.costmap import Costmap
+from taiphero.planner import DStarLite, plan_path
+from taiphero.world import scenario_map
+
+# --- an independent reference (shares no code with taiphero.planner) -----------------
+
+
+def edge_cost(cost, a, b):
+    """Cost of the move a -> b between 8-neighbours, inf when not allowed."""
+    (ay, ax), (by, bx) = a, b
+    h, w = cost.shape
+    if not (0 <= by < h and 0 <= bx < w):
+        return math.inf
+    if not (math.isfinite(cost[ay, ax]) and math.isfinite(cost[by, bx])):
+        return math.inf
+    dy, dx = by - ay, bx - ax
+    if dy and dx:
+        # no corner cutting: both cells beside the diagonal must be free
+        if not (math.isfinite(cost[ay, bx]) and math.isfinite(cost[by, ax])):
+            return math.inf
+        return math.sqrt(2.0) * (cost[ay, ax] + cost[by, bx]) / 2
+    return 1.0 * (cost[ay, ax] + cost[by, bx]) / 2
+
+
+def dijkstra_cost(cell_cost, start, goal) -> float:
+    """Cheapest cost from start to goal, inf if none (heapq Dijkstra from the start)."""
+    cost = np.asarray(cell_cost, dtype=float)
+    start, goal = tuple(start), tuple(goal)
+    if not (math.isfinite(cost[start]) and math.isfinite(cost[goal])):
+        return math.inf
+    dist = {start: 0.0}
+    heap = [(0.0, start)]
+    done = set()
+    while heap:
+        du, u = heapq.heappop(heap)
+        if u in done:
+            continue
+        if u == goal:
+            return du
+        done.add(u)
+        for dy in (-1, 0, 1):
+            for dx in (-1, 0, 1):
+                if not (dy or dx):
+                    continue
+                v = (u[0] + dy, u[1] + dx)
+                c = edge_cost(cost, u, v)
+                if c == math.inf:
+                    continue
+                if du + c < dist.get(v, math.inf):
+                    dist[v] = du + c
+                    heapq.heappush(heap, (du + c, v))
+    return math.inf
+
+
+def check_path(cost, path, start, goal) -> float:
+    """Assert the path is a valid 8-connected walk start -> goal; return its cost."""
+    assert path[0] == tuple(start) and path[-1] == tuple(goal)
+    total = 0.0
+    for a, b in zip(path, path[1:], strict=False):
+        assert max(abs(a[0] - b[0]), abs(a[1] - b[1])) == 1, (a, b)
+        c = edge_cost(cost, a, b)
+        assert c < math.inf, f"blocked cell or corner cut between {a} and {b}"
+        total += c
+    assert all(math.isfinite(cost[p]) for p in path)
+    return total
+
+
+def assert_matches_reference(planner, cost, start, goal):
+    ref = dijkstra_cost(cost, start, goal)
+    path = planner.plan(start)
+    assert planner.fallbacks == 0, "plan() had to recover from an inconsistent state"
+    if ref == math.inf:
+        assert path is None
+        assert not planner.reachable
+        assert planner.cost_to_goal() == math.inf
+        return None
+    assert path is not None, "D* Lite found no path where Dijkstra did"
+    got = check_path(cost, path, start, goal)
+    assert got == pytest.approx(ref, rel=1e-9, abs=1e-12)
+    assert planner.path_cost(path) == pytest.approx(got, rel=1e-12, abs=1e-12)
+    assert planner.cost_to_goal() == pytest.approx(ref, rel=1e-9, abs=1e-12)
+    assert planner.reachable
+    return path
+
+
+# --- small deterministic cases ----------------------------------------------------------
+
+
+def test_open_grid_octile():
+    cost = np.ones((10, 10))
+    path = plan_path(cost, (0, 0), (9, 9))
+    assert path == [(i, i) for i in range(10)]
+    d = DStarLite(cost, (9, 9))
+    assert d.path_cost(d.plan((0, 0))) == pytest.approx(9 * math.sqrt(2))
+    assert d.plan((9, 9)) == [(9, 9)]
+    assert d.cost_to_goal() == 0.0
+    assert d.path_cost(d.plan((0, 9))) == pytest.approx(9.0)
+
+
+def test_edge_cost_is_mean_of_the_two_cells():
+    cost = np.array([[1.0, 3.0, 1.0]])
+    d = DStarLite(cost, (0, 2))
+    path = d.plan((0, 0))
+    assert path == [(0, 0), (0, 1), (0, 2)]
+    assert d.cost_to_goal() == pytest.approx((1 + 3) / 2 + (3 + 1) / 2)
+
+
+def test_no_corner_cutting():
+    inf = math.inf
+    cost = np.ones((3, 3))
+    cost[0, 1] = inf
+    cost[1, 0] = inf
+    # (0, 0)'s only way out would be the diagonal to (1, 1), between two blocked cells
+    assert plan_path(cost, (0, 0), (2, 2)) is None
+    cost[1, 0] = 1.0
+    path = plan_path(cost, (0, 0), (2, 2))
+    assert path is not None and path[1] == (1, 0)
+
+
+def test_blocked_start_or_goal_and_recovery():
+    cost = np.ones((5, 5))
+    cost[:, 2] = math.inf  # a wall splits the grid
+    d = DStarLite(cost, (2, 4))
+    assert d.plan((2, 0)) is None
+    assert not d.reachable
+    opened = cost.copy()
+    opened[4, 2] = 1.0
+    assert d.update_cells([(4, 2)], opened) == 1
+    assert check_path(opened, d.plan((2, 0)), (2, 0), (2, 4)) == pytest.approx(
+        dijkstra_cost(opened, (2, 0), (2, 4))
+    )
+    blocked_goal = opened.copy()
+    blocked_goal[2, 4] = math.inf
+    d.update_cells(None, blocked_goal)
+    assert d.plan((2, 0)) is None
+    assert d.plan((2, 4)) is None
+
+
+def test_bad_input():
+    with pytest.raises(ValueError):
+        DStarLite(np.full((3, 3), np.nan), (0, 0))
+    with pytest.raises(ValueError):
+        DStarLite(-np.ones((3, 3)), (0, 0))
+    with pytest.raises(ValueError):
+        DStarLite(np.ones((3, 3)), (3, 0))
+    d = DStarLite(np.ones((3, 3)), (0, 0))
+    with pytest.raises(ValueError):
+        d.plan((0, -1))
+    with pytest.raises(ValueError):
+        d.update_cells([(0, 5)], np.ones((3, 3)))
+    with pytest.raises(ValueError):
+        DStarLite(np.ones((3, 3)), (0, 0), min_cell_cost=2.0)
+
+
+def test_path_cost_rejects_invalid_steps():
+    cost = np.ones((3, 3))
+    cost[0, 1] = math.inf
+    d = DStarLite(cost, (2, 2))
+    assert d.path_cost([(0, 0), (0, 2)]) == math.inf  # not adjacent
+    assert d.path_cost([(0, 0), (0, 1)]) == math.inf  # blocked
+    assert d.path_cost([(1, 0), (0, 1)]) == math.inf  # into a blocked cell
+    assert d.path_cost([(0, 0), (1, 1)]) == math.inf  # corner cut past (0, 1)
+    assert d.path_cost([(1, 0), (2, 1)]) == pytest.approx(math.sqrt(2))
+
+
+def test_float_ties_between_heuristic_and_path_costs():
+    """Unit costs: h(s_start, s) equals the cost of the path to s in exact arithmetic.
+
+    Rounding can then order a stale vertex after s_start in U (found by a random
+    search; without the heuristic's safety margin D* Lite returned a wrong g here).
+    """
+    rows = """
+        #.#####.#######
+        ##.######.#####
+        #.#...####.####
+        ##..####.######
+        ######.########
+        #######.####.##
+        ###############
+        ###############
+        ###.##.########
+        #########.####.
+        #######.#######
+        #.###.#########
+    """.split()
+    free = np.array([[ch == "#" for ch in row] for row in rows])
+    cost = np.where(free, 1.0, math.inf)  # after the change
+    goal, start = (0, 3), (9, 1)
+    cells = [(1, 2), (2, 1), (2, 3), (3, 2), (3, 3)]
+    for c in cells:
+        cost[c] = 1.0  # before it
+    for p in planners(cost, goal).values():
+        assert_matches_reference(p, cost, start, goal)
+        new = cost.copy()
+        for c in cells:
+            new[c] = math.inf
+        p.update_cells(cells, new)
+        assert_matches_reference(p, new, start, goal)
+
+
+# --- the property test --------------------------------------------------------------------
+
+
+def random_values(rng, size=None, ties=False):
+    """Cell costs in [1, 4]; with ``ties`` only 1 and 2, so that many paths cost the same
+    and heuristic values equal path costs exactly (the hard case for key comparisons)."""
+    if ties:
+        return rng.choice([1.0, 1.0, 1.0, 2.0], size=size)
+    return rng.uniform(1.0, 4.0, size)
+
+
+def random_cost(rng, h, w, ties=False):
+    cost = random_values(rng, (h, w), ties)
+    cost[rng.random((h, w)) < rng.uniform(0.05, 0.15 if ties else 0.3)] = math.inf
+    return cost
+
+
+def random_cell(rng, shape, cost=None):
+    """A random cell; a free one (when there is one) 9 times in 10 if ``cost`` is given."""
+    if cost is not None and rng.random() < 0.9:
+        free = np.argwhere(np.isfinite(cost))
+        if len(free):
+            return tuple(int(v) for v in free[rng.integers(len(free))])
+    return (int(rng.integers(shape[0])), int(rng.integers(shape[1])))
+
+
+def planners(cost, goal):
+    return {
+        "seeded": DStarLite(cost, goal),
+        "paper-init": DStarLite(cost, goal, seed=False, max_expansions=math.inf),
+        "tiny-budget": DStarLite(cost, goal, max_expansions=40),
+    }
+
+
+def mutate(rng, cost, path, ties):
+    """One random change: (cells as (iy, ix) list, new cost array)."""
+    h, w = cost.shape
+    new = cost.copy()
+    op = rng.choice(["block", "unblock", "recost", "block-path"])
+    k = int(rng.integers(1, 8))
+    if op == "block-path" and path is not None and len(path) > 2:
+        cy, cx = path[int(rng.integers(1, len(path) - 1))]
+        cells = [(y, x) for y in range(cy - 1, cy + 2) for x in range(cx - 1, cx + 2)
+                 if 0 <= y < h and 0 <= x < w and rng.random() < 0.6]
+        for c in cells:
+            new[c] = math.inf
+        return cells, new
+    if op == "unblock":
+        blocked = np.argwhere(~np.isfinite(cost))
+        if len(blocked):
+            cells = [tuple(int(v) for v in blocked[i])
+                     for i in rng.choice(len(blocked), size=min(k, len(blocked)), replace=False)]
+            for c in cells:
+                new[c] = random_values(rng, ties=ties)
+            return cells, new
+    cells = [random_cell(rng, (h, w)) for _ in range(k)]
+    for c in cells:
+        if op == "recost":
+            # now and then cheaper than anything so far: the heuristic must shrink
+            new[c] = rng.uniform(0.5, 1.0) if rng.random() < 0.1 else random_values(rng, ties=ties)
+        else:
+            new[c] = math.inf
+    return cells, new
+
+
+@pytest.mark.parametrize("seq", range(30))
+def test_dstar_lite_matches_dijkstra(seq):
+    rng = np.random.default_rng(1000 + seq)
+    shape = (12, 15) if seq % 2 == 0 else (25, 30)
+    ties = seq % 3 == 0
+    cost = random_cost(rng, *shape, ties)
+    goal = random_cell(rng, shape, cost)
+    start = random_cell(rng, shape, cost)
+    ps = planners(cost, goal)
+    paths = {name: assert_matches_reference(p, cost, start, goal) for name, p in ps.items()}
+    for step in range(25):
+        if rng.random() < 0.4:  # the robot moves along its path (or jumps when it has none)
+            path = paths["seeded"]
+            if path is not None and len(path) > 1:
+                far = len(path) if rng.random() < 0.3 else min(len(path), 6)
+                start = path[int(rng.integers(1, far))]
+            else:
+                start = random_cell(rng, shape, cost)
+        else:
+            cells, cost = mutate(rng, cost, paths["seeded"], ties)
+            for i, p in enumerate(ps.values()):
+                form = (step + i) % 3
+                if form == 0:
+                    p.update_cells(cells, cost)
+                elif form == 1:
+                    flat = [y * shape[1] + x for y, x in cells]
+                    p.update_cells(np.array(flat, dtype=np.int64), cost)
+                else:
+                    p.update_cells(None, cost)
+        for name, p in ps.items():
+            paths[name] = assert_matches_reference(p, cost, start, goal)
+            np.testing.assert_array_equal(p.cell_cost, cost)
+
+
+def test_budget_fallback_and_reseed_on_many_changes():
+    cost = np.ones((25, 30))
+    goal, start = (24, 29), (0, 0)
+    d = DStarLite(cost, goal, max_expansions=5)
+    path = assert_matches_reference(d, cost, start, goal)
+    # one cell on the path: a small change, but its repair needs more than 5 expansions
+    new = cost.copy()
+    new[path[12]] = math.inf
+    d.update_cells([path[12]], new)
+    assert d.reseeds == 0 and d.U
+    assert_matches_reference(d, new, start, goal)
+    assert d.reseeds == 1
+    # a wall of 15 cells: 15 x RESEED_CHANGE_RATIO > 5, so update_cells reseeds at once
+    wall = new.copy()
+    wall[5:20, 10] = math.inf
+    d.update_cells(None, wall)
+    assert d.reseeds == 2 and not d._in_u
+    assert_matches_reference(d, wall, start, goal)
+
+
+def test_heuristic_shrinks_when_costs_drop_below_its_scale():
+    """A cheap detour far from the straight line: an overestimating h would miss it."""
+    cost = np.full((5, 40), 4.0)
+    start, goal = (0, 0), (0, 39)
+    d = DStarLite(cost, goal)
+    assert_matches_reference(d, cost, start, goal)
+    cheap = cost.copy()
+    cheap[4, :] = 0.25
+    cheap[:, 0] = 0.25
+    cheap[:, 39] = 0.25
+    cells = np.argwhere(cheap != cost)
+    d.update_cells(cells, cheap)
+    path = assert_matches_reference(d, cheap, start, goal)
+    assert (4, 20) in path
+
+
+# --- the real arena ---------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def arena_two():
+    occ = scenario_map(load_scenario("two"))
+    cm = Costmap(occ)
+    f = occ.frame
+    hx, hy = f.cell_of(0.6, 0.6)
+    bx, by = f.cell_of(6.8, 9.0)
+    return cm, (int(hy), int(hx)), (int(by), int(bx))
+
+
+def test_scenario_two_home_to_resource(arena_two):
+    cm, start, goal = arena_two
+    cost = cm.traversal_cost()
+    d = DStarLite(cost, goal)
+    path = assert_matches_reference(d, cost, start, goal)
+    assert path is not None
+    xs, ys = cm.frame.cell_center(np.array([p[1] for p in path]), np.array([p[0] for p in path]))
+    # it goes through the corridor (x in 3.6..4.6, y in 3.6..5.6), the only way up
+    in_corridor = (xs > 3.6) & (xs < 4.6) & (ys > 3.8) & (ys < 5.4)
+    assert in_corridor.sum() >= 25
+    # it never enters the inscribed zone of a wall
+    assert max(int(cm.cost[p]) for p in path) < 253
+
+
+@pytest.mark.parametrize("where", [0.2, 0.45, 0.7, 0.9])
+def test_scenario_two_replan_after_sensed_obstacle(arena_two, where):
+    """20 sensed cells across the path, seen from 30 cells (1.5 m) before them."""
+    _, start, goal = arena_two
+    cm = Costmap(scenario_map(load_scenario("two")))
+    d = DStarLite(cm.traversal_cost(), goal)
+    path = d.plan(start)
+    i = int(where * len(path))
+    cy, cx = path[i]
+    cm.sensed[cy - 2 : cy + 2, cx - 2 : cx + 3] = True
+    changed = cm.update()
+    assert changed.size > 20
+    cost = cm.traversal_cost()
+    d.update_cells(changed, cost)
+    new_path = assert_matches_reference(d, cost, path[i - 30], goal)
+    assert (cy, cx) not in new_path
+    # and once more from further on, without new changes
+    assert_matches_reference(d, cost, new_path[10], goal)
