@@ -136,6 +136,11 @@ class Costmap:
         self._pad = int(math.ceil(self.inflation_radius / self.resolution)) + 1
         self._lethal = static.copy()  # the combined lethal mask the cost was computed from
         self.cost = self._costs(self._lethal, self._unknown)
+        # Returns off a wall land, with range noise, in the cells just before it; those
+        # lie in the wall's inscribed zone, where no robot can go anyway, so they are
+        # not marked: marking them would only churn the cost of every cell within the
+        # inflation radius at each scan (a departure from ObstacleLayer).
+        self.mark_blind = self.cost >= INSCRIBED
         self.version = 0  # +1 at every update() that changed a cost
         self._changed_at = np.zeros(self.frame.shape, dtype=np.int64)  # version per cell
 
@@ -224,7 +229,9 @@ class Costmap:
             mx = np.floor(cx0 + ux[mark] * r[mark]).astype(np.int64)
             my = np.floor(cy0 + uy[mark] * r[mark]).astype(np.int64)
             ok = (mx >= 0) & (mx < w) & (my >= 0) & (my < h)
-            self.sensed[my[ok], mx[ok]] = True
+            mx, my = mx[ok], my[ok]
+            keep = ~self.mark_blind[my, mx]
+            self.sensed[my[keep], mx[keep]] = True
 
     def clear_sensed(self) -> None:
         """move_base's "clear costmap" recovery: forget every sensed obstacle."""

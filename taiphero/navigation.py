@@ -6,8 +6,11 @@ DWA local planner, recovery behaviours) and get success or failure back. Here a
 the obstacles its laser sees, inflated as turtlebot3_navigation configures it):
 
 - global plan: a D* Lite search rooted at the goal (taiphero.planner), repaired
-  incrementally with the cells whose cost changed, every `planner_period_s` (as
-  move_base's planner_frequency) or when the robot strays from the path;
+  incrementally with the cells whose cost changed since the last plan. It replans
+  when the path ahead runs into an obstacle the laser found, when the robot strays
+  from the path, when no arc is valid, and every `planner_period_s` if that is set
+  (move_base's planner_frequency; 0 by default, since other robots' passing marks
+  would otherwise make every periodic plan a large repair);
 - local control (10 Hz): velocity samples in the dynamic window the Burger's
   acceleration allows, each rolled out for `sim_time_s` as a constant-velocity arc
   and scored by distance and heading to a carrot on the path, obstacle cost and
@@ -47,7 +50,7 @@ class NavParams:
     xy_goal_tolerance: float = 0.05  # m (dwa_local_planner_params_burger)
     timeout_s: float = 120.0  # default goal timeout; callers usually set their own
     dt: float = 0.1  # controller period, s (controller_frequency 10 Hz)
-    planner_period_s: float = 1.0  # global replanning period, s
+    planner_period_s: float = 0.0  # periodic global replanning, s (0: only when needed)
     stray_distance_m: float = 0.5  # replan at once when this far from the path
     lookahead_m: float = 0.35  # carrot distance along the path (DWA forward_point 0.325)
     sim_time_s: float = 1.5  # DWA sim_time
@@ -162,7 +165,7 @@ class Navigator:
             self.dstar.update_cells(changed, cell_cost)
         cells = self.dstar.plan(start)
         self.plans += 1
-        self._next_plan = t + self.p.planner_period_s
+        self._next_plan = t + self.p.planner_period_s if self.p.planner_period_s > 0 else math.inf
         if cells is None:
             self.path = None
             return False
@@ -171,6 +174,16 @@ class Navigator:
         pts[-1] = self.goal  # end exactly at the goal, not its cell centre
         self.path = pts
         return True
+
+    def _path_blocked(self, x: float, y: float) -> bool:
+        """Strayed from the path, or an obstacle on it within the next metre."""
+        d = np.hypot(self.path[:, 0] - x, self.path[:, 1] - y)
+        i = int(np.argmin(d))
+        if d[i] > self.p.stray_distance_m:
+            return True
+        ahead = self.path[i + 1:i + 1 + int(1.0 / self.frame.resolution)]
+        return bool(ahead.size) and bool((self.costmap.cost_at(ahead[:, 0], ahead[:, 1])
+                                          >= INSCRIBED).any())
 
     def _carrot(self, x: float, y: float) -> tuple[np.ndarray, float]:
         """The path point lookahead_m beyond the closest one, and the distance to the path."""
@@ -205,14 +218,17 @@ class Navigator:
 
         need = self.path is None or t >= self._next_plan
         if not need:
-            _, off = self._carrot(x, y)
-            need = off > self.p.stray_distance_m
+            need = self._path_blocked(x, y)
         if need and not self._plan(x, y, t):
             self.costmap.clear_sensed()  # the way may only be blocked by stale obstacles
             if not self._plan(x, y, t):
                 return self._finish(Status.ABORTED, "no path")
         carrot, _ = self._carrot(x, y)
         cmd = self._best_arc(x, y, th, float(velocity[0]), float(velocity[1]), carrot)
+        if cmd is None and self._invalid_since is None and self._plan(x, y, t):
+            # the first time no arc is valid, try a fresh plan before waiting
+            carrot, _ = self._carrot(x, y)
+            cmd = self._best_arc(x, y, th, float(velocity[0]), float(velocity[1]), carrot)
         if cmd is None:
             self._invalid_since = t if self._invalid_since is None else self._invalid_since
             if t - self._invalid_since >= self.p.patience_s:

@@ -149,6 +149,18 @@ def test_obstacle_marked_then_seen_through(room):
     np.testing.assert_array_equal(cm.static_lethal, room.occupied_mask())
 
 
+def test_returns_in_a_walls_inscribed_zone_are_not_marked(room):
+    cm = Costmap(room)
+    x, y = 2.01, 2.01
+    ranges = np.full(360, np.inf)
+    ranges[0] = 1.95  # the wall's inner face is at x = 4 - 0.025: lands 4 cm before it
+    ranges[90] = 1.0  # a real obstacle in the open
+    cm.mark_and_clear(x, y, 0.0, ranges, ANGLES, range_max=3.5)
+    near_wall = cell(cm.frame, x + 1.95, y)
+    assert cm.cost[near_wall] >= INSCRIBED and not cm.sensed[near_wall]
+    assert cm.sensed[cell(cm.frame, x, y + 1.0)] and cm.sensed.sum() == 1
+
+
 def test_beam_rules(room):
     cm = Costmap(room)
     x, y = 1.01, 2.01
