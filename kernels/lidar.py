@@ -37,34 +37,28 @@ SERIAL_BELOW_RAYS = 4096
 
 
 @ti.func
+def _slab(t0, t1, hit, o, u, lo, hi):
+    """Clip the ray's [t0, t1] to one axis' slab lo <= o + t u <= hi."""
+    if u == 0:
+        if o < lo or o > hi:
+            hit = False
+    else:
+        a = (lo - o) / u
+        b = (hi - o) / u
+        t0 = ti.max(t0, ti.min(a, b))
+        t1 = ti.min(t1, ti.max(a, b))
+    return t0, t1, hit
+
+
+@ti.func
 def _box_hit(x, y, dx, dy, rx, ry, rth, bx0, bx1, by0, by1):
     """Entry distance of the ray (x, y) + t (dx, dy) into the box [bx0, bx1] x [by0, by1]
     of a robot at (rx, ry) heading rth (all in cells); _BIG when it misses."""
     c = ti.cos(rth)
     s = ti.sin(rth)
-    ox = c * (x - rx) + s * (y - ry)
-    oy = -s * (x - rx) + c * (y - ry)
-    ux = c * dx + s * dy
-    uy = -s * dx + c * dy
-    t0 = -ti.f64(_BIG)
-    t1 = ti.f64(_BIG)
-    hit = True
-    if ux == 0:
-        if ox < bx0 or ox > bx1:
-            hit = False
-    else:
-        a = (bx0 - ox) / ux
-        b = (bx1 - ox) / ux
-        t0 = ti.max(t0, ti.min(a, b))
-        t1 = ti.min(t1, ti.max(a, b))
-    if uy == 0:
-        if oy < by0 or oy > by1:
-            hit = False
-    else:
-        a = (by0 - oy) / uy
-        b = (by1 - oy) / uy
-        t0 = ti.max(t0, ti.min(a, b))
-        t1 = ti.min(t1, ti.max(a, b))
+    t0, t1, hit = _slab(-ti.f64(_BIG), ti.f64(_BIG), True, c * (x - rx) + s * (y - ry),
+                        c * dx + s * dy, bx0, bx1)
+    t0, t1, hit = _slab(t0, t1, hit, -s * (x - rx) + c * (y - ry), -s * dx + c * dy, by0, by1)
     result = ti.f64(_BIG)
     if hit and t0 <= t1 and t1 >= 0:
         result = ti.max(t0, 0.0)
