@@ -74,10 +74,13 @@ def _cmd_drive(args) -> int:
     robots = args.robots or scenario.robots.count
     with tqdm(total=robots * args.goals, unit=" goal", disable=args.no_progress) as bar:
         rows = drive.goal_run(occ, (scenario.home.x, scenario.home.y), robots, args.goals,
-                              args.seed, args.timeout, progress=bar.update)
+                              args.seed, args.timeout, progress=bar.update,
+                              localization=args.localization)
     ok = sum(r["status"] == "succeeded" for r in rows)
     mean_t = sum(r["time_s"] for r in rows) / max(1, len(rows))
-    print(f"{scenario.name}: {ok} of {len(rows)} goals reached, mean {mean_t:.1f} s per goal")
+    worst = max(r["final_error_m"] for r in rows)
+    print(f"{scenario.name}: {ok} of {len(rows)} goals reached (by the robots' own estimate), "
+          f"mean {mean_t:.1f} s per goal, largest true distance to a goal {worst:.3f} m")
     for r in rows:
         if r["status"] != "succeeded":
             print(f"  robot {r['robot']} goal {r['goal']} ({r['goal_x']:.2f}, "
@@ -156,6 +159,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0, help="random seed (0)")
     s.add_argument("--timeout", type=_positive_float, default=120.0,
                    help="seconds allowed per goal (120)")
+    s.add_argument("--localization", choices=["ground_truth", "odometry"],
+                   default="ground_truth", help="what the robots navigate on: their true "
+                   "pose, or noisy wheel odometry that drifts (default ground_truth)")
     s.add_argument("--out", metavar="FILE.csv", help="write one row per goal")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_drive)

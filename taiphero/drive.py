@@ -3,9 +3,12 @@
 The sense -> decide -> act part of a step, without the foraging behaviour: pymunk
 physics (taiphero.physics), the LDS laser at 5 Hz seeing walls and the other
 robots (taiphero.kernels.lidar), and one move_base `Navigator` per robot on its
-own costmap. Robots navigate on their true pose here (localization is a separate
-layer that feeds an estimate instead). Used by the tests and the benchmark, and
-the base the foraging simulation builds on.
+own costmap. Robots navigate on an estimate of their pose: the truth
+(`ground_truth`), or wheel odometry with the AMCL noise model (`odometry`), which
+drifts as a robot without a localizer would; the laser is cast from the true pose
+and its returns are placed on the costmap at the estimated one, as on a real robot.
+Used by `taiphero drive`, the tests and the benchmark, and the base the foraging
+simulation builds on.
 """
 
 from __future__ import annotations
@@ -23,6 +26,9 @@ from taiphero.kernels import RobotLayer, scan
 from taiphero.kernels.lidar import beam_directions
 from taiphero.maps import OccupancyMap
 from taiphero.navigation import Navigator, NavParams, Status
+from taiphero.odometry import Odometry
+
+LOCALIZATION = ("ground_truth", "odometry")
 
 FOOTPRINT_BOX = (float(physics.FOOTPRINT[:, 0].min()), float(physics.FOOTPRINT[:, 0].max()),
                  float(physics.FOOTPRINT[:, 1].min()), float(physics.FOOTPRINT[:, 1].max()))
@@ -33,7 +39,9 @@ class DriveSim:
 
     def __init__(self, occ_map: OccupancyMap, start_poses, lidar: LidarConfig | None = None,
                  nav: NavParams | None = None, seed: int = 0, dt: float = 0.1,
-                 substeps: int = 10):
+                 substeps: int = 10, localization: str = "ground_truth"):
+        if localization not in LOCALIZATION:
+            raise ValueError(f"localization must be one of {LOCALIZATION}, not {localization!r}")
         backend.init()
         self.map = occ_map
         self.frame = occ_map.frame
@@ -44,6 +52,11 @@ class DriveSim:
         self.physics = physics.PhysicsWorld(occ_map, self.n, start, dt=dt, substeps=substeps)
         self.nav = [Navigator(Costmap(occ_map), nav) for _ in range(self.n)]
         self.seed = seed
+        streams = np.random.SeedSequence(seed).spawn(1)
+        self.odometry = None
+        if localization == "odometry":
+            self.odometry = Odometry(self.n, rng=np.random.default_rng(streams[0]))
+            self.odometry.reset(self.physics.poses())
         self.t = 0.0
         self.steps = 0
         self.scans = 0
@@ -62,7 +75,11 @@ class DriveSim:
         th = self.frame.heading_to_grid(poses[:, 2])
         return np.stack([cx, cy, th], axis=-1)[None].astype(np.float32)
 
-    def sense(self, poses: np.ndarray) -> None:
+    def estimates(self, true_poses: np.ndarray) -> np.ndarray:
+        """The poses the robots believe they have."""
+        return true_poses if self.odometry is None else self.odometry.poses
+
+    def sense(self, poses: np.ndarray, estimates: np.ndarray) -> None:
         pc = self.pose_cells(poses)
         self.robots.update(pc)
         lc = self.lidar
@@ -70,19 +87,22 @@ class DriveSim:
              lc.noise_sigma, seeds=[self.seed], counter=self.scans, robots=self.robots)
         self.scans += 1
         for i, nav in enumerate(self.nav):
-            nav.observe(poses[i], self.ranges[0, i], self.angles, lc.range_max)
+            nav.observe(estimates[i], self.ranges[0, i], self.angles, lc.range_max)
 
     def step(self) -> None:
         """One control step: laser (every scan_every steps), navigators, physics."""
         t0 = time.perf_counter()
         poses = self.physics.poses()
+        est = self.estimates(poses)
         if self.steps % self.scan_every == 0:
-            self.sense(poses)
+            self.sense(poses, est)
         t1 = time.perf_counter()
         vel = self.physics.velocities()
-        cmd = np.array([nav.control(poses[i], vel[i], self.t) for i, nav in enumerate(self.nav)])
+        cmd = np.array([nav.control(est[i], vel[i], self.t) for i, nav in enumerate(self.nav)])
         t2 = time.perf_counter()
         self.physics.step(cmd)
+        if self.odometry is not None:
+            self.odometry.update(self.physics.poses())
         self.t += self.dt
         self.steps += 1
         t3 = time.perf_counter()
@@ -115,10 +135,12 @@ def random_goals(occ_map: OccupancyMap, start: tuple[float, float], n: int, seed
 
 
 def goal_run(occ_map: OccupancyMap, home: tuple[float, float], n_robots: int, n_goals: int,
-             seed: int, timeout_s: float = 120.0, progress=None) -> list[dict]:
-    """Each robot drives to n_goals random reachable goals in turn; one record per goal."""
+             seed: int, timeout_s: float = 120.0, progress=None,
+             localization: str = "ground_truth") -> list[dict]:
+    """Each robot drives to n_goals random reachable goals in turn; one record per goal
+    (final_error_m: true distance to the goal; estimate_error_m: true vs believed pose)."""
     start = physics.grid_start_poses(occ_map, n_robots, home)
-    sim = DriveSim(occ_map, start, seed=seed)
+    sim = DriveSim(occ_map, start, seed=seed, localization=localization)
     goals = [random_goals(occ_map, tuple(start[i, :2]), n_goals, seed * 1000 + i)
              for i in range(n_robots)]
     done = [0] * n_robots
@@ -129,6 +151,7 @@ def goal_run(occ_map: OccupancyMap, home: tuple[float, float], n_robots: int, n_
     while any(n.status is Status.ACTIVE for n in sim.nav):
         sim.step()
         poses = sim.physics.poses()
+        est = sim.estimates(poses)
         for i, nav in enumerate(sim.nav):
             if nav.status is Status.ACTIVE or done[i] >= n_goals:
                 continue
@@ -136,7 +159,8 @@ def goal_run(occ_map: OccupancyMap, home: tuple[float, float], n_robots: int, n_
             rows.append({"robot": i, "goal": done[i], "goal_x": gx, "goal_y": gy,
                          "status": nav.status.value, "reason": nav.reason,
                          "time_s": round(sim.t - began[i], 3),
-                         "final_error_m": float(np.hypot(poses[i, 0] - gx, poses[i, 1] - gy))})
+                         "final_error_m": float(np.hypot(poses[i, 0] - gx, poses[i, 1] - gy)),
+                         "estimate_error_m": float(np.hypot(*(poses[i, :2] - est[i, :2])))})
             done[i] += 1
             if progress:
                 progress()

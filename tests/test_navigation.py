@@ -121,3 +121,20 @@ def test_arcs_are_unicycle_motion():
     x, y, th = arcs(np.array([0.2, 0.2]), np.array([0.0, 1.0]), np.array([1.0]))
     assert (x[0, 0], y[0, 0], th[0, 0]) == pytest.approx((0.2, 0.0, 0.0))
     assert (x[1, 0], y[1, 0]) == pytest.approx((0.2 * math.sin(1.0), 0.2 * (1 - math.cos(1.0))))
+
+
+def test_navigating_on_odometry_drifts_and_truth_does_not():
+    from taiphero.drive import goal_run
+
+    sc = load_scenario("one")
+    m = scenario_map(sc)
+    truth = goal_run(m, (sc.home.x, sc.home.y), 1, 3, seed=2)
+    odom = goal_run(m, (sc.home.x, sc.home.y), 1, 3, seed=2, localization="odometry")
+    assert all(r["estimate_error_m"] == 0 for r in truth)
+    assert all(r["final_error_m"] <= 0.05 for r in truth)
+    # the robot believes it arrived; the truth is elsewhere, and more so over time
+    assert odom[-1]["estimate_error_m"] > 0.05
+    assert odom[-1]["final_error_m"] > 0.05
+    assert abs(odom[-1]["final_error_m"] - odom[-1]["estimate_error_m"]) < 0.06
+    again = goal_run(m, (sc.home.x, sc.home.y), 1, 3, seed=2, localization="odometry")
+    assert again == odom  # seeded: the same drift
