@@ -164,3 +164,30 @@ def scan(occ, pose, beams, resolution, range_min=0.12, range_max=3.5, sigma=0.01
     out = np.where(valid & (d < range_min), -np.inf, out)
     out = np.where(valid & (d > range_max), np.inf, out)
     return out.astype(np.float32)
+
+
+def amcl_weigh(particles, weights, dist, ranges, dirs, frame, step, range_max, z_hit, z_rand,
+               sigma_hit, max_dist):
+    """weights * (1 + sum over used beams of pz^3), amcl's likelihood-field model."""
+    ox, oy, yaw, res = frame
+    H, W = dist.shape[-2:]
+    out = weights.astype(np.float64).copy()
+    B, R, N, _ = particles.shape
+    for b in range(B):
+        for r in range(R):
+            px, py, th = (particles[b, r, :, c].astype(np.float64) for c in range(3))
+            c, s = np.cos(th)[:, None], np.sin(th)[:, None]
+            k = np.arange(0, ranges.shape[2], step)
+            z = ranges[b, r, k].astype(np.float64)
+            use = (z > 0) & (z < range_max)
+            k, z = k[use], z[use]
+            ex = px[:, None] + z * (c * dirs[k, 0] - s * dirs[k, 1]) - ox
+            ey = py[:, None] + z * (s * dirs[k, 0] + c * dirs[k, 1]) - oy
+            gx = (np.cos(yaw) * ex + np.sin(yaw) * ey) / res
+            gy = (-np.sin(yaw) * ex + np.cos(yaw) * ey) / res
+            inside = (gx >= 0) & (gx < W) & (gy >= 0) & (gy < H)
+            d = np.full(gx.shape, max_dist)
+            d[inside] = dist[b, gy[inside].astype(int), gx[inside].astype(int)]
+            pz = z_hit * np.exp(-d * d / (2 * sigma_hit**2)) + z_rand / range_max
+            out[b, r] *= 1.0 + (pz**3).sum(axis=1)
+    return out

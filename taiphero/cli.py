@@ -159,9 +159,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--seed", type=int, default=0, help="random seed (0)")
     s.add_argument("--timeout", type=_positive_float, default=120.0,
                    help="seconds allowed per goal (120)")
-    s.add_argument("--localization", choices=["ground_truth", "odometry"],
+    s.add_argument("--localization", choices=["ground_truth", "odometry", "amcl"],
                    default="ground_truth", help="what the robots navigate on: their true "
-                   "pose, or noisy wheel odometry that drifts (default ground_truth)")
+                   "pose, noisy wheel odometry that drifts, or amcl's particle filter on "
+                   "odometry and laser (default ground_truth)")
     s.add_argument("--out", metavar="FILE.csv", help="write one row per goal")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_drive)

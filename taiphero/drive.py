@@ -4,9 +4,11 @@ The sense -> decide -> act part of a step, without the foraging behaviour: pymun
 physics (taiphero.physics), the LDS laser at 5 Hz seeing walls and the other
 robots (taiphero.kernels.lidar), and one move_base `Navigator` per robot on its
 own costmap. Robots navigate on an estimate of their pose: the truth
-(`ground_truth`), or wheel odometry with the AMCL noise model (`odometry`), which
-drifts as a robot without a localizer would; the laser is cast from the true pose
-and its returns are placed on the costmap at the estimated one, as on a real robot.
+(`ground_truth`), wheel odometry with the AMCL noise model (`odometry`), which
+drifts as a robot without a localizer would, or amcl's particle filter on that
+odometry and the laser (`amcl`, started from the true start pose with amcl's
+initial spread); the laser is cast from the true pose and its returns are placed
+on the costmap at the estimated one, as on a real robot.
 Used by `taiphero drive`, the tests and the benchmark, and the base the foraging
 simulation builds on.
 """
@@ -24,11 +26,12 @@ from taiphero.config import LidarConfig
 from taiphero.costmap import Costmap
 from taiphero.kernels import RobotLayer, scan
 from taiphero.kernels.lidar import beam_directions
+from taiphero.localization import AMCL, AmclParams
 from taiphero.maps import OccupancyMap
 from taiphero.navigation import Navigator, NavParams, Status
 from taiphero.odometry import Odometry
 
-LOCALIZATION = ("ground_truth", "odometry")
+LOCALIZATION = ("ground_truth", "odometry", "amcl")
 
 FOOTPRINT_BOX = (float(physics.FOOTPRINT[:, 0].min()), float(physics.FOOTPRINT[:, 0].max()),
                  float(physics.FOOTPRINT[:, 1].min()), float(physics.FOOTPRINT[:, 1].max()))
@@ -39,7 +42,8 @@ class DriveSim:
 
     def __init__(self, occ_map: OccupancyMap, start_poses, lidar: LidarConfig | None = None,
                  nav: NavParams | None = None, seed: int = 0, dt: float = 0.1,
-                 substeps: int = 10, localization: str = "ground_truth"):
+                 substeps: int = 10, localization: str = "ground_truth",
+                 amcl: AmclParams | None = None, amcl_map: OccupancyMap | None = None):
         if localization not in LOCALIZATION:
             raise ValueError(f"localization must be one of {LOCALIZATION}, not {localization!r}")
         backend.init()
@@ -54,9 +58,15 @@ class DriveSim:
         self.seed = seed
         streams = np.random.SeedSequence(seed).spawn(1)
         self.odometry = None
-        if localization == "odometry":
+        self.amcl = None
+        if localization != "ground_truth":
             self.odometry = Odometry(self.n, rng=np.random.default_rng(streams[0]))
             self.odometry.reset(self.physics.poses())
+        if localization == "amcl":
+            # the robots' map (a recorded one where given); physics keeps the true walls
+            self.amcl = AMCL([amcl_map or occ_map], self.n, self.lidar.beams,
+                             self.lidar.range_max, amcl, seeds=[seed])
+            self.amcl.reset(start[None], self.odometry.poses[None])
         self.t = 0.0
         self.steps = 0
         self.scans = 0
@@ -77,6 +87,8 @@ class DriveSim:
 
     def estimates(self, true_poses: np.ndarray) -> np.ndarray:
         """The poses the robots believe they have."""
+        if self.amcl is not None:
+            return self.amcl.estimate(self.odometry.poses[None])[0]
         return true_poses if self.odometry is None else self.odometry.poses
 
     def sense(self, poses: np.ndarray, estimates: np.ndarray) -> None:
@@ -86,6 +98,9 @@ class DriveSim:
         scan(self.occ, pc, self.ranges, self.frame.resolution, lc.range_min, lc.range_max,
              lc.noise_sigma, seeds=[self.seed], counter=self.scans, robots=self.robots)
         self.scans += 1
+        if self.amcl is not None:
+            self.amcl.update(self.odometry.poses[None], self.ranges)
+            estimates = self.estimates(poses)
         for i, nav in enumerate(self.nav):
             nav.observe(estimates[i], self.ranges[0, i], self.angles, lc.range_max)
 

@@ -1,0 +1,165 @@
+"""amcl: one particle filter per robot, for every robot of every world at once.
+
+The thesis's robots localize with ROS amcl on the recorded map, and everything
+virtual (deposits, the pheromone and resource sensors) happens at the estimated
+pose. `AMCL` owns the particle fields and runs the kernels of taiphero.kernels.amcl
+with turtlebot3_navigation's settings (`AmclParams`). As amcl does, it filters
+only after a robot moved `update_min_d` or turned `update_min_a` since its last
+filter update, and in between it reports the last estimate carried forward by the
+odometry since then (amcl's map -> odom correction).
+
+A fixed particle count (500, amcl's min_particles there) stands in for KLD
+sampling: the cloud is unimodal after the first updates in these arenas, where
+KLD sampling would sit at its minimum too, and a fixed count keeps every robot's
+filter one regular block of the kernels.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import taichi as ti
+from scipy import ndimage
+
+from taiphero import backend
+from taiphero.kernels import amcl as K
+from taiphero.kernels.lidar import beam_directions, world_seeds
+from taiphero.maps import OccupancyMap
+
+
+@dataclass(frozen=True)
+class AmclParams:
+    """amcl settings (turtlebot3_navigation amcl.launch where it sets them)."""
+
+    particles: int = 500
+    max_beams: int = 180
+    z_hit: float = 0.5
+    z_rand: float = 0.5
+    sigma_hit: float = 0.2
+    likelihood_max_dist: float = 2.0
+    alphas: tuple[float, float, float, float] = (0.1, 0.1, 0.1, 0.1)
+    update_min_d: float = 0.2
+    update_min_a: float = 0.2
+    # the initial pose's spread: amcl's initial_cov_xx, _yy (0.25 m^2) and _aa ((pi/12)^2)
+    init_sigma: tuple[float, float, float] = (0.5, 0.5, math.pi / 12)
+
+
+def _angle_diff(a, b):
+    return (np.asarray(a) - b + math.pi) % (2 * math.pi) - math.pi
+
+
+def odometry_delta(old: np.ndarray, new: np.ndarray) -> np.ndarray:
+    """(..., 5) rot1, trans, rot2 and the rotations' noise magnitudes, as amcl_odom.cpp."""
+    dx, dy = new[..., 0] - old[..., 0], new[..., 1] - old[..., 1]
+    trans = np.hypot(dx, dy)
+    rot1 = np.where(trans < 0.01, 0.0, _angle_diff(np.arctan2(dy, dx), old[..., 2]))
+    rot2 = _angle_diff(_angle_diff(new[..., 2], old[..., 2]), rot1)
+    n1 = np.minimum(np.abs(_angle_diff(rot1, 0.0)), np.abs(_angle_diff(rot1, math.pi)))
+    n2 = np.minimum(np.abs(_angle_diff(rot2, 0.0)), np.abs(_angle_diff(rot2, math.pi)))
+    return np.stack([rot1, trans, rot2, n1, n2], axis=-1)
+
+
+def compose_correction(est: np.ndarray, odom_then: np.ndarray, odom_now: np.ndarray):
+    """est (+) (odom_now relative to odom_then): the estimate carried forward by odometry."""
+    dth = odom_now[..., 2] - odom_then[..., 2]
+    dx, dy = odom_now[..., 0] - odom_then[..., 0], odom_now[..., 1] - odom_then[..., 1]
+    rot = est[..., 2] - odom_then[..., 2]
+    c, s = np.cos(rot), np.sin(rot)
+    return np.stack([est[..., 0] + c * dx - s * dy, est[..., 1] + s * dx + c * dy,
+                     _angle_diff(est[..., 2] + dth, 0.0)], axis=-1)
+
+
+def likelihood_field(occ_map: OccupancyMap, max_dist: float) -> np.ndarray:
+    """(H, W) float32: distance (m) to the nearest wall face, capped at max_dist.
+
+    A face is an occupied cell next to a free one: the cells a beam can end in.
+    amcl measures to every occupied cell, so inside a wall two or more cells thick
+    the field is flat, which lets a particle sit up to a wall's thickness off
+    without penalty; measured here, that alone kept the median error near 5 cm.
+    """
+    occupied = occ_map.occupied_mask()
+    free = occ_map.free_mask()
+    four = ndimage.generate_binary_structure(2, 1)
+    face = occupied & ndimage.binary_dilation(free, structure=four)
+    if not face.any():
+        return np.full(occupied.shape, max_dist, np.float32)
+    d = ndimage.distance_transform_edt(~face) * occ_map.frame.resolution
+    return np.minimum(d, max_dist).astype(np.float32)
+
+
+class AMCL:
+    """Particle filters for R robots in each of B worlds (one map per world)."""
+
+    def __init__(self, maps: list[OccupancyMap], n_robots: int, beams: int, range_max: float,
+                 params: AmclParams | None = None, seeds=None):
+        backend.init()
+        self.p = params or AmclParams()
+        B, R, N = len(maps), int(n_robots), self.p.particles
+        shape = maps[0].frame.shape
+        if any(m.frame != maps[0].frame for m in maps):
+            raise ValueError("all worlds of a batch share one grid frame")
+        self.shape = (B, R)
+        self.seeds = world_seeds(B, seeds)
+        self.particles = ti.field(ti.f32, (B, R, N, 3))
+        self._spare = ti.field(ti.f32, (B, R, N, 3))
+        self.weights = ti.field(ti.f64, (B, R, N))
+        self.dist = ti.field(ti.f32, (B, *shape))
+        self.dist.from_numpy(np.stack([likelihood_field(m, self.p.likelihood_max_dist)
+                                       for m in maps]))
+        f = maps[0].frame
+        self._frame = np.array([f.origin[0], f.origin[1], f.origin[2], f.resolution])
+        self.range_max = float(range_max)
+        self._dirs = beam_directions(beams)
+        self._step = max(1, beams // self.p.max_beams)
+        self._alphas = np.asarray(self.p.alphas, np.float64)
+        self.counter = 0
+        self.updates = np.zeros((B, R), np.int64)
+        self.estimate_at_update = np.zeros((B, R, 3))
+        self.odom_at_update = np.zeros((B, R, 3))
+
+    def reset(self, initial: np.ndarray, odom: np.ndarray) -> None:
+        """Start every filter around the given initial poses (B, R, 3), as amcl's
+        initial pose with its covariance; odom: the odometry poses at that moment."""
+        self.counter += 1
+        K.init_particles(self.particles, self.weights, np.asarray(initial, np.float64),
+                         np.asarray(self.p.init_sigma, np.float64), self.seeds, self.counter)
+        self.estimate_at_update = np.array(initial, np.float64)
+        self.odom_at_update = np.array(odom, np.float64)
+
+    def update(self, odom: np.ndarray, ranges: np.ndarray) -> np.ndarray:
+        """Filter the robots that moved enough since their last update; returns that mask.
+
+        odom: (B, R, 3) current odometry poses; ranges: (B, R, beams) float32 scan.
+        """
+        odom = np.asarray(odom, np.float64)
+        delta = odometry_delta(self.odom_at_update, odom)
+        moved = (delta[..., 1] >= self.p.update_min_d) | (
+            np.abs(_angle_diff(odom[..., 2], self.odom_at_update[..., 2])) >= self.p.update_min_a)
+        if not moved.any():
+            return moved
+        active = moved.astype(np.uint8)
+        self.counter += 1
+        K.motion(self.particles, delta, active, self._alphas, self.seeds, self.counter)
+        p = self.p
+        K.weigh(self.particles, self.weights, self.dist, np.ascontiguousarray(ranges, np.float32),
+                self._dirs, active, self._frame, self._step, self.range_max, p.z_hit, p.z_rand,
+                p.sigma_hit, p.likelihood_max_dist)
+        est = np.zeros((*self.shape, 3))
+        K.normalize_and_estimate(self.particles, self.weights, active, est)
+        K.resample(self.particles, self._spare, self.weights, active, self.seeds, self.counter)
+        self.particles, self._spare = self._spare, self.particles
+        self.estimate_at_update[moved] = est[moved]
+        self.odom_at_update[moved] = odom[moved]
+        self.updates += moved
+        return moved
+
+    def estimate(self, odom: np.ndarray) -> np.ndarray:
+        """(B, R, 3) pose estimates now: the last filter estimate moved by odometry since."""
+        return compose_correction(self.estimate_at_update, self.odom_at_update,
+                                  np.asarray(odom, np.float64))
+
+    def cloud(self, b: int, r: int) -> np.ndarray:
+        """(N, 3) particles of one robot (a copy; for plots and tests, not the step loop)."""
+        return self.particles.to_numpy()[b, r]

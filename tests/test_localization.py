@@ -1,0 +1,206 @@
+"""amcl: the filter's kernels against numpy, and tracking on real drives."""
+
+import math
+
+import numpy as np
+import pytest
+import taichi as ti
+
+from taiphero import backend, physics
+from taiphero.config import load_scenario
+from taiphero.drive import DriveSim, random_goals
+from taiphero.kernels import amcl as K
+from taiphero.kernels import reference as ref
+from taiphero.localization import (
+    AMCL,
+    AmclParams,
+    compose_correction,
+    likelihood_field,
+    odometry_delta,
+)
+from taiphero.maps import load_ros_map, mark_outside_unknown, rasterize_walls
+from taiphero.navigation import Status
+from taiphero.world import scenario_map
+
+
+@pytest.fixture(scope="module", autouse=True)
+def _taichi():
+    backend.init("cpu")
+
+
+@pytest.fixture(scope="module")
+def one():
+    return scenario_map(load_scenario("one"))
+
+
+def test_odometry_delta_and_correction_invert_each_other():
+    gen = np.random.default_rng(0)
+    old = np.column_stack([gen.uniform(0, 5, 50), gen.uniform(0, 5, 50), gen.uniform(-3, 3, 50)])
+    new = old + np.column_stack([gen.normal(0, 0.2, 50), gen.normal(0, 0.2, 50),
+                                 gen.normal(0, 0.3, 50)])
+    d = odometry_delta(old, new)
+    # replaying rot1, trans, rot2 from the old pose lands on the new one
+    th = old[:, 2] + d[:, 0]
+    np.testing.assert_allclose(old[:, 0] + d[:, 1] * np.cos(th), new[:, 0], atol=1e-9)
+    np.testing.assert_allclose(old[:, 1] + d[:, 1] * np.sin(th), new[:, 1], atol=1e-9)
+    np.testing.assert_allclose(np.cos(th + d[:, 2]), np.cos(new[:, 2]), atol=1e-9)
+    assert (d[:, 3] <= math.pi / 2 + 1e-12).all() and (d[:, 4] >= 0).all()
+    # with no correction the estimate is odometry itself; a shifted estimate moves rigidly
+    np.testing.assert_allclose(compose_correction(old, old, new)[:, :2], new[:, :2], atol=1e-9)
+    est = old + np.array([1.0, -2.0, 0.0])
+    np.testing.assert_allclose(compose_correction(est, old, new)[:, :2],
+                               new[:, :2] + [1.0, -2.0], atol=1e-9)
+
+
+def test_initial_cloud_and_exact_motion(one):
+    a = AMCL([one], 2, 360, 3.5, AmclParams(particles=4000, alphas=(0, 0, 0, 0)), seeds=[3])
+    init = np.array([[[2.0, 2.0, 0.5], [4.0, 1.5, -2.0]]])
+    a.reset(init, init)
+    cloud = a.particles.to_numpy()[0]
+    np.testing.assert_allclose(cloud.mean(axis=1)[:, :2], init[0, :, :2], atol=0.03)
+    np.testing.assert_allclose(cloud.std(axis=1), [[0.5, 0.5, math.pi / 12]] * 2, rtol=0.05)
+    delta = np.zeros((1, 2, 5))
+    delta[0, 0] = (0.3, 0.2, -0.1, 0.3, 0.1)
+    before = a.particles.to_numpy()
+    K.motion(a.particles, delta, np.array([[1, 0]], np.uint8), a._alphas, a.seeds, 9)
+    after = a.particles.to_numpy()
+    th = before[0, 0, :, 2].astype(np.float64)
+    np.testing.assert_allclose(after[0, 0, :, 0], before[0, 0, :, 0] + 0.2 * np.cos(th + 0.3),
+                               atol=1e-5)
+    np.testing.assert_allclose(after[0, 0, :, 1], before[0, 0, :, 1] + 0.2 * np.sin(th + 0.3),
+                               atol=1e-5)
+    np.testing.assert_array_equal(after[0, 1], before[0, 1])  # inactive robot untouched
+
+
+def test_motion_noise_follows_the_diff_model(one):
+    a = AMCL([one], 1, 360, 3.5, AmclParams(particles=20000), seeds=[4])
+    a.reset(np.array([[[3.0, 2.0, 0.0]]]), np.zeros((1, 1, 3)))
+    start = a.particles.to_numpy()[0, 0].astype(np.float64)
+    K.motion(a.particles, np.array([[[0.0, 0.5, 0.0, 0.0, 0.0]]]), np.ones((1, 1), np.uint8),
+             a._alphas, a.seeds, 5)
+    moved = a.particles.to_numpy()[0, 0].astype(np.float64)
+    step = np.hypot(moved[:, 0] - start[:, 0], moved[:, 1] - start[:, 1])
+    # trans_hat = 0.5 - N(0, sqrt(alpha3) 0.5): mean 0.5, spread 0.158
+    assert step.mean() == pytest.approx(0.5, abs=0.01)
+    assert np.std(step) == pytest.approx(math.sqrt(0.1) * 0.5, rel=0.05)
+
+
+def test_weigh_matches_reference(one):
+    gen = np.random.default_rng(5)
+    a = AMCL([one], 2, 360, 3.5, AmclParams(particles=64), seeds=[6])
+    a.reset(np.array([[[2.0, 2.0, 0.3], [5.0, 3.0, 2.0]]]), np.zeros((1, 2, 3)))
+    ranges = gen.uniform(0.05, 4.0, (1, 2, 360)).astype(np.float32)
+    ranges[0, :, ::7] = np.inf
+    ranges[0, :, ::11] = -np.inf
+    parts, w0 = a.particles.to_numpy(), a.weights.to_numpy()
+    p = a.p
+    K.weigh(a.particles, a.weights, a.dist, ranges, a._dirs, np.ones((1, 2), np.uint8),
+            a._frame, a._step, a.range_max, p.z_hit, p.z_rand, p.sigma_hit,
+            p.likelihood_max_dist)
+    expect = ref.amcl_weigh(parts, w0, a.dist.to_numpy(), ranges, a._dirs, a._frame, a._step,
+                            a.range_max, p.z_hit, p.z_rand, p.sigma_hit, p.likelihood_max_dist)
+    np.testing.assert_allclose(a.weights.to_numpy(), expect, rtol=1e-9)
+
+
+def test_likelihood_field_measures_to_wall_faces(one):
+    d = likelihood_field(one, 2.0)
+    occ, free = one.occupied_mask(), one.free_mask()
+    assert d.max() <= 2.0 and (d[free] > 0).all()
+    # the bottom wall is two cells thick: its face row is 0, the row behind it is not
+    col = one.data.shape[1] // 2
+    rows = np.flatnonzero(occ[:, col])
+    assert d[rows[rows < 10].max(), col] == 0 and d[rows[rows < 10].min(), col] > 0
+
+
+def test_resampling_follows_the_weights():
+    backend.init()
+    n = 1000
+    src, dst = ti.field(ti.f32, (1, 1, n, 3)), ti.field(ti.f32, (1, 1, n, 3))
+    w = ti.field(ti.f64, (1, 1, n))
+    pts = np.zeros((1, 1, n, 3), np.float32)
+    pts[0, 0, :, 0] = np.arange(n)
+    src.from_numpy(pts)
+    weights = np.zeros((1, 1, n))
+    weights[0, 0, [3, 10, 500]] = [0.5, 0.3, 0.2]
+    w.from_numpy(weights)
+    K.resample(src, dst, w, np.ones((1, 1), np.uint8), np.array([1], np.uint32), 1)
+    got = dst.to_numpy()[0, 0, :, 0].astype(int)
+    counts = {k: int((got == k).sum()) for k in (3, 10, 500)}
+    assert sum(counts.values()) == n
+    assert abs(counts[3] - 500) <= 1 and abs(counts[10] - 300) <= 1 and abs(counts[500] - 200) <= 1
+    np.testing.assert_allclose(w.to_numpy(), 1.0 / n)
+
+
+def drive_errors(m, home, duration_s, seed, localization="amcl", initial=None):
+    """(errors sampled at 1 Hz, sim) of one robot driving to random goals."""
+    start = physics.grid_start_poses(m, 1, home)
+    sim = DriveSim(m, start, seed=seed, localization=localization)
+    if initial is not None:
+        sim.amcl.p = AmclParams(init_sigma=(0.05, 0.05, 0.05))
+        sim.amcl.reset(np.asarray(initial, np.float64)[None, None], sim.odometry.poses[None])
+    goals = random_goals(m, tuple(start[0, :2]), 400, seed)
+    errors, k = [], 0
+    while sim.t < duration_s:
+        if sim.nav[0].status is not Status.ACTIVE:
+            sim.nav[0].set_goal(*goals[k], sim.t, timeout_s=60)
+            k += 1
+        sim.step()
+        if sim.steps % 10 == 0:
+            p = sim.physics.poses()
+            errors.append(float(np.hypot(*(p[0, :2] - sim.estimates(p)[0, :2]))))
+    return np.array(errors), sim
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", ["one", "two"])
+def test_amcl_tracks_a_600_s_drive_in_builtin_arenas(name):
+    sc = load_scenario(name)
+    err, sim = drive_errors(scenario_map(sc), (sc.home.x, sc.home.y), 600, seed=1)
+    assert np.median(err) < 0.05 and np.percentile(err, 95) < 0.15, (
+        np.median(err), np.percentile(err, 95))
+    assert sim.amcl.updates.min() > 300  # it filtered all along, not once
+
+
+@pytest.mark.slow
+def test_amcl_tracks_a_600_s_drive_in_turtlebot3_world(shared_maps_dir):
+    m = load_ros_map(shared_maps_dir / "turtlebot3_world.yaml")
+    err, _ = drive_errors(m, (-2.0, -0.5), 600, seed=1)
+    assert np.median(err) < 0.05 and np.percentile(err, 95) < 0.15, (
+        np.median(err), np.percentile(err, 95))
+
+
+def test_odometry_alone_drifts_more_than_amcl(one):
+    amcl, _ = drive_errors(one, (0.6, 0.6), 240, seed=2)
+    odom, _ = drive_errors(one, (0.6, 0.6), 240, seed=2, localization="odometry")
+    assert np.median(odom) > 3 * np.median(amcl)
+    assert odom[-30:].mean() > 0.2 > amcl[-30:].mean()
+
+
+def test_a_wrong_initial_pose_in_the_asymmetric_arena_is_corrected(one):
+    # told it starts 1.2 m from where it is: the estimate starts wrong, then the laser
+    # pulls the cloud back (scenario one has no symmetry to lock onto)
+    err, _ = drive_errors(one, (0.6, 0.6), 120, seed=3, initial=(1.8, 1.0, 0.0))
+    assert err[:5].min() > 1.0
+    assert np.median(err[-30:]) < 0.1
+
+
+def test_a_symmetric_arena_locks_amcl_onto_the_mirror_pose():
+    """The thesis's failure: in a symmetric arena amcl can converge to the wrong place.
+
+    The robot stands in the lower left of a plain 6 m x 4 m room, amcl is told it
+    stands at the point symmetric to it (upper right, facing the other way), where
+    every scan looks the same: it stays there, and only ground truth shows it."""
+    room = rasterize_walls([[0, 0, 6, 0], [6, 0, 6, 4], [6, 4, 0, 4], [0, 4, 0, 0]])
+    room = mark_outside_unknown(room, 3.0, 2.0)
+    err, sim = drive_errors(room, (1.5, 1.0), 60, seed=4, initial=(4.5, 3.0, math.pi))
+    p = sim.physics.poses()[0]
+    est = sim.estimates(sim.physics.poses())[0]
+    mirror = (6.0 - p[0], 4.0 - p[1])
+    assert np.median(err) > 2.0  # wrong by metres all along ...
+    assert math.hypot(est[0] - mirror[0], est[1] - mirror[1]) < 0.2  # ... at the mirror image
+
+
+def test_same_seed_same_estimates(one):
+    a, _ = drive_errors(one, (0.6, 0.6), 40, seed=7)
+    b, _ = drive_errors(one, (0.6, 0.6), 40, seed=7)
+    np.testing.assert_array_equal(a, b)
