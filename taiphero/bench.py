@@ -255,6 +255,35 @@ def bench_planner(min_time: float, progress) -> list[dict]:
     return out
 
 
+def bench_amcl(robot_counts: Iterable[int], min_time: float, progress) -> list[dict]:
+    """One amcl filter update (motion, likelihood field over 180 beams, estimate,
+    resampling) of 500 particles for every robot at once, in scenario one."""
+    from taiphero.localization import AMCL
+
+    occ = scenario_map(load_scenario("one"))
+    blocked = _field(occ.occupied_mask().astype(np.uint8)[None], ti.u8)
+    out = []
+    for n in robot_counts:
+        pose_cells = _robots_in_free_space(occ.free_mask(), n, seed=n)
+        ranges = np.zeros((1, n, 360), np.float32)
+        K.scan(blocked, pose_cells, ranges, occ.frame.resolution)
+        x, y = occ.frame.cell_to_world(pose_cells[0, :, 0], pose_cells[0, :, 1])
+        poses = np.stack([x, y, pose_cells[0, :, 2]], axis=-1)[None].astype(np.float64)
+        filt = AMCL([occ], n, 360, 3.5, seeds=[1])
+        filt.reset(poses, poses)
+        state = {"odom": poses.copy()}
+
+        def update():
+            state["odom"][..., 0] += 0.25  # past update_min_d: every robot filters
+            filt.update(state["odom"], ranges)
+
+        progress(f"amcl {n} robots")
+        ms = 1e3 / best_rate(update, 1.0, min_time)
+        out.append(_record(f"amcl update {n} robots", "taichi", ms, "ms", robots=n,
+                           particles=filt.p.particles))
+    return out
+
+
 def bench_drive(sim_s: float, progress) -> list[dict]:
     """Real-time factor of a drive-only run (physics, laser, costmaps, D* Lite, local
     control) of 3 robots shuttling between random goals in scenario one."""
@@ -317,6 +346,7 @@ def run(quick: bool = False, arch: str = "cpu", show_progress: bool = True) -> l
     records += bench_raycast(counts, min_time, progress, numpy_upto=30)
     records += bench_sectors((3, 300) if quick else (3, 3000), min_time, progress)
     records += bench_planner(min_time, progress)
+    records += bench_amcl((3, 300), min_time, progress)
     records += bench_drive(10.0 if quick else 120.0, progress)
     bar.close()
     arch_used = backend.current()
