@@ -67,15 +67,17 @@ def _cmd_drive(args) -> int:
 
     from taiphero import drive
     from taiphero.config import load_scenario
-    from taiphero.world import scenario_map
+    from taiphero.world import robots_map, scenario_map
 
     scenario = load_scenario(args.scenario, args.set)
     occ = scenario_map(scenario)
+    known = robots_map(scenario, occ, args.seed)
     robots = args.robots or scenario.robots.count
     with tqdm(total=robots * args.goals, unit=" goal", disable=args.no_progress) as bar:
         rows = drive.goal_run(occ, (scenario.home.x, scenario.home.y), robots, args.goals,
                               args.seed, args.timeout, progress=bar.update,
-                              localization=args.localization)
+                              localization=args.localization or scenario.localization.mode,
+                              amcl=scenario.localization, robot_map=known)
     ok = sum(r["status"] == "succeeded" for r in rows)
     mean_t = sum(r["time_s"] for r in rows) / max(1, len(rows))
     worst = max(r["final_error_m"] for r in rows)
@@ -91,6 +93,24 @@ def _cmd_drive(args) -> int:
             w.writeheader()
             w.writerows(rows)
     return 0 if ok == len(rows) else 1
+
+
+def _cmd_map(args) -> int:
+    from taiphero.config import load_scenario
+    from taiphero.mapping import mapping_tour
+    from taiphero.maps import save_ros_map
+    from taiphero.world import scenario_map
+
+    scenario = load_scenario(args.scenario, args.set)
+    occ = scenario_map(scenario)
+    recorded, info = mapping_tour(occ, (scenario.home.x, scenario.home.y), seed=args.seed,
+                                  localization=args.localization)
+    path = save_ros_map(recorded, Path(args.out))
+    agree = (recorded.data == occ.data)[recorded.data >= 0].mean()
+    print(f"{scenario.name}: mapping tour of {info['tour_length_m']:.1f} m in "
+          f"{info['sim_time_s']:.0f} s simulated, {info['scans']} scans; "
+          f"{100 * agree:.1f} % of the mapped cells agree with the true map; wrote {path}")
+    return 0
 
 
 def _positive_int(text: str) -> int:
@@ -160,12 +180,26 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--timeout", type=_positive_float, default=120.0,
                    help="seconds allowed per goal (120)")
     s.add_argument("--localization", choices=["ground_truth", "odometry", "amcl"],
-                   default="ground_truth", help="what the robots navigate on: their true "
-                   "pose, noisy wheel odometry that drifts, or amcl's particle filter on "
-                   "odometry and laser (default ground_truth)")
+                   help="what the robots navigate on: their true pose, noisy wheel odometry "
+                   "that drifts, or amcl's particle filter on odometry and laser (default: "
+                   "the scenario's localization.mode, amcl)")
     s.add_argument("--out", metavar="FILE.csv", help="write one row per goal")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_drive)
+
+    s = sub.add_parser("map", help="record a map by a simulated mapping tour (ROS format)",
+                       description="Drive one robot through the arena and map it from its "
+                       "scans at its believed pose (log-odds occupancy mapping), as the "
+                       "thesis's gmapping tour; write the map as ROS map_server YAML + PGM.")
+    s.add_argument("scenario", help="built-in name or path to a TOML")
+    s.add_argument("--out", required=True, metavar="FILE.yaml", help="the map to write")
+    s.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override a scenario value")
+    s.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    s.add_argument("--localization", choices=["ground_truth", "odometry"], default="odometry",
+                   help="what the mapping robot believes it is: slightly drifting odometry "
+                   "(default) or the truth")
+    s.set_defaults(func=_cmd_map)
 
     s = sub.add_parser("bench", help="benchmark the kernels against numpy, scipy and OpenCV")
     s.add_argument("--json", metavar="FILE", help="also write the records as JSON")
@@ -184,6 +218,10 @@ def main(argv: list[str] | None = None) -> int:
         return args.func(args)
     except InputError as e:
         print(f"taiphero: error: {e.line()}", file=sys.stderr)
+        return 2
+    except OSError as e:  # an output that cannot be written, a file that vanished
+        where = f"{e.filename}: " if e.filename else ""
+        print(f"taiphero: error: {where}{e.strerror or e}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("taiphero: interrupted", file=sys.stderr)

@@ -30,6 +30,7 @@ from taiphero.errors import InputError, did_you_mean
 __all__ = [
     "Circle",
     "LidarConfig",
+    "LocalizationConfig",
     "MapConfig",
     "PheromoneConfig",
     "Resource",
@@ -165,6 +166,47 @@ class LidarConfig:
 
 
 @dataclass(frozen=True)
+class LocalizationConfig:
+    """How robots know where they are (every virtual act happens at this estimate).
+
+    mode: "amcl" (particle filter on odometry and laser, as the thesis), "odometry"
+    (noisy wheel odometry alone, which drifts) or "ground_truth". The other keys are
+    amcl's, with turtlebot3_navigation's values: a fixed particle count, the
+    likelihood-field model (z_hit, z_rand, sigma_hit in m, likelihood_max_dist in m,
+    max_beams), the odometry noise alphas (odom_alpha1..4), the motion that triggers
+    an update (update_min_d in m, update_min_a in rad) and the initial pose's spread
+    (init_sigma_xy in m, init_sigma_theta in rad). recorded_map: the robots localize
+    and plan on a map recorded by a simulated mapping tour (slightly wrong, as the
+    thesis's gmapping map), while physics keeps the true walls.
+    """
+
+    mode: Literal["amcl", "odometry", "ground_truth"] = "amcl"
+    particles: int = _f(500, ge=10)
+    max_beams: int = _f(180, ge=1)
+    z_hit: float = _f(0.5, ge=0, le=1)
+    z_rand: float = _f(0.5, ge=0, le=1)
+    sigma_hit: float = _f(0.2, gt=0)
+    likelihood_max_dist: float = _f(2.0, gt=0)
+    odom_alpha1: float = _f(0.1, ge=0)
+    odom_alpha2: float = _f(0.1, ge=0)
+    odom_alpha3: float = _f(0.1, ge=0)
+    odom_alpha4: float = _f(0.1, ge=0)
+    update_min_d: float = _f(0.2, ge=0)
+    update_min_a: float = _f(0.2, ge=0)
+    init_sigma_xy: float = _f(0.5, ge=0)
+    init_sigma_theta: float = _f(0.2618, ge=0)
+    recorded_map: bool = False
+
+    @property
+    def alphas(self) -> tuple[float, float, float, float]:
+        return (self.odom_alpha1, self.odom_alpha2, self.odom_alpha3, self.odom_alpha4)
+
+    @property
+    def init_sigma(self) -> tuple[float, float, float]:
+        return (self.init_sigma_xy, self.init_sigma_xy, self.init_sigma_theta)
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A whole scenario; duration_s in s of simulated time.
 
@@ -181,6 +223,7 @@ class Scenario:
     pheromone: PheromoneConfig
     sensor: SensorConfig
     lidar: LidarConfig
+    localization: LocalizationConfig
     description: str = ""
     source: str | None = _f(None, internal=True)
     base_dir: str | None = _f(None, internal=True)

@@ -22,11 +22,11 @@ import numpy as np
 import taichi as ti
 
 from taiphero import backend, physics
-from taiphero.config import LidarConfig
+from taiphero.config import LidarConfig, LocalizationConfig
 from taiphero.costmap import Costmap
 from taiphero.kernels import RobotLayer, scan
 from taiphero.kernels.lidar import beam_directions
-from taiphero.localization import AMCL, AmclParams
+from taiphero.localization import AMCL
 from taiphero.maps import OccupancyMap
 from taiphero.navigation import Navigator, NavParams, Status
 from taiphero.odometry import Odometry
@@ -43,7 +43,8 @@ class DriveSim:
     def __init__(self, occ_map: OccupancyMap, start_poses, lidar: LidarConfig | None = None,
                  nav: NavParams | None = None, seed: int = 0, dt: float = 0.1,
                  substeps: int = 10, localization: str = "ground_truth",
-                 amcl: AmclParams | None = None, amcl_map: OccupancyMap | None = None):
+                 amcl: LocalizationConfig | None = None,
+                 robot_map: OccupancyMap | None = None):
         if localization not in LOCALIZATION:
             raise ValueError(f"localization must be one of {LOCALIZATION}, not {localization!r}")
         backend.init()
@@ -54,7 +55,10 @@ class DriveSim:
         start = np.asarray(start_poses, dtype=np.float64)
         self.n = len(start)
         self.physics = physics.PhysicsWorld(occ_map, self.n, start, dt=dt, substeps=substeps)
-        self.nav = [Navigator(Costmap(occ_map), nav) for _ in range(self.n)]
+        # the map the robots know (a recorded one, where given) for costmaps and amcl;
+        # physics and the laser keep the true walls
+        self.robot_map = robot_map or occ_map
+        self.nav = [Navigator(Costmap(self.robot_map), nav) for _ in range(self.n)]
         self.seed = seed
         streams = np.random.SeedSequence(seed).spawn(1)
         self.odometry = None
@@ -63,8 +67,7 @@ class DriveSim:
             self.odometry = Odometry(self.n, rng=np.random.default_rng(streams[0]))
             self.odometry.reset(self.physics.poses())
         if localization == "amcl":
-            # the robots' map (a recorded one where given); physics keeps the true walls
-            self.amcl = AMCL([amcl_map or occ_map], self.n, self.lidar.beams,
+            self.amcl = AMCL([self.robot_map], self.n, self.lidar.beams,
                              self.lidar.range_max, amcl, seeds=[seed])
             self.amcl.reset(start[None], self.odometry.poses[None])
         self.t = 0.0
@@ -151,12 +154,14 @@ def random_goals(occ_map: OccupancyMap, start: tuple[float, float], n: int, seed
 
 def goal_run(occ_map: OccupancyMap, home: tuple[float, float], n_robots: int, n_goals: int,
              seed: int, timeout_s: float = 120.0, progress=None,
-             localization: str = "ground_truth") -> list[dict]:
+             localization: str = "ground_truth", amcl: LocalizationConfig | None = None,
+             robot_map: OccupancyMap | None = None) -> list[dict]:
     """Each robot drives to n_goals random reachable goals in turn; one record per goal
     (final_error_m: true distance to the goal; estimate_error_m: true vs believed pose)."""
     start = physics.grid_start_poses(occ_map, n_robots, home)
-    sim = DriveSim(occ_map, start, seed=seed, localization=localization)
-    goals = [random_goals(occ_map, tuple(start[i, :2]), n_goals, seed * 1000 + i)
+    sim = DriveSim(occ_map, start, seed=seed, localization=localization, amcl=amcl,
+                   robot_map=robot_map)
+    goals = [random_goals(sim.robot_map, tuple(start[i, :2]), n_goals, seed * 1000 + i)
              for i in range(n_robots)]
     done = [0] * n_robots
     began = [0.0] * n_robots

@@ -3,7 +3,7 @@
 The thesis's robots localize with ROS amcl on the recorded map, and everything
 virtual (deposits, the pheromone and resource sensors) happens at the estimated
 pose. `AMCL` owns the particle fields and runs the kernels of taiphero.kernels.amcl
-with turtlebot3_navigation's settings (`AmclParams`). As amcl does, it filters
+with turtlebot3_navigation's settings (taiphero.config.LocalizationConfig). As amcl does, it filters
 only after a robot moved `update_min_d` or turned `update_min_a` since its last
 filter update, and in between it reports the last estimate carried forward by the
 odometry since then (amcl's map -> odom correction).
@@ -17,33 +17,16 @@ filter one regular block of the kernels.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 import taichi as ti
 from scipy import ndimage
 
 from taiphero import backend
+from taiphero.config import LocalizationConfig
 from taiphero.kernels import amcl as K
 from taiphero.kernels.lidar import beam_directions, world_seeds
 from taiphero.maps import OccupancyMap
-
-
-@dataclass(frozen=True)
-class AmclParams:
-    """amcl settings (turtlebot3_navigation amcl.launch where it sets them)."""
-
-    particles: int = 500
-    max_beams: int = 180
-    z_hit: float = 0.5
-    z_rand: float = 0.5
-    sigma_hit: float = 0.2
-    likelihood_max_dist: float = 2.0
-    alphas: tuple[float, float, float, float] = (0.1, 0.1, 0.1, 0.1)
-    update_min_d: float = 0.2
-    update_min_a: float = 0.2
-    # the initial pose's spread: amcl's initial_cov_xx, _yy (0.25 m^2) and _aa ((pi/12)^2)
-    init_sigma: tuple[float, float, float] = (0.5, 0.5, math.pi / 12)
 
 
 def _angle_diff(a, b):
@@ -93,9 +76,9 @@ class AMCL:
     """Particle filters for R robots in each of B worlds (one map per world)."""
 
     def __init__(self, maps: list[OccupancyMap], n_robots: int, beams: int, range_max: float,
-                 params: AmclParams | None = None, seeds=None):
+                 params: LocalizationConfig | None = None, seeds=None):
         backend.init()
-        self.p = params or AmclParams()
+        self.p = params or LocalizationConfig()
         B, R, N = len(maps), int(n_robots), self.p.particles
         shape = maps[0].frame.shape
         if any(m.frame != maps[0].frame for m in maps):

@@ -36,7 +36,8 @@ any wall that the robot can reach, which puts the first goals in the arena's
 corners and the next ones between them; they are visited in nearest-neighbour
 order from the start, and the tour ends back at the start, like a gmapping loop.
 The robot navigates with move_base on the true map's costmap (an operator who
-sees the arena), on ground truth or on wheel odometry.
+sees the arena), on ground truth or on wheel odometry. The recorded map is what
+``DriveSim(true_map, ..., localization="amcl", robot_map=recorded)`` localizes on.
 
 Odometry drift: gmapping corrects drift by scan matching, which is not simulated
 here; the believed poses are raw wheel odometry (taiphero.odometry, AMCL's noise
@@ -99,6 +100,7 @@ OCCUPIED_THRESH = 0.65  # map_saver
 FREE_THRESH = 0.196  # map_saver
 DRIFT = 0.001  # odometry alphas = DRIFT * AMCL alphas (0.1)
 GOAL_CLEARANCE = 0.4  # m from any wall, for coverage goals
+TOUR_LOCALIZATION = ("ground_truth", "odometry")
 
 
 def _logit(p: float) -> float:
@@ -358,6 +360,9 @@ def mapping_tour(occ_map: OccupancyMap, start, seed: int = 0, duration_s: float 
         start = start + (0.0,)
     if len(start) != 3:
         raise ValueError(f"start must be (x, y) or (x, y, theta), got {start!r}")
+    if localization not in TOUR_LOCALIZATION:
+        # amcl would need the map being recorded; gmapping's poses are odometry + scan matching
+        raise ValueError(f"localization must be one of {TOUR_LOCALIZATION}, not {localization!r}")
     if not (math.isfinite(drift) and drift >= 0):
         raise ValueError(f"drift must be a non-negative number, got {drift!r}")
     sim = DriveSim(occ_map, [start], lidar=lidar, seed=seed, localization=localization)

@@ -285,6 +285,7 @@ def save_ros_map(m: OccupancyMap, yaml_path, mode: str = "trinary") -> Path:
     if mode not in ("trinary", "raw"):
         raise ValueError(f"save mode must be 'trinary' or 'raw', got {mode!r}")
     yaml_path = Path(yaml_path)
+    yaml_path.parent.mkdir(parents=True, exist_ok=True)
     pgm_path = yaml_path.parent / (yaml_path.stem + ".pgm")
     occupied_thresh, free_thresh = 0.65, 0.196
 

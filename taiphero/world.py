@@ -34,3 +34,15 @@ def scenario_map(scenario: Scenario) -> OccupancyMap:
             raise InputError(scenario.source, key,
                              f"({x:g}, {y:g}) is not in a free cell of the map")
     return occ
+
+
+def robots_map(scenario: Scenario, true_map: OccupancyMap, seed: int) -> OccupancyMap:
+    """The map the robots know: the true one, or with localization.recorded_map a map
+    recorded by a simulated mapping tour from home (slightly wrong, as the thesis's
+    gmapping map)."""
+    if not scenario.localization.recorded_map:
+        return true_map
+    from taiphero.mapping import mapping_tour
+
+    recorded, _ = mapping_tour(true_map, (scenario.home.x, scenario.home.y), seed=seed)
+    return recorded

@@ -120,3 +120,14 @@ def test_drive_reports_every_goal(tmp_path, capsys):
     rows = pd.read_csv(target)
     assert len(rows) == 4 and set(rows["status"]) == {"succeeded"}
     assert (rows["final_error_m"] <= 0.05).all() and sorted(rows["robot"].unique()) == [0, 1]
+
+
+def test_map_records_a_ros_map_and_robots_can_use_one(tmp_path, capsys):
+    target = tmp_path / "maps" / "one.yaml"
+    assert main(["map", "one", "--out", str(target), "--seed", "1"]) == 0
+    assert "agree with the true map" in capsys.readouterr().out
+    recorded = load_ros_map(target)
+    assert recorded.data.shape == (102, 150) and bool(recorded.is_free_at(0.6, 0.6))
+    assert main(["drive", "one", "--robots", "1", "--goals", "2", "--no-progress",
+                 "--localization", "amcl", "--set", "localization.recorded_map=true"]) == 0
+    assert "2 of 2 goals reached" in capsys.readouterr().out

@@ -7,13 +7,12 @@ import pytest
 import taichi as ti
 
 from taiphero import backend, physics
-from taiphero.config import load_scenario
+from taiphero.config import LocalizationConfig, load_scenario
 from taiphero.drive import DriveSim, random_goals
 from taiphero.kernels import amcl as K
 from taiphero.kernels import reference as ref
 from taiphero.localization import (
     AMCL,
-    AmclParams,
     compose_correction,
     likelihood_field,
     odometry_delta,
@@ -53,7 +52,9 @@ def test_odometry_delta_and_correction_invert_each_other():
 
 
 def test_initial_cloud_and_exact_motion(one):
-    a = AMCL([one], 2, 360, 3.5, AmclParams(particles=4000, alphas=(0, 0, 0, 0)), seeds=[3])
+    exact = LocalizationConfig(particles=4000, odom_alpha1=0, odom_alpha2=0, odom_alpha3=0,
+                               odom_alpha4=0)
+    a = AMCL([one], 2, 360, 3.5, exact, seeds=[3])
     init = np.array([[[2.0, 2.0, 0.5], [4.0, 1.5, -2.0]]])
     a.reset(init, init)
     cloud = a.particles.to_numpy()[0]
@@ -73,7 +74,7 @@ def test_initial_cloud_and_exact_motion(one):
 
 
 def test_motion_noise_follows_the_diff_model(one):
-    a = AMCL([one], 1, 360, 3.5, AmclParams(particles=20000), seeds=[4])
+    a = AMCL([one], 1, 360, 3.5, LocalizationConfig(particles=20000), seeds=[4])
     a.reset(np.array([[[3.0, 2.0, 0.0]]]), np.zeros((1, 1, 3)))
     start = a.particles.to_numpy()[0, 0].astype(np.float64)
     K.motion(a.particles, np.array([[[0.0, 0.5, 0.0, 0.0, 0.0]]]), np.ones((1, 1), np.uint8),
@@ -87,7 +88,7 @@ def test_motion_noise_follows_the_diff_model(one):
 
 def test_weigh_matches_reference(one):
     gen = np.random.default_rng(5)
-    a = AMCL([one], 2, 360, 3.5, AmclParams(particles=64), seeds=[6])
+    a = AMCL([one], 2, 360, 3.5, LocalizationConfig(particles=64), seeds=[6])
     a.reset(np.array([[[2.0, 2.0, 0.3], [5.0, 3.0, 2.0]]]), np.zeros((1, 2, 3)))
     ranges = gen.uniform(0.05, 4.0, (1, 2, 360)).astype(np.float32)
     ranges[0, :, ::7] = np.inf
@@ -136,7 +137,7 @@ def drive_errors(m, home, duration_s, seed, localization="amcl", initial=None):
     start = physics.grid_start_poses(m, 1, home)
     sim = DriveSim(m, start, seed=seed, localization=localization)
     if initial is not None:
-        sim.amcl.p = AmclParams(init_sigma=(0.05, 0.05, 0.05))
+        sim.amcl.p = LocalizationConfig(init_sigma_xy=0.05, init_sigma_theta=0.05)
         sim.amcl.reset(np.asarray(initial, np.float64)[None, None], sim.odometry.poses[None])
     goals = random_goals(m, tuple(start[0, :2]), 400, seed)
     errors, k = [], 0

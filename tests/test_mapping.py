@@ -237,6 +237,8 @@ def test_bad_arguments(one):
     with pytest.raises(ValueError):
         mapping_tour(m, (0.0, 0.0, 0.0, 0.0))
     with pytest.raises(ValueError):
+        mapping_tour(m, (sc.home.x, sc.home.y), localization="amcl")
+    with pytest.raises(ValueError):
         log_odds_from_scans(m.frame, np.zeros((2, 3)), np.zeros((3, 4)), 3.5)
     with pytest.raises(ValueError):
         coverage_goals(m, (-0.2, -0.2), 3)  # outside the room
