@@ -115,11 +115,18 @@ def test_drive_reports_every_goal(tmp_path, capsys):
 
     target = tmp_path / "goals.csv"
     assert main(["drive", "one", "--robots", "2", "--goals", "2", "--seed", "3",
-                 "--no-progress", "--out", str(target)]) == 0
+                 "--no-progress", "--localization", "ground_truth", "--out", str(target)]) == 0
     assert "4 of 4 goals reached" in capsys.readouterr().out
     rows = pd.read_csv(target)
     assert len(rows) == 4 and set(rows["status"]) == {"succeeded"}
     assert (rows["final_error_m"] <= 0.05).all() and sorted(rows["robot"].unique()) == [0, 1]
+    assert (rows["estimate_error_m"] == 0).all()
+    # the scenario's default, amcl: arrival by the estimate, true error of centimetres
+    assert main(["drive", "one", "--robots", "2", "--goals", "2", "--seed", "3",
+                 "--no-progress", "--out", str(target)]) == 0
+    rows = pd.read_csv(target)
+    assert set(rows["status"]) == {"succeeded"} and (rows["final_error_m"] < 0.2).all()
+    assert (rows["estimate_error_m"] > 0).all()
 
 
 def test_map_records_a_ros_map_and_robots_can_use_one(tmp_path, capsys):
