@@ -95,6 +95,35 @@ def _cmd_drive(args) -> int:
     return 0 if ok == len(rows) else 1
 
 
+def _cmd_run(args) -> int:
+    from tqdm import tqdm
+
+    from taiphero.config import load_scenario
+    from taiphero.record import write_run
+    from taiphero.sim import ForagingSim
+
+    overrides = list(args.set)
+    if args.duration is not None:
+        overrides.append(f"duration_s={args.duration}")
+    if args.robots is not None:
+        overrides.append(f"robots.count={args.robots}")
+    scenario = load_scenario(args.scenario, overrides)
+    sim = ForagingSim(scenario, seed=args.seed, baseline=args.baseline)
+    with tqdm(total=int(scenario.duration_s), unit=" sim-s", disable=args.no_progress) as bar:
+        sim.run(progress=bar.update)
+    summary = sim.summary()
+    kind = "baseline" if args.baseline else "pheromone"
+    out = Path(args.out) if args.out else Path("results") / f"{scenario.name}-{kind}-{args.seed}"
+    write_run(out, sim.recorder, summary, scenario, sim.robot_map)
+    first = summary["time_to_first_detection_s"]
+    print(f"{scenario.name} ({kind}, seed {args.seed}): collected {summary['total_collected']:g} "
+          f"in {summary['deliveries']} deliveries; first resource found at "
+          f"{'never' if first is None else f'{first:g} s'}; "
+          f"{summary['wall_time_s']:.1f} s wall for {summary['sim_time_s']:g} s simulated; "
+          f"wrote {out}")
+    return 0
+
+
 def _cmd_map(args) -> int:
     from taiphero.config import load_scenario
     from taiphero.mapping import mapping_tour
@@ -186,6 +215,23 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", metavar="FILE.csv", help="write one row per goal")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_drive)
+
+    s = sub.add_parser("run", help="one foraging run (or its baseline), recorded to a folder",
+                       description="Simulate SCENARIO once: robots forage with virtual "
+                       "pheromone (or, with --baseline, shuttle between home and the best "
+                       "resource); write summary.json, events.csv, trajectory.csv, "
+                       "pheromone.npz, map.yaml/pgm and config.json to --out.")
+    s.add_argument("scenario", help="built-in name or path to a TOML")
+    s.add_argument("--baseline", action="store_true", help="the best-case baseline run")
+    s.add_argument("--seed", type=int, default=0, help="random seed (0)")
+    s.add_argument("--robots", type=_positive_int, help="number of robots (default: scenario)")
+    s.add_argument("--duration", type=_positive_float, help="simulated seconds (default: "
+                   "scenario)")
+    s.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override a scenario value")
+    s.add_argument("--out", metavar="DIR", help="run folder (default results/NAME-KIND-SEED)")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.set_defaults(func=_cmd_run)
 
     s = sub.add_parser("map", help="record a map by a simulated mapping tour (ROS format)",
                        description="Drive one robot through the arena and map it from its "

@@ -28,6 +28,7 @@ from taiphero import scenarios
 from taiphero.errors import InputError, did_you_mean
 
 __all__ = [
+    "BehaviourConfig",
     "Circle",
     "LidarConfig",
     "LocalizationConfig",
@@ -166,6 +167,31 @@ class LidarConfig:
 
 
 @dataclass(frozen=True)
+class BehaviourConfig:
+    """The foraging behaviour's parameters the thesis does not give (see the README).
+
+    Levy walk (random_walk): uniform direction, step length Pareto with exponent
+    levy_mu from levy_min_step_m, truncated at levy_max_step_m; each goal gets
+    walk_timeout_s. Pheromone follower (p_follower): follower_mode "nav_goal" sends a
+    goal follower_distance_m toward the strongest sector with follower_timeout_s;
+    "reactive" sets wheel speeds from the strongest sector. A sector sum of at least
+    detection_threshold counts as pheromone seen. Driving home, a robot deposits every
+    deposit_spacing_m travelled.
+    """
+
+    levy_mu: float = _f(2.0, gt=1)
+    levy_min_step_m: float = _f(0.2, gt=0)
+    levy_max_step_m: float = _f(5.0, gt=0)
+    walk_timeout_s: float = _f(40.0, gt=0)
+    follower_mode: Literal["nav_goal", "reactive"] = "nav_goal"
+    follower_distance_m: float = _f(0.5, gt=0)
+    follower_timeout_s: float = _f(10.0, gt=0)
+    detection_threshold: float = _f(100.0, gt=0)
+    deposit_spacing_m: float = _f(0.1, gt=0)
+    home_timeout_s: float = _f(120.0, gt=0)
+
+
+@dataclass(frozen=True)
 class LocalizationConfig:
     """How robots know where they are (every virtual act happens at this estimate).
 
@@ -224,6 +250,7 @@ class Scenario:
     sensor: SensorConfig
     lidar: LidarConfig
     localization: LocalizationConfig
+    behaviour: BehaviourConfig
     description: str = ""
     source: str | None = _f(None, internal=True)
     base_dir: str | None = _f(None, internal=True)

@@ -81,7 +81,7 @@ class DriveSim:
         self.ranges = np.zeros((1, self.n, self.lidar.beams), np.float32)
         self.angles = np.arange(self.lidar.beams) * (2 * math.pi / self.lidar.beams)
         beam_directions(self.lidar.beams)  # warm the direction cache
-        self.timing = {"sense": 0.0, "plan+control": 0.0, "act": 0.0}
+        self.timing = {"sense": 0.0, "decide": 0.0, "plan+control": 0.0, "act": 0.0}
 
     def pose_cells(self, poses: np.ndarray) -> np.ndarray:
         cx, cy = self.frame.world_to_cell(poses[:, 0], poses[:, 1])
@@ -107,16 +107,23 @@ class DriveSim:
         for i, nav in enumerate(self.nav):
             nav.observe(estimates[i], self.ranges[0, i], self.angles, lc.range_max)
 
-    def step(self) -> None:
-        """One control step: laser (every scan_every steps), navigators, physics."""
+    def step(self, decide=None) -> None:
+        """One control step: laser (every scan_every steps), decide, navigators, physics.
+
+        decide(true_poses, estimates) may set navigation goals and returns the robots
+        it drives directly, {robot: (v, w)}, bypassing their navigators.
+        """
         t0 = time.perf_counter()
         poses = self.physics.poses()
-        est = self.estimates(poses)
         if self.steps % self.scan_every == 0:
-            self.sense(poses, est)
+            self.sense(poses, self.estimates(poses))
+        est = self.estimates(poses)
+        td = time.perf_counter()
+        direct = decide(poses, est) if decide is not None else {}
         t1 = time.perf_counter()
         vel = self.physics.velocities()
-        cmd = np.array([nav.control(est[i], vel[i], self.t) for i, nav in enumerate(self.nav)])
+        cmd = np.array([direct[i] if i in direct else nav.control(est[i], vel[i], self.t)
+                        for i, nav in enumerate(self.nav)])
         t2 = time.perf_counter()
         self.physics.step(cmd)
         if self.odometry is not None:
@@ -124,7 +131,8 @@ class DriveSim:
         self.t += self.dt
         self.steps += 1
         t3 = time.perf_counter()
-        self.timing["sense"] += t1 - t0
+        self.timing["sense"] += td - t0
+        self.timing["decide"] += t1 - td
         self.timing["plan+control"] += t2 - t1
         self.timing["act"] += t3 - t2
 

@@ -1,0 +1,43 @@
+"""robot_controller (thesis 2.3.2): the foraging state machine of each robot.
+
+Three states as in the thesis (fig. 2.1): random walk, follow pheromone, drive home.
+A robot starts in random walk; a resource under it sends it home (a resource wins
+over pheromone seen at the same time), pheromone seen sends it following, losing
+the pheromone sends it back to the walk, reaching home delivers and restarts the
+walk. The baseline (a best case, thesis 3.2) shuttles between the resource and home.
+"""
+
+from __future__ import annotations
+
+import enum
+
+
+class State(enum.Enum):
+    IDLE = "idle"  # before the start delay has passed
+    RANDOM_WALK = "random_walk"
+    FOLLOW = "follow_pheromone"
+    DRIVE_HOME = "drive_home"
+    TO_RESOURCE = "to_resource"  # baseline only
+
+
+def transition(state: State, resource: int, pheromone: bool, at_home: bool,
+               baseline: bool = False, target: int = -1) -> State:
+    """The next state from what the robot senses at its estimated pose.
+
+    resource: index of the resource under the robot, -1 for none; pheromone: a
+    sector sum reached the detection threshold; at_home: within the home radius;
+    target: the baseline's resource.
+    """
+    if state is State.IDLE:
+        return State.TO_RESOURCE if baseline else State.RANDOM_WALK
+    if state is State.DRIVE_HOME:
+        if at_home:
+            return State.TO_RESOURCE if baseline else State.RANDOM_WALK
+        return state
+    if baseline:
+        return State.DRIVE_HOME if resource >= 0 and resource == target else State.TO_RESOURCE
+    if resource >= 0:
+        return State.DRIVE_HOME
+    if pheromone:
+        return State.FOLLOW
+    return State.RANDOM_WALK

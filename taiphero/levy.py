@@ -1,0 +1,44 @@
+"""random_walk (thesis 2.3.2): Levy-walk exploration goals.
+
+An isotropic random walk as in Font Llenas et al.: a uniform random direction and
+a step length from a Pareto (power-law) distribution p(l) ~ l^-mu for l >= l_min,
+truncated at l_max. Where the straight step would leave free space the goal is
+pulled back along the ray to the last cell the robot fits in, so every goal is
+reachable in a straight line; the navigator gets it with a timeout, as the thesis
+allots "only a limited time".
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+def levy_step(rng: np.random.Generator, mu: float, l_min: float, l_max: float) -> float:
+    """One step length: Pareto with exponent mu (mu > 1) from l_min, truncated at l_max
+    (inverse-CDF sampling of the truncated distribution)."""
+    a = mu - 1.0
+    u = rng.random()
+    lo, hi = l_min ** -a, l_max ** -a
+    return float((lo - u * (lo - hi)) ** (-1.0 / a))
+
+
+def levy_goal(rng: np.random.Generator, x: float, y: float, free_at, mu: float,
+              l_min: float, l_max: float, resolution: float) -> tuple[float, float]:
+    """A goal one Levy step from (x, y) in a uniform direction, cut back to free space.
+
+    free_at(xs, ys) -> bool array: where the robot fits (e.g. below the inscribed cost).
+    """
+    for _ in range(8):  # a direction straight into a wall: draw again
+        heading = rng.uniform(-math.pi, math.pi)
+        length = levy_step(rng, mu, l_min, l_max)
+        steps = np.arange(resolution, length + 1e-9, resolution)
+        if steps.size == 0:
+            continue
+        xs, ys = x + steps * math.cos(heading), y + steps * math.sin(heading)
+        ok = np.asarray(free_at(xs, ys), bool)
+        n = int(np.argmin(ok)) if not ok.all() else len(ok)
+        if n >= max(1, int(l_min / resolution)):
+            return float(xs[n - 1]), float(ys[n - 1])
+    return x, y

@@ -1,0 +1,192 @@
+"""The foraging simulation of one world: the thesis's experiment, step by step.
+
+sense -> localize -> decide -> act -> stigmergy -> record, at the 10 Hz control rate:
+the drive-only simulation (taiphero.drive: physics, laser, amcl, move_base) senses,
+localizes and acts; here each robot's state machine (taiphero.controller) decides
+from the resource sensor, the pheromone sensor and its estimated pose, the Levy
+walk and the follower choose goals, robots driving home deposit on their local
+maps, the maps evaporate and are merged and broadcast at their periods, and the
+recorder keeps events, a 1 Hz trajectory and pheromone snapshots.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from taiphero import follower, levy, physics
+from taiphero.config import Scenario
+from taiphero.controller import State, transition
+from taiphero.costmap import INSCRIBED
+from taiphero.drive import DriveSim
+from taiphero.navigation import Status
+from taiphero.pheromone import PheromoneMaps
+from taiphero.record import Recorder
+from taiphero.resources import ResourceMap
+from taiphero.world import robots_map, scenario_map
+
+SNAPSHOT_PERIOD_S = 10.0
+
+
+class ForagingSim:
+    def __init__(self, scenario: Scenario, seed: int = 0, baseline: bool = False,
+                 robots: int | None = None):
+        self.scenario = scenario
+        self.seed = int(seed)
+        self.baseline = baseline
+        self.map = scenario_map(scenario)
+        self.robot_map = robots_map(scenario, self.map, seed)
+        n = robots or scenario.robots.count
+        home = scenario.home
+        # all robots at home, as the thesis places them; physics pushes them apart
+        start = np.tile([home.x, home.y, 0.0], (n, 1))
+        start[:, 2] = np.linspace(0, 2 * math.pi, n, endpoint=False)
+        streams = np.random.SeedSequence(self.seed).spawn(2)
+        self.rng = np.random.default_rng(streams[0])
+        self.drive = DriveSim(self.map, start, lidar=scenario.lidar, seed=self.seed,
+                              localization=scenario.localization.mode,
+                              amcl=scenario.localization, robot_map=self.robot_map)
+        self.n = n
+        self.resources = ResourceMap(scenario.resources)
+        self.target = int(np.argmax(self.resources.quality))  # the baseline's resource
+        self.pheromone = PheromoneMaps([self.robot_map], n, scenario.pheromone, scenario.sensor)
+        self.states = [State.IDLE] * n
+        self.carrying = np.full(n, -1)
+        self.last_deposit = np.zeros((n, 2))
+        self.recorder = Recorder(n)
+        self._next_evaporation = scenario.pheromone.update_period_s
+        self._next_broadcast = scenario.pheromone.broadcast_period_s
+        self.wall_time_s = 0.0
+        self._record(0.0, snapshot=True)
+        self._next_record = 1.0
+        self._next_snapshot = SNAPSHOT_PERIOD_S
+
+    @property
+    def t(self) -> float:
+        return self.drive.t
+
+    # --- decide -------------------------------------------------------------------------
+
+    def _fits(self, xs, ys):
+        return self.drive.nav[0].costmap.cost_at(xs, ys) < INSCRIBED
+
+    def _enter(self, i: int, state: State, est) -> None:
+        nav, b, t = self.drive.nav[i], self.scenario.behaviour, self.t
+        self.recorder.event(t, i, "state", state=state.value)
+        self.states[i] = state
+        if state is State.DRIVE_HOME:
+            home = self.scenario.home
+            nav.set_goal(home.x, home.y, t, timeout_s=b.home_timeout_s,
+                         tolerance=0.5 * home.radius)
+            self.last_deposit[i] = est[:2]
+        elif state is State.TO_RESOURCE:
+            r = self.scenario.resources[self.target]
+            nav.set_goal(r.x, r.y, t, timeout_s=b.home_timeout_s, tolerance=0.5 * r.radius)
+        else:
+            nav.cancel()
+
+    def decide(self, poses: np.ndarray, est: np.ndarray) -> dict:
+        sc, b, t = self.scenario, self.scenario.behaviour, self.t
+        if t < sc.robots.start_delay_s:
+            return {}
+        pose_cells = self.drive.pose_cells(est)
+        under = self.resources.at(est[:, 0], est[:, 1])
+        sums = self.pheromone.sense(pose_cells)[0]
+        seen = sums.max(axis=1) >= b.detection_threshold
+        at_home = np.hypot(est[:, 0] - sc.home.x, est[:, 1] - sc.home.y) <= sc.home.radius
+        direct, amounts = {}, np.zeros((1, self.n), np.float32)
+        for i in range(self.n):
+            old = self.states[i]
+            new = transition(old, int(under[i]), bool(seen[i]), bool(at_home[i]),
+                             self.baseline, self.target)
+            if old is State.DRIVE_HOME and new is not old:
+                k = int(self.carrying[i])
+                self.recorder.event(t, i, "delivered", resource=self.resources.names[k],
+                                    quality=float(self.resources.quality[k]))
+                self.carrying[i] = -1
+            if new is State.DRIVE_HOME and old is not State.DRIVE_HOME:
+                k = int(under[i])
+                self.carrying[i] = k
+                self.recorder.event(t, i, "resource_found", resource=self.resources.names[k],
+                                    quality=float(self.resources.quality[k]))
+            if new is not old:
+                self._enter(i, new, est[i])
+            direct.update(self._act(i, new, est[i], sums[i], amounts))
+        if amounts.any():
+            self.pheromone.deposit(pose_cells, amounts)
+        return direct
+
+    def _act(self, i: int, state: State, est, sums, amounts) -> dict:
+        nav, b, t = self.drive.nav[i], self.scenario.behaviour, self.t
+        idle = nav.status is not Status.ACTIVE
+        if state is State.RANDOM_WALK and idle:
+            gx, gy = levy.levy_goal(self.rng, est[0], est[1], self._fits, b.levy_mu,
+                                    b.levy_min_step_m, b.levy_max_step_m,
+                                    self.map.frame.resolution)
+            nav.set_goal(gx, gy, t, timeout_s=b.walk_timeout_s, tolerance=0.1)
+        elif state is State.FOLLOW:
+            if b.follower_mode == "reactive":
+                return {i: follower.reactive_command(sums, self.scenario.sensor.angle_deg,
+                                                     physics.MAX_V, physics.MAX_W)}
+            if idle:
+                gx, gy = follower.goal_toward(sums, self.scenario.sensor.angle_deg, est,
+                                              b.follower_distance_m)
+                nav.set_goal(gx, gy, t, timeout_s=b.follower_timeout_s, tolerance=0.1)
+        elif state is State.DRIVE_HOME:
+            if not self.baseline and math.hypot(*(est[:2] - self.last_deposit[i])) \
+                    >= b.deposit_spacing_m:
+                amounts[0, i] = self.resources.quality[self.carrying[i]]
+                self.last_deposit[i] = est[:2]
+            if idle:  # aborted: ask again
+                home = self.scenario.home
+                nav.set_goal(home.x, home.y, t, timeout_s=b.home_timeout_s,
+                             tolerance=0.5 * home.radius)
+        elif state is State.TO_RESOURCE and idle:
+            r = self.scenario.resources[self.target]
+            nav.set_goal(r.x, r.y, t, timeout_s=b.home_timeout_s, tolerance=0.5 * r.radius)
+        return {}
+
+    # --- the loop ---------------------------------------------------------------------------
+
+    def step(self) -> None:
+        self.drive.step(self.decide)
+        t, pc = self.t, self.scenario.pheromone
+        if t >= self._next_evaporation - 1e-9:
+            self.pheromone.evaporate()
+            self._next_evaporation += pc.update_period_s
+        if t >= self._next_broadcast - 1e-9:
+            self.pheromone.broadcast()
+            self._next_broadcast += pc.broadcast_period_s
+        record = t >= self._next_record - 1e-9
+        snapshot = t >= self._next_snapshot - 1e-9
+        if record or snapshot:
+            self._record(t, snapshot)
+        if record:
+            self._next_record += 1.0
+        if snapshot:
+            self._next_snapshot += SNAPSHOT_PERIOD_S
+
+    def _record(self, t: float, snapshot: bool) -> None:
+        """The 1 Hz trajectory sample (true and estimated poses, states), and a
+        central-map snapshot when due."""
+        poses = self.drive.physics.poses()
+        self.recorder.pose(t, poses, self.drive.estimates(poses), self.states)
+        if snapshot:
+            self.recorder.snapshot(t, self.pheromone.central_numpy()[0])
+
+    def run(self, duration_s: float | None = None, progress=None) -> None:
+        end = self.scenario.duration_s if duration_s is None else duration_s
+        t0 = time.perf_counter()
+        last = 0
+        while self.t < end - 1e-9:
+            self.step()
+            if progress is not None and int(self.t) > last:
+                progress(int(self.t) - last)
+                last = int(self.t)
+        self.wall_time_s += time.perf_counter() - t0
+
+    def summary(self) -> dict:
+        return self.recorder.summary(self.t, self.wall_time_s, self.scenario, self.seed,
+                                     self.baseline, self.resources.names)

@@ -1,0 +1,85 @@
+"""The behaviour nodes one by one: state machine, Levy walk, follower, resource sensor."""
+
+import math
+
+import numpy as np
+import pytest
+
+from taiphero import follower, levy
+from taiphero.config import Resource
+from taiphero.controller import State, transition
+from taiphero.resources import ResourceMap
+
+S = State
+
+
+@pytest.mark.parametrize("state,resource,pheromone,home,expect", [
+    (S.IDLE, -1, False, True, S.RANDOM_WALK),
+    (S.RANDOM_WALK, -1, False, False, S.RANDOM_WALK),
+    (S.RANDOM_WALK, 0, False, False, S.DRIVE_HOME),
+    (S.RANDOM_WALK, -1, True, False, S.FOLLOW),
+    (S.RANDOM_WALK, 1, True, False, S.DRIVE_HOME),  # a resource wins over pheromone
+    (S.FOLLOW, -1, True, False, S.FOLLOW),
+    (S.FOLLOW, -1, False, False, S.RANDOM_WALK),  # the trail is lost
+    (S.FOLLOW, 0, True, False, S.DRIVE_HOME),
+    (S.DRIVE_HOME, 0, True, False, S.DRIVE_HOME),  # carrying: nothing else matters
+    (S.DRIVE_HOME, -1, True, True, S.RANDOM_WALK),  # home: deliver, walk again
+    (S.RANDOM_WALK, -1, False, True, S.RANDOM_WALK),
+])
+def test_fsm_transitions(state, resource, pheromone, home, expect):
+    assert transition(state, resource, pheromone, home) is expect
+
+
+@pytest.mark.parametrize("state,resource,home,expect", [
+    (S.IDLE, -1, True, S.TO_RESOURCE),
+    (S.TO_RESOURCE, -1, False, S.TO_RESOURCE),
+    (S.TO_RESOURCE, 1, False, S.TO_RESOURCE),  # not the baseline's resource
+    (S.TO_RESOURCE, 0, False, S.DRIVE_HOME),
+    (S.DRIVE_HOME, 0, True, S.TO_RESOURCE),
+])
+def test_baseline_shuttles(state, resource, home, expect):
+    assert transition(state, resource, True, home, baseline=True, target=0) is expect
+
+
+def test_levy_steps_follow_the_truncated_power_law():
+    gen = np.random.default_rng(1)
+    steps = np.array([levy.levy_step(gen, 2.0, 0.2, 5.0) for _ in range(20000)])
+    assert steps.min() >= 0.2 and steps.max() <= 5.0
+    # mu = 2: P(l > x) = (x^-1 - 5^-1) / (0.2^-1 - 5^-1) for the truncated Pareto
+    for x in (0.4, 1.0, 2.0):
+        expect = (1 / x - 1 / 5) / (1 / 0.2 - 1 / 5)
+        assert (steps > x).mean() == pytest.approx(expect, abs=0.01)
+
+
+def test_levy_goals_stay_in_free_space():
+    gen = np.random.default_rng(2)
+
+    def inside(xs, ys):
+        return (np.abs(xs) < 1.0) & (np.abs(ys) < 1.0)
+
+    for _ in range(200):
+        gx, gy = levy.levy_goal(gen, 0.0, 0.0, inside, 2.0, 0.2, 5.0, 0.05)
+        assert inside(np.array([gx]), np.array([gy]))[0]
+    directions = [math.atan2(*levy.levy_goal(gen, 0.0, 0.0, inside, 2.0, 0.2, 5.0, 0.05)[::-1])
+                  for _ in range(400)]
+    assert np.histogram(directions, bins=4, range=(-math.pi, math.pi))[0].min() > 60
+
+
+def test_follower_turns_toward_the_strongest_sector():
+    assert follower.strongest(np.array([0, 5, 5, 5, 0])) == 2  # ties go to the centre
+    v, w = follower.reactive_command(np.array([0, 0, 9, 0, 0.0]), 180, 0.22, 2.84)
+    assert v == pytest.approx(0.22) and w == pytest.approx(0.0)
+    v, w = follower.reactive_command(np.array([9, 0, 0, 0, 0.0]), 180, 0.22, 2.84)
+    assert v < 0.05 and w < -2.0  # rightmost sector: turn right, barely forward
+    v2, w2 = follower.reactive_command(np.array([0, 9, 0, 0, 0.0]), 180, 0.22, 2.84)
+    assert v < v2 < 0.22 and w < w2 < 0
+    gx, gy = follower.goal_toward(np.array([0, 0, 0, 0, 9.0]), 180, (1.0, 1.0, 0.0), 0.5)
+    phi = math.radians(72)  # the leftmost sector's centre
+    assert (gx, gy) == pytest.approx((1 + 0.5 * math.cos(phi), 1 + 0.5 * math.sin(phi)))
+
+
+def test_resource_sensor_reads_the_patch_under_the_robot():
+    rm = ResourceMap((Resource("B", 5.0, 5.0, 0.4, 100.0), Resource("A", 1.0, 5.0, 0.4, 15.0)))
+    got = rm.at(np.array([5.0, 5.35, 1.1, 3.0]), np.array([5.0, 5.0, 5.1, 3.0]))
+    assert got.tolist() == [0, 0, 1, -1]
+    assert rm.quality[got[2]] == 15.0

@@ -1,0 +1,118 @@
+"""Whole foraging runs, judged by their invariants, and the run folder."""
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from taiphero import physics
+from taiphero.cli import main
+from taiphero.config import load_scenario
+from taiphero.maps import load_ros_map
+from taiphero.sim import ForagingSim
+
+SMALL = """
+name = "small"
+duration_s = 150
+[map]
+walls = [[0, 0, 3.2, 0], [3.2, 0, 3.2, 2.2], [3.2, 2.2, 0.6, 2.2], [0.6, 2.2, 0, 1.6],
+         [0, 1.6, 0, 0]]
+[home]
+x = 0.5
+y = 0.5
+radius = 0.3
+[[resources]]
+name = "R"
+x = 2.6
+y = 1.6
+radius = 0.4
+quality = 100
+"""
+
+
+@pytest.fixture(scope="module")
+def small(tmp_path_factory):
+    path = tmp_path_factory.mktemp("sc") / "small.toml"
+    path.write_text(SMALL)
+    return str(path)
+
+
+@pytest.fixture(scope="module")
+def pheromone_run(small):
+    sim = ForagingSim(load_scenario(small), seed=3)
+    sim.run()
+    return sim
+
+
+def check_invariants(sim):
+    ev = sim.recorder.events_frame()
+    s = sim.summary()
+    delivered = ev[ev.event == "delivered"]
+    assert s["total_collected"] == pytest.approx(delivered.quality.sum())
+    assert s["deliveries"] == len(delivered)
+    found = ev[ev.event == "resource_found"]
+    if len(delivered):
+        assert found.t.min() < delivered.t.min()
+        assert s["time_to_first_detection_s"] == pytest.approx(found.t.min())
+    traj = sim.recorder.trajectory_frame()
+    poses = traj[["x", "y", "theta"]].to_numpy()
+    assert not physics.penetrates_wall(sim.map, poses).any()
+    ix, iy = sim.map.frame.cell_of(traj.x.to_numpy(), traj.y.to_numpy())
+    assert not sim.map.occupied_mask()[iy, ix].any()
+    return ev, s
+
+
+def test_pheromone_run_keeps_its_invariants(pheromone_run):
+    ev, s = check_invariants(pheromone_run)
+    assert s["deliveries"] >= 2  # the robots found the resource and brought it home
+    local = pheromone_run.pheromone.local_numpy()[0]
+    central = pheromone_run.pheromone.central_numpy()[0]
+    assert local.max() > 0  # robots laid a trail ...
+    np.testing.assert_array_equal(central, np.minimum(local.sum(axis=0), 100))  # ... merged
+    assert set(ev[ev.event == "state"].state) >= {"random_walk", "drive_home"}
+
+
+def test_baseline_run_keeps_its_invariants(small):
+    sim = ForagingSim(load_scenario(small), seed=4, baseline=True)
+    sim.run(120)
+    ev, s = check_invariants(sim)
+    assert s["deliveries"] >= 3 and s["baseline"] is True
+    assert sim.pheromone.local_numpy().max() == 0  # the baseline lays no pheromone
+
+
+def test_same_seed_same_run(small, pheromone_run):
+    again = ForagingSim(load_scenario(small), seed=3)
+    again.run()
+    a, b = pheromone_run.summary(), again.summary()
+    a.pop("wall_time_s"), b.pop("wall_time_s")
+    assert a == b
+    pd.testing.assert_frame_equal(pheromone_run.recorder.trajectory_frame(),
+                                  again.recorder.trajectory_frame())
+
+
+def test_run_command_writes_the_run_folder(small, tmp_path, capsys):
+    out = tmp_path / "run"
+    assert main(["run", small, "--seed", "5", "--duration", "40", "--no-progress",
+                 "--out", str(out)]) == 0
+    assert "wrote" in capsys.readouterr().out
+    names = {p.name for p in out.iterdir()}
+    assert names == {"summary.json", "events.csv", "trajectory.csv", "pheromone.npz",
+                     "map.yaml", "map.pgm", "config.json"}
+    summary = json.loads((out / "summary.json").read_text())
+    for key in ("total_collected", "deliveries", "time_to_first_detection_s",
+                "collection_rate_after_detection", "collected_by_resource", "sim_time_s",
+                "wall_time_s", "robots", "seed", "scenario", "baseline"):
+        assert key in summary
+    traj = pd.read_csv(out / "trajectory.csv")
+    assert list(traj.columns) == ["t", "robot", "x", "y", "theta", "x_est", "y_est",
+                                  "theta_est", "state"]
+    assert len(traj) == 3 * 41 and traj.t.tolist()[::3] == pytest.approx(list(range(41)))
+    events = pd.read_csv(out / "events.csv")
+    assert list(events.columns)[:3] == ["t", "robot", "event"]
+    snaps = np.load(out / "pheromone.npz")
+    assert snaps["maps"].dtype == np.uint8 and snaps["t"].tolist() == [0, 10, 20, 30, 40]
+    assert load_ros_map(out / "map.yaml").data.shape == snaps["maps"].shape[1:]
+    cfg = json.loads((out / "config.json").read_text())
+    assert cfg["seed"] == 5 and cfg["scenario"]["name"] == "small" and cfg["versions"]["taichi"]
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no leftovers
