@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import logging
+import os
 import sys
 from pathlib import Path
 
@@ -102,12 +103,7 @@ def _cmd_run(args) -> int:
     from taiphero.record import write_run
     from taiphero.sim import ForagingSim
 
-    overrides = list(args.set)
-    if args.duration is not None:
-        overrides.append(f"duration_s={args.duration}")
-    if args.robots is not None:
-        overrides.append(f"robots.count={args.robots}")
-    scenario = load_scenario(args.scenario, overrides)
+    scenario = load_scenario(args.scenario, _run_overrides(args))
     sim = ForagingSim(scenario, seed=args.seed, baseline=args.baseline)
     with tqdm(total=int(scenario.duration_s), unit=" sim-s", disable=args.no_progress) as bar:
         sim.run(progress=bar.update)
@@ -121,6 +117,58 @@ def _cmd_run(args) -> int:
           f"{'never' if first is None else f'{first:g} s'}; "
           f"{summary['wall_time_s']:.1f} s wall for {summary['sim_time_s']:g} s simulated; "
           f"wrote {out}")
+    return 0
+
+
+def _run_overrides(args) -> list[str]:
+    overrides = list(args.set)
+    if args.duration is not None:
+        overrides.append(f"duration_s={args.duration}")
+    if args.robots is not None:
+        overrides.append(f"robots.count={args.robots}")
+    return overrides
+
+
+def _batch(tasks, out: Path, jobs: int, resume: bool, no_progress: bool):
+    from tqdm import tqdm
+
+    from taiphero import batch
+
+    with tqdm(total=len(tasks), unit=" run", disable=no_progress) as bar:
+        return batch.run_batch(tasks, out, jobs=jobs, resume=resume, progress=bar.update)
+
+
+def _cmd_batch(args) -> int:
+    from taiphero import batch
+
+    out = Path(args.out)
+    tasks = batch.plan(args.scenarios, args.runs, out, baseline=args.baseline,
+                       pheromone=not args.baseline_only, overrides=_run_overrides(args))
+    frame = _batch(tasks, out, args.jobs, args.resume, args.no_progress)
+    print(f"{len(frame)} runs in {out / 'summary.csv'}")
+    if len(frame):
+        cols = ["total_collected", "time_to_first_detection_s", "wall_time_s"]
+        print(frame.groupby("condition")[cols].median().to_string())
+    return 0
+
+
+def _cmd_reproduce(args) -> int:
+    from taiphero import batch
+    from taiphero.reports.tables import reproduction_markdown, reproduction_tables
+
+    out = Path(args.out)
+    tasks = (batch.plan(["one", "two"], args.runs, out, baseline=True)
+             + batch.plan(["three"], args.runs, out))
+    import time
+
+    t0 = time.perf_counter()
+    frame = _batch(tasks, out, args.jobs, args.resume, args.no_progress)
+    wall = time.perf_counter() - t0
+    text = reproduction_markdown(reproduction_tables(frame))
+    (out / "tables.md").write_text(text)
+    print(text)
+    print(f"{len(frame)} runs, {wall:.0f} s wall with --jobs {args.jobs}; tables in "
+          f"{out / 'tables.md'}")
     return 0
 
 
@@ -232,6 +280,37 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", metavar="DIR", help="run folder (default results/NAME-KIND-SEED)")
     s.add_argument("--no-progress", action="store_true", help="no progress bar")
     s.set_defaults(func=_cmd_run)
+
+    s = sub.add_parser("batch", help="many runs: scenarios x seeds, in worker processes",
+                       description="Run --runs seeds of each SCENARIO (pheromone, plus the "
+                       "baseline with --baseline) on --jobs processes; each run's folder is "
+                       "written whole under OUT/runs/<condition>/<seed>/ and OUT/summary.csv "
+                       "gets a row per finished run. --resume skips finished runs.")
+    s.add_argument("scenarios", nargs="+", metavar="SCENARIO")
+    s.add_argument("--baseline", action="store_true", help="also run the baselines")
+    s.add_argument("--baseline-only", action="store_true", help="only the baselines")
+    s.add_argument("--runs", type=_positive_int, default=31, help="seeds per condition (31)")
+    s.add_argument("--jobs", type=_positive_int, default=1, help="worker processes (1)")
+    s.add_argument("--out", default="results/batch", help="batch folder (results/batch)")
+    s.add_argument("--resume", action="store_true", help="skip runs already finished")
+    s.add_argument("--robots", type=_positive_int, help="number of robots (default: scenario)")
+    s.add_argument("--duration", type=_positive_float, help="simulated seconds")
+    s.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override a scenario value, for every run")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.set_defaults(func=_cmd_batch)
+
+    s = sub.add_parser("reproduce", help="the thesis's experiment matrix and its tables",
+                       description="Scenarios one and two with their baselines and scenario "
+                       "three (whose baseline is two's, as in the thesis), --runs seeds each, "
+                       "then tables 4.1-4.3 next to the thesis's values (OUT/tables.md).")
+    s.add_argument("--runs", type=_positive_int, default=31, help="seeds per condition (31)")
+    s.add_argument("--jobs", type=_positive_int, default=max(1, os.cpu_count() or 1),
+                   help="worker processes (default: the CPU count)")
+    s.add_argument("--out", default="results/reproduce", help="batch folder")
+    s.add_argument("--resume", action="store_true", help="skip runs already finished")
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    s.set_defaults(func=_cmd_reproduce)
 
     s = sub.add_parser("map", help="record a map by a simulated mapping tour (ROS format)",
                        description="Drive one robot through the arena and map it from its "

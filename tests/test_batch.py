@@ -1,0 +1,62 @@
+"""Batches: worker processes give the same runs, resume skips finished ones."""
+
+import json
+
+import pandas as pd
+
+from taiphero import batch
+from taiphero.cli import main
+
+from .test_sim import SMALL
+
+
+def test_batch_in_two_processes_equals_one_process_and_resumes(tmp_path, capsys):
+    spec = tmp_path / "small.toml"
+    spec.write_text(SMALL)
+    one, two = tmp_path / "one", tmp_path / "two"
+    args = [str(spec), "--baseline", "--runs", "2", "--duration", "20", "--no-progress"]
+    assert main(["batch", *args, "--jobs", "1", "--out", str(one)]) == 0
+    assert main(["batch", *args, "--jobs", "2", "--out", str(two)]) == 0
+    a = pd.read_csv(one / "summary.csv").drop(columns="wall_time_s")
+    b = pd.read_csv(two / "summary.csv").drop(columns="wall_time_s")
+    pd.testing.assert_frame_equal(a, b)
+    assert len(a) == 4 and set(a.condition) == {"small-pheromone", "small-baseline"}
+    for run in one.glob("runs/*/*"):
+        other = two / run.relative_to(one)
+        assert (run / "trajectory.csv").read_text() == (other / "trajectory.csv").read_text()
+    # resume: nothing left to do, nothing rewritten
+    before = {p: p.stat().st_mtime_ns for p in one.glob("runs/*/*/summary.json")}
+    assert main(["batch", *args, "--jobs", "1", "--out", str(one), "--resume"]) == 0
+    assert {p: p.stat().st_mtime_ns for p in one.glob("runs/*/*/summary.json")} == before
+    # a lost run folder is run again, and summary.csv follows the folders
+    lost = one / "runs" / "small-pheromone" / "1"
+    for f in lost.iterdir():
+        f.unlink()
+    lost.rmdir()
+    assert len(batch.write_summary(one)) == 3
+    assert main(["batch", *args, "--jobs", "1", "--out", str(one), "--resume"]) == 0
+    again = pd.read_csv(one / "summary.csv").drop(columns="wall_time_s")
+    pd.testing.assert_frame_equal(again, a)
+    s = json.loads((one / "runs" / "small-baseline" / "0" / "summary.json").read_text())
+    assert s["baseline"] is True and s["seed"] == 0
+
+
+def test_reproduction_tables_put_ours_next_to_the_thesis():
+    from taiphero.reports.tables import reproduction_tables
+
+    frame = pd.DataFrame([
+        {"condition": "one-pheromone", "total_collected": 2000.0,
+         "time_to_first_detection_s": 300.0, "collection_rate_after_detection": 1.5},
+        {"condition": "one-pheromone", "total_collected": 1000.0,
+         "time_to_first_detection_s": 500.0, "collection_rate_after_detection": 0.5},
+        {"condition": "one-baseline", "total_collected": 8000.0,
+         "time_to_first_detection_s": 40.0, "collection_rate_after_detection": 4.0},
+    ])
+    tables = reproduction_tables(frame)
+    row = tables["4.1 total collected"][0]
+    assert row["scenario"] == "one" and row["total"] == 1500.0 and row["baseline"] == 8000.0
+    assert row["% of baseline"] == 1500.0 / 80.0 and row["thesis total"] == 1900.0
+    assert tables["4.2 time until a resource is detected"][0]["% of experiment"] == \
+        400.0 / 18.0
+    assert tables["4.3 collection rate after detection"][0]["rate (q/s)"] == 1.0
+    assert tables["4.1 total collected"][1]["runs"] == 0  # scenario two: no runs yet
