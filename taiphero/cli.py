@@ -222,6 +222,27 @@ def _cmd_bench(args) -> int:
     return 0
 
 
+def _add_set(s) -> None:
+    s.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                   help="override a scenario value (TOML syntax), e.g. "
+                   "pheromone.evaporation=0.02; repeatable")
+
+
+def _add_scenario(s) -> None:
+    s.add_argument("scenario", help="built-in name (see `taiphero scenarios`) or path to a TOML")
+    _add_set(s)
+
+
+def _add_size(s) -> None:
+    s.add_argument("--robots", type=_positive_int, help="number of robots (default: scenario)")
+    s.add_argument("--duration", type=_positive_float,
+                   help="simulated seconds (default: scenario)")
+
+
+def _add_progress(s) -> None:
+    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="taiphero", description="Virtual-pheromone swarm robotics simulator "
                 "(TurtleBot3 Burgers, Taichi kernels, pymunk).")
@@ -236,9 +257,7 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("check", help="validate a scenario and describe its map",
                        description="Load SCENARIO (a built-in name or a TOML file), apply "
                        "--set overrides, build its occupancy map and check home and resources.")
-    s.add_argument("scenario", help="built-in name (see `taiphero scenarios`) or path to a TOML")
-    s.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                   help="override a scenario value (TOML syntax), e.g. pheromone.evaporation=0.02")
+    _add_scenario(s)
     s.add_argument("--json", action="store_true", help="print the resolved config as JSON")
     s.add_argument("--save-map", metavar="FILE.yaml",
                    help="write the occupancy map in ROS map_server format (YAML + PGM)")
@@ -248,9 +267,7 @@ def build_parser() -> argparse.ArgumentParser:
                        description="Drive-only run (physics, laser, costmap, D* Lite, local "
                        "controller; no pheromone): each robot drives to GOALS random reachable "
                        "goals in turn. Exit code 1 if any goal was not reached.")
-    s.add_argument("scenario", help="built-in name or path to a TOML")
-    s.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                   help="override a scenario value")
+    _add_scenario(s)
     s.add_argument("--robots", type=_positive_int, help="number of robots (default: scenario)")
     s.add_argument("--goals", type=_positive_int, default=10, help="goals per robot (10)")
     s.add_argument("--seed", type=int, default=0, help="random seed (0)")
@@ -261,7 +278,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "that drifts, or amcl's particle filter on odometry and laser (default: "
                    "the scenario's localization.mode, amcl)")
     s.add_argument("--out", metavar="FILE.csv", help="write one row per goal")
-    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_progress(s)
     s.set_defaults(func=_cmd_drive)
 
     s = sub.add_parser("run", help="one foraging run (or its baseline), recorded to a folder",
@@ -269,16 +286,12 @@ def build_parser() -> argparse.ArgumentParser:
                        "pheromone (or, with --baseline, shuttle between home and the best "
                        "resource); write summary.json, events.csv, trajectory.csv, "
                        "pheromone.npz, map.yaml/pgm and config.json to --out.")
-    s.add_argument("scenario", help="built-in name or path to a TOML")
+    _add_scenario(s)
     s.add_argument("--baseline", action="store_true", help="the best-case baseline run")
     s.add_argument("--seed", type=int, default=0, help="random seed (0)")
-    s.add_argument("--robots", type=_positive_int, help="number of robots (default: scenario)")
-    s.add_argument("--duration", type=_positive_float, help="simulated seconds (default: "
-                   "scenario)")
-    s.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                   help="override a scenario value")
+    _add_size(s)
     s.add_argument("--out", metavar="DIR", help="run folder (default results/NAME-KIND-SEED)")
-    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_progress(s)
     s.set_defaults(func=_cmd_run)
 
     s = sub.add_parser("batch", help="many runs: scenarios x seeds, in worker processes",
@@ -293,11 +306,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--jobs", type=_positive_int, default=1, help="worker processes (1)")
     s.add_argument("--out", default="results/batch", help="batch folder (results/batch)")
     s.add_argument("--resume", action="store_true", help="skip runs already finished")
-    s.add_argument("--robots", type=_positive_int, help="number of robots (default: scenario)")
-    s.add_argument("--duration", type=_positive_float, help="simulated seconds")
-    s.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                   help="override a scenario value, for every run")
-    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_size(s)
+    _add_set(s)
+    _add_progress(s)
     s.set_defaults(func=_cmd_batch)
 
     s = sub.add_parser("reproduce", help="the thesis's experiment matrix and its tables",
@@ -309,17 +320,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help="worker processes (default: the CPU count)")
     s.add_argument("--out", default="results/reproduce", help="batch folder")
     s.add_argument("--resume", action="store_true", help="skip runs already finished")
-    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_progress(s)
     s.set_defaults(func=_cmd_reproduce)
 
     s = sub.add_parser("map", help="record a map by a simulated mapping tour (ROS format)",
                        description="Drive one robot through the arena and map it from its "
                        "scans at its believed pose (log-odds occupancy mapping), as the "
                        "thesis's gmapping tour; write the map as ROS map_server YAML + PGM.")
-    s.add_argument("scenario", help="built-in name or path to a TOML")
+    _add_scenario(s)
     s.add_argument("--out", required=True, metavar="FILE.yaml", help="the map to write")
-    s.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
-                   help="override a scenario value")
     s.add_argument("--seed", type=int, default=0, help="random seed (0)")
     s.add_argument("--localization", choices=["ground_truth", "odometry"], default="odometry",
                    help="what the mapping robot believes it is: slightly drifting odometry "
@@ -330,7 +339,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", metavar="FILE", help="also write the records as JSON")
     s.add_argument("--quick", action="store_true", help="small cases only (a smoke test)")
     s.add_argument("--arch", choices=["cpu", "gpu"], default="cpu", help="Taichi backend")
-    s.add_argument("--no-progress", action="store_true", help="no progress bar")
+    _add_progress(s)
     s.set_defaults(func=_cmd_bench)
     return p
 
