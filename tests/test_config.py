@@ -107,7 +107,7 @@ def test_minimal_scenario_typed_values_and_defaults(minimal):
     assert (s.robots.count, s.robots.start_delay_s) == (3, 2.0)
     assert s.pheromone == PheromoneConfig()
     p = s.pheromone
-    assert (p.evaporation, p.diffusion, p.update_period_s, p.integer) == (0.01, 0.05, 1.0, True)
+    assert (p.evaporation, p.diffusion, p.update_period_s, p.integer) == (0.002, 0.01, 5.0, True)
     assert (p.blob_size, p.blob_sigma_cells, p.blob_normalization) == (11, 1.2, "peak")
     assert p.broadcast_period_s == 1.0
     assert (s.sensor.sectors, s.sensor.angle_deg, s.sensor.radius_m) == (5, 180.0, 0.5)
@@ -129,7 +129,7 @@ def test_explicit_sections_are_read(tmp_path):
     assert s.description == "two patches"
     assert (s.robots.count, s.robots.start_delay_s) == (8, 0.0)
     assert (s.pheromone.evaporation, s.pheromone.integer) == (0.0, False)
-    assert s.pheromone.blob_normalization == "sum" and s.pheromone.diffusion == 0.05
+    assert s.pheromone.blob_normalization == "sum" and s.pheromone.diffusion == 0.01
     assert (s.sensor.sectors, s.sensor.angle_deg, s.sensor.radius_m) == (7, 360.0, 0.5)
     assert (s.lidar.beams, s.lidar.range_max) == (180, 6.0)
 
