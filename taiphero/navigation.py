@@ -108,7 +108,6 @@ class Navigator:
                                   self.p.rollout_points)
         self.front_clearance = math.inf
         self.rear_clearance = math.inf
-        self.plans = 0
         self._planned_version = 0
 
     # --- the action interface --------------------------------------------------------
@@ -164,7 +163,6 @@ class Navigator:
         elif changed.size:
             self.dstar.update_cells(changed, cell_cost)
         cells = self.dstar.plan(start)
-        self.plans += 1
         self._next_plan = t + self.p.planner_period_s if self.p.planner_period_s > 0 else math.inf
         if cells is None:
             self.path = None
@@ -185,14 +183,14 @@ class Navigator:
         return bool(ahead.size) and bool((self.costmap.cost_at(ahead[:, 0], ahead[:, 1])
                                           >= INSCRIBED).any())
 
-    def _carrot(self, x: float, y: float) -> tuple[np.ndarray, float]:
-        """The path point lookahead_m beyond the closest one, and the distance to the path."""
+    def _carrot(self, x: float, y: float) -> np.ndarray:
+        """The path point lookahead_m beyond the one closest to the robot."""
         d = np.hypot(self.path[:, 0] - x, self.path[:, 1] - y)
         i = int(np.argmin(d))
         seg = np.hypot(*np.diff(self.path[i:], axis=0).T)
         along = np.concatenate([[0.0], np.cumsum(seg)])
         j = i + int(np.searchsorted(along, self.p.lookahead_m))
-        return self.path[min(j, len(self.path) - 1)], float(d[i])
+        return self.path[min(j, len(self.path) - 1)]
 
     # --- control ------------------------------------------------------------------------
 
@@ -223,11 +221,11 @@ class Navigator:
             self.costmap.clear_sensed()  # the way may only be blocked by stale obstacles
             if not self._plan(x, y, t):
                 return self._finish(Status.ABORTED, "no path")
-        carrot, _ = self._carrot(x, y)
+        carrot = self._carrot(x, y)
         cmd = self._best_arc(x, y, th, float(velocity[0]), float(velocity[1]), carrot)
         if cmd is None and self._invalid_since is None and self._plan(x, y, t):
             # the first time no arc is valid, try a fresh plan before waiting
-            carrot, _ = self._carrot(x, y)
+            carrot = self._carrot(x, y)
             cmd = self._best_arc(x, y, th, float(velocity[0]), float(velocity[1]), carrot)
         if cmd is None:
             self._invalid_since = t if self._invalid_since is None else self._invalid_since
