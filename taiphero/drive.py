@@ -128,8 +128,8 @@ class DriveSim:
         self.physics.step(cmd)
         if self.odometry is not None:
             self.odometry.update(self.physics.poses())
-        self.t += self.dt
         self.steps += 1
+        self.t = self.steps * self.dt  # no drift from summing dt
         t3 = time.perf_counter()
         self.timing["sense"] += td - t0
         self.timing["decide"] += t1 - td

@@ -29,16 +29,25 @@ def levy_goal(rng: np.random.Generator, x: float, y: float, free_at, mu: float,
     """A goal one Levy step from (x, y) in a uniform direction, cut back to free space.
 
     free_at(xs, ys) -> bool array: where the robot fits (e.g. below the inscribed cost).
+    The first l_min of the ray may be blocked (a robot pushed against a wall stands in
+    its inflated zone); the step ends where the ray then meets blocked cells again.
     """
-    for _ in range(8):  # a direction straight into a wall: draw again
+    best, best_len = (x, y), 0.0
+    for _ in range(16):  # a direction straight into a wall: draw again
         heading = rng.uniform(-math.pi, math.pi)
         length = levy_step(rng, mu, l_min, l_max)
         steps = np.arange(resolution, length + 1e-9, resolution)
-        if steps.size == 0:
-            continue
         xs, ys = x + steps * math.cos(heading), y + steps * math.sin(heading)
         ok = np.asarray(free_at(xs, ys), bool)
-        n = int(np.argmin(ok)) if not ok.all() else len(ok)
-        if n >= max(1, int(l_min / resolution)):
-            return float(xs[n - 1]), float(ys[n - 1])
-    return x, y
+        if not ok.any():
+            continue
+        first = int(np.argmax(ok))  # blocked cells at the start: leaving an inflated zone
+        if steps[first] > l_min:
+            continue
+        run = ok[first:]
+        end = first + (int(np.argmin(run)) if not run.all() else len(run)) - 1
+        if steps[end] >= l_min:
+            return float(xs[end]), float(ys[end])
+        if steps[end] > best_len:  # keep the longest short step, should all be short
+            best, best_len = (float(xs[end]), float(ys[end])), float(steps[end])
+    return best

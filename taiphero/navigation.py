@@ -155,8 +155,7 @@ class Navigator:
         changed = self.costmap.changed_since(self._planned_version)
         self._planned_version = self.costmap.version
         cell_cost = self.costmap.traversal_cost()
-        start = self.frame.cell_of(x, y)
-        start = (int(start[1]), int(start[0]))
+        start = self._free_start(cell_cost, x, y)
         if self.dstar is None:
             gx, gy = self.frame.cell_of(*self.goal)
             self.dstar = DStarLite(cell_cost, (int(gy), int(gx)))
@@ -172,6 +171,23 @@ class Navigator:
         pts[-1] = self.goal  # end exactly at the goal, not its cell centre
         self.path = pts
         return True
+
+    def _free_start(self, cell_cost: np.ndarray, x: float, y: float) -> tuple[int, int]:
+        """The robot's cell, or where it stands in an inflated zone (pushed against a
+        wall, or believing so) the nearest passable cell within 0.3 m: a plan from a
+        blocked cell would fail, while the controller can still drive out of it."""
+        ix, iy = (int(v) for v in self.frame.cell_of(x, y))
+        h, w = cell_cost.shape
+        if 0 <= iy < h and 0 <= ix < w and np.isfinite(cell_cost[iy, ix]):
+            return iy, ix
+        r = int(math.ceil(0.3 / self.frame.resolution))
+        y0, x0 = max(iy - r, 0), max(ix - r, 0)
+        window = cell_cost[y0:iy + r + 1, x0:ix + r + 1]
+        wy, wx = np.nonzero(np.isfinite(window))
+        if wy.size == 0:
+            return min(max(iy, 0), h - 1), min(max(ix, 0), w - 1)
+        k = int(np.argmin((wy + y0 - iy) ** 2 + (wx + x0 - ix) ** 2))
+        return int(wy[k] + y0), int(wx[k] + x0)
 
     def _path_blocked(self, x: float, y: float) -> bool:
         """Strayed from the path, or an obstacle on it within the next metre."""

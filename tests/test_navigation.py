@@ -138,3 +138,33 @@ def test_navigating_on_odometry_drifts_and_truth_does_not():
     assert abs(odom[-1]["final_error_m"] - odom[-1]["estimate_error_m"]) < 0.06
     again = goal_run(m, (sc.home.x, sc.home.y), 1, 3, seed=2, localization="odometry")
     assert again == odom  # seeded: the same drift
+
+
+def test_a_robot_in_a_walls_inflated_zone_still_plans_and_drives_out():
+    m = scenario_map(load_scenario("one"))
+    nav = Navigator(Costmap(m))
+    pose = np.array([3.0, 0.12, math.pi / 2])  # 12 cm from the bottom wall: inscribed zone
+    assert int(nav.costmap.cost_at(pose[0], pose[1])) >= 253
+    nav.set_goal(3.0, 2.0, 0.0)
+    v, w = nav.control(pose, (0.0, 0.0), 0.0)
+    assert nav.status is Status.ACTIVE and nav.path is not None
+    assert v > 0  # the escape arc: straight out, into the room
+    sim = DriveSim(m, [(3.0, 0.13, math.pi / 2)])
+    sim.nav[0].set_goal(3.0, 2.0, 0.0, timeout_s=30)
+    sim.run_until_done(30)
+    assert sim.nav[0].status is Status.SUCCEEDED
+
+
+def test_levy_goal_leaves_an_inflated_zone():
+    from taiphero import levy
+
+    m = scenario_map(load_scenario("one"))
+    cm = Costmap(m)
+
+    def fits(xs, ys):
+        return cm.cost_at(xs, ys) < 253
+
+    gen = np.random.default_rng(0)
+    goals = [levy.levy_goal(gen, 3.0, 0.12, fits, 2.0, 0.2, 5.0, 0.05) for _ in range(20)]
+    assert all(fits(np.array([g[0]]), np.array([g[1]]))[0] for g in goals)
+    assert all(math.hypot(g[0] - 3.0, g[1] - 0.12) >= 0.2 - 1e-9 for g in goals)

@@ -24,9 +24,9 @@ y = 0.5
 radius = 0.3
 [[resources]]
 name = "R"
-x = 2.6
-y = 1.6
-radius = 0.4
+x = 2.3
+y = 1.3
+radius = 0.6
 quality = 100
 """
 
