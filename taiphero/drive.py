@@ -94,7 +94,9 @@ class DriveSim:
             return self.amcl.estimate(self.odometry.poses[None])[0]
         return true_poses if self.odometry is None else self.odometry.poses
 
-    def sense(self, poses: np.ndarray, estimates: np.ndarray) -> None:
+    def sense(self, poses: np.ndarray) -> None:
+        """One scan from the true poses; amcl filters it, the costmaps take it at the
+        (updated) estimates."""
         pc = self.pose_cells(poses)
         self.robots.update(pc)
         lc = self.lidar
@@ -103,7 +105,7 @@ class DriveSim:
         self.scans += 1
         if self.amcl is not None:
             self.amcl.update(self.odometry.poses[None], self.ranges)
-            estimates = self.estimates(poses)
+        estimates = self.estimates(poses)
         for i, nav in enumerate(self.nav):
             nav.observe(estimates[i], self.ranges[0, i], self.angles, lc.range_max)
 
@@ -116,7 +118,7 @@ class DriveSim:
         t0 = time.perf_counter()
         poses = self.physics.poses()
         if self.steps % self.scan_every == 0:
-            self.sense(poses, self.estimates(poses))
+            self.sense(poses)
         est = self.estimates(poses)
         td = time.perf_counter()
         direct = decide(poses, est) if decide is not None else {}

@@ -142,7 +142,3 @@ class AMCL:
         """(B, R, 3) pose estimates now: the last filter estimate moved by odometry since."""
         return compose_correction(self.estimate_at_update, self.odom_at_update,
                                   np.asarray(odom, np.float64))
-
-    def cloud(self, b: int, r: int) -> np.ndarray:
-        """(N, 3) particles of one robot (a copy; for plots and tests, not the step loop)."""
-        return self.particles.to_numpy()[b, r]

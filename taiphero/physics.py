@@ -43,7 +43,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Sequence
 
 import numpy as np
 import pymunk
@@ -532,8 +531,3 @@ def measure_step_time(
         if k >= warmup:
             total += time.perf_counter() - t0
     return total / max(1, steps)
-
-
-def measure_step_times(ns: Sequence[int] = (3, 30, 100), **kw) -> dict[int, float]:
-    """:func:`measure_step_time` for several swarm sizes."""
-    return {int(n): measure_step_time(int(n), **kw) for n in ns}
