@@ -69,9 +69,6 @@ class ForagingSim:
 
     # --- decide -------------------------------------------------------------------------
 
-    def _fits(self, xs, ys):
-        return self.drive.nav[0].costmap.cost_at(xs, ys) < INSCRIBED
-
     def _enter(self, i: int, state: State, est) -> None:
         nav, b, t = self.drive.nav[i], self.scenario.behaviour, self.t
         self.recorder.event(t, i, "state", state=state.value)
@@ -122,7 +119,10 @@ class ForagingSim:
         nav, b, t = self.drive.nav[i], self.scenario.behaviour, self.t
         idle = nav.status is not Status.ACTIVE
         if state is State.RANDOM_WALK and idle:
-            gx, gy = levy.levy_goal(self.rng, est[0], est[1], self._fits, b.levy_mu,
+            def fits(xs, ys):  # on this robot's own costmap: its map and what it saw
+                return nav.costmap.cost_at(xs, ys) < INSCRIBED
+
+            gx, gy = levy.levy_goal(self.rng, est[0], est[1], fits, b.levy_mu,
                                     b.levy_min_step_m, b.levy_max_step_m,
                                     self.map.frame.resolution)
             nav.set_goal(gx, gy, t, timeout_s=b.walk_timeout_s, tolerance=0.1)
