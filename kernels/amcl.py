@@ -9,8 +9,9 @@ own ad-hoc combination), then low-variance (systematic) resampling, and the
 estimate as the weighted mean of the cloud.
 
 Particles are (B, R, N, 3) float32 fields in world metres; weights (B, R, N)
-float64. Randomness is the counter-based hash (world seed, update counter, robot,
-particle), so a world's filter is the same whatever the batch or thread count.
+float64. Randomness is the counter-based hash (world seed, the robot's own update
+count, robot, particle), so a world's filter is the same whatever the batch, the
+other worlds' motion or the thread count.
 Only robots whose `active` flag is set are touched by an update.
 """
 
@@ -47,7 +48,8 @@ def init_particles(particles: ti.template(), weights: ti.template(),
 @ti.kernel
 def motion(particles: ti.template(), delta: ti.types.ndarray(ndim=3),
            active: ti.types.ndarray(dtype=ti.u8, ndim=2), alphas: ti.types.ndarray(ndim=1),
-           seeds: ti.types.ndarray(dtype=ti.u32, ndim=1), counter: ti.u32):
+           seeds: ti.types.ndarray(dtype=ti.u32, ndim=1),
+           counters: ti.types.ndarray(dtype=ti.u32, ndim=2)):
     """Sample each particle's motion from the odometry step delta[b, r] =
     (rot1, trans, rot2, rot1_noise, rot2_noise), amcl_odom.cpp's diff model."""
     for b, r, i in ti.ndrange(particles.shape[0], particles.shape[1], particles.shape[2]):
@@ -58,7 +60,7 @@ def motion(particles: ti.template(), delta: ti.types.ndarray(ndim=3),
             n1 = ti.cast(delta[b, r, 3], ti.f64)
             n2 = ti.cast(delta[b, r, 4], ti.f64)
             a1, a2, a3, a4 = alphas[0], alphas[1], alphas[2], alphas[3]
-            key = rng.key4(seeds[b], counter, r, i * 4 + 1)
+            key = rng.key4(seeds[b], counters[b, r], r, i * 4 + 1)
             rot1_hat = _wrap(rot1 - ti.sqrt(a1 * n1 * n1 + a2 * trans * trans)
                              * rng.normal(rng.mix32(key)))
             trans_hat = trans - ti.sqrt(a3 * trans * trans + a4 * n1 * n1 + a4 * n2 * n2) \
@@ -72,24 +74,22 @@ def motion(particles: ti.template(), delta: ti.types.ndarray(ndim=3),
 
 
 @ti.kernel
-def weigh(particles: ti.template(), weights: ti.template(), dist: ti.template(),
+def weigh(particles: ti.template(), weights: ti.template(), lik: ti.template(),
           ranges: ti.types.ndarray(dtype=ti.f32, ndim=3),
           dirs: ti.types.ndarray(dtype=ti.f64, ndim=2),
           active: ti.types.ndarray(dtype=ti.u8, ndim=2), frame: ti.types.ndarray(ndim=1),
-          step: ti.i32, range_max: ti.f64, z_hit: ti.f64, z_rand: ti.f64, sigma_hit: ti.f64,
-          max_dist: ti.f64):
+          step: ti.i32, range_max: ti.f64, lik_outside: ti.f64):
     """weights *= 1 + sum over used beams of pz^3 (amcl's likelihood field model).
 
-    dist: (B, H, W) distance (m) from each cell to the nearest obstacle, capped at
-    max_dist; frame = (origin x, origin y, yaw, resolution) of that grid. Every
-    `step`-th beam is used; beams without a finite return are skipped, as amcl
-    skips max-range readings.
+    lik: (B, H, W) pz^3 of a beam ending in each cell (taiphero.localization's
+    `beam_likelihood` of the distance to the nearest obstacle: a table, so no exp
+    per beam), lik_outside the value off the grid (pz^3 at max_dist); frame =
+    (origin x, origin y, yaw, resolution) of that grid. Every `step`-th beam is
+    used; beams without a finite return are skipped, as amcl skips max-range readings.
     """
-    H, W = dist.shape[1], dist.shape[2]
+    H, W = lik.shape[1], lik.shape[2]
     ox, oy, yaw, res = frame[0], frame[1], frame[2], frame[3]
     cy, sy = ti.cos(yaw), ti.sin(yaw)
-    denom = 2.0 * sigma_hit * sigma_hit
-    rand = z_rand / range_max
     for b, r, i in ti.ndrange(particles.shape[0], particles.shape[1], particles.shape[2]):
         if active[b, r] != 0:
             px = ti.cast(particles[b, r, i, 0], ti.f64)
@@ -106,11 +106,10 @@ def weigh(particles: ti.template(), weights: ti.template(), dist: ti.template(),
                     ey = py + z * (s * dirs[k, 0] + c * dirs[k, 1]) - oy
                     gx = (cy * ex + sy * ey) / res
                     gy = (-sy * ex + cy * ey) / res
-                    d = max_dist
+                    q = lik_outside
                     if 0 <= gx < W and 0 <= gy < H:
-                        d = ti.cast(dist[b, ti.cast(gy, ti.i32), ti.cast(gx, ti.i32)], ti.f64)
-                    pz = z_hit * ti.exp(-d * d / denom) + rand
-                    p += pz * pz * pz
+                        q = ti.cast(lik[b, ti.cast(gy, ti.i32), ti.cast(gx, ti.i32)], ti.f64)
+                    p += q
                 k += step
             weights[b, r, i] *= p
 
@@ -151,14 +150,15 @@ def normalize_and_estimate(particles: ti.template(), weights: ti.template(),
 @ti.kernel
 def resample(src: ti.template(), dst: ti.template(), weights: ti.template(),
              active: ti.types.ndarray(dtype=ti.u8, ndim=2),
-             seeds: ti.types.ndarray(dtype=ti.u32, ndim=1), counter: ti.u32):
+             seeds: ti.types.ndarray(dtype=ti.u32, ndim=1),
+             counters: ti.types.ndarray(dtype=ti.u32, ndim=2)):
     """Low-variance resampling of active robots' clouds from src into dst (Thrun,
     Table 4.4): one random offset, N evenly spaced pointers into the cumulative
     weights; equal weights after. Inactive robots are copied unchanged."""
     n = src.shape[2]
     for b, r in ti.ndrange(src.shape[0], src.shape[1]):
         if active[b, r] != 0:
-            u0 = rng.uniform01(rng.key4(seeds[b], counter, r, 0x7FFFFFFF)) / n
+            u0 = rng.uniform01(rng.key4(seeds[b], counters[b, r], r, 0x7FFFFFFF)) / n
             c = weights[b, r, 0]
             j = 0
             for i in range(n):

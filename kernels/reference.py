@@ -166,11 +166,11 @@ def scan(occ, pose, beams, resolution, range_min=0.12, range_max=3.5, sigma=0.01
     return out.astype(np.float32)
 
 
-def amcl_weigh(particles, weights, dist, ranges, dirs, frame, step, range_max, z_hit, z_rand,
-               sigma_hit, max_dist):
-    """weights * (1 + sum over used beams of pz^3), amcl's likelihood-field model."""
+def amcl_weigh(particles, weights, lik, ranges, dirs, frame, step, range_max, lik_outside):
+    """weights * (1 + sum over used beams of pz^3), amcl's likelihood-field model, with
+    pz^3 per cell from the table `lik` (lik_outside off the grid)."""
     ox, oy, yaw, res = frame
-    H, W = dist.shape[-2:]
+    H, W = lik.shape[-2:]
     out = weights.astype(np.float64).copy()
     B, R, N, _ = particles.shape
     for b in range(B):
@@ -186,8 +186,7 @@ def amcl_weigh(particles, weights, dist, ranges, dirs, frame, step, range_max, z
             gx = (np.cos(yaw) * ex + np.sin(yaw) * ey) / res
             gy = (-np.sin(yaw) * ex + np.cos(yaw) * ey) / res
             inside = (gx >= 0) & (gx < W) & (gy >= 0) & (gy < H)
-            d = np.full(gx.shape, max_dist)
-            d[inside] = dist[b, gy[inside].astype(int), gx[inside].astype(int)]
-            pz = z_hit * np.exp(-d * d / (2 * sigma_hit**2)) + z_rand / range_max
-            out[b, r] *= 1.0 + (pz**3).sum(axis=1)
+            q = np.full(gx.shape, lik_outside)
+            q[inside] = lik[b, gy[inside].astype(int), gx[inside].astype(int)]
+            out[b, r] *= 1.0 + q.sum(axis=1)
     return out

@@ -190,6 +190,38 @@ def _cmd_map(args) -> int:
     return 0
 
 
+def _cmd_render(args) -> int:
+    import time
+
+    from tqdm import tqdm
+
+    from taiphero import render
+
+    if args.size is not None and args.scale is not None:
+        raise InputError("--size", None, "give --size or --scale, not both")
+    size = render.parse_size(args.size) if args.size is not None else None
+    render.check_output(args.out)  # before simulating
+    t0 = time.perf_counter()
+    overrides = list(args.set) + ([f"robots.count={args.robots}"] if args.robots else [])
+    sim, duration, check = render.open_source(args.source, overrides, args.seed,
+                                              args.baseline, args.duration)
+    renderer = render.Renderer(sim.map, sim.scenario, scale=args.scale, size=size)
+    with tqdm(total=int(duration), unit=" sim-s", disable=args.no_progress) as bar:
+        info = render.render_video(sim, duration, args.out, renderer, fps=args.fps,
+                                   speedup=args.speedup, rays=args.rays,
+                                   particles=args.particles, paths=args.paths,
+                                   progress=bar.update, after_step=check)
+    if check is not None:
+        check.finish()
+    wall = time.perf_counter() - t0
+    w, h = renderer.size
+    what = "matches its trajectory.csv" if check is not None else f"seed {sim.seed}"
+    print(f"{args.out}: {info['frames']} frames {w}x{h} at {args.fps:g} fps for "
+          f"{info['sim_time_s']:g} s simulated ({what}); {wall:.1f} s wall, of which "
+          f"{info['render_wall_s']:.1f} s drawing and encoding")
+    return 0
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -334,6 +366,31 @@ def build_parser() -> argparse.ArgumentParser:
                    help="what the mapping robot believes it is: slightly drifting odometry "
                    "(default) or the truth")
     s.set_defaults(func=_cmd_map)
+
+    s = sub.add_parser("render", help="offscreen video of a run (MP4 or WebM)",
+                       description="Simulate SCENARIO, or re-simulate a recorded RUN_DIR "
+                       "(checked against its trajectory.csv), and write a video: map, "
+                       "pheromone heat, resources, home, robots coloured by state with "
+                       "their estimated poses, and a heads-up line.")
+    s.add_argument("source", metavar="SCENARIO|RUN_DIR",
+                   help="built-in name, path to a TOML, or a folder written by `taiphero run`")
+    _add_set(s)
+    s.add_argument("--baseline", action="store_true", help="the best-case baseline run")
+    s.add_argument("--seed", type=int, help="random seed (0; a run folder has its own)")
+    _add_size(s)
+    s.add_argument("--out", required=True, metavar="FILE.mp4|FILE.webm",
+                   help="the video; .mp4 is MPEG-4 (mp4v), .webm is VP8")
+    s.add_argument("--fps", type=_positive_float, default=30.0, help="frames per second (30)")
+    s.add_argument("--speedup", type=_positive_float, default=30.0,
+                   help="simulated seconds per video second (30)")
+    s.add_argument("--size", metavar="WxH", help="frame size in pixels (map fitted inside)")
+    s.add_argument("--scale", type=_positive_float, metavar="PX_PER_M",
+                   help="pixels per metre (default 100, less for maps over 12.8 m)")
+    s.add_argument("--rays", action="store_true", help="draw the laser rays")
+    s.add_argument("--particles", action="store_true", help="draw the AMCL particle clouds")
+    s.add_argument("--paths", action="store_true", help="draw the planned paths")
+    _add_progress(s)
+    s.set_defaults(func=_cmd_render)
 
     s = sub.add_parser("bench", help="benchmark the kernels against numpy, scipy and OpenCV")
     s.add_argument("--json", metavar="FILE", help="also write the records as JSON")

@@ -206,7 +206,27 @@ class Costmap:
         ux, uy = np.cos(phi) / res, np.sin(phi) / res
         ix0, iy0 = math.floor(cx0), math.floor(cy0)
 
-        # --- clearing
+        # --- clearing (nothing to clear where no sensed cell lies within reach: most
+        # scans, as marks are only other robots and map errors)
+        reach = int(math.ceil(raytrace_range / res)) + 2
+        near = self.sensed[max(iy0 - reach, 0):max(iy0 + reach + 1, 0),
+                           max(ix0 - reach, 0):max(ix0 + reach + 1, 0)]
+        if near.any():
+            self._clear_rays(cx0, cy0, ix0, iy0, ux, uy, r, noreturn, raytrace_range)
+
+        # --- marking
+        mark = ret & (r <= obstacle_range)
+        if mark.any():
+            mx = np.floor(cx0 + ux[mark] * r[mark]).astype(np.int64)
+            my = np.floor(cy0 + uy[mark] * r[mark]).astype(np.int64)
+            ok = (mx >= 0) & (mx < w) & (my >= 0) & (my < h)
+            mx, my = mx[ok], my[ok]
+            keep = ~self.mark_blind[my, mx]
+            self.sensed[my[keep], mx[keep]] = True
+
+    def _clear_rays(self, cx0, cy0, ix0, iy0, ux, uy, r, noreturn, raytrace_range) -> None:
+        """Clear the cells of every beam's raytraceLine from cell (ix0, iy0)."""
+        h, w = self.frame.shape
         length = np.where(noreturn, raytrace_range, np.minimum(r, raytrace_range))
         ex = np.floor(cx0 + ux * length).astype(np.int64) - ix0
         ey = np.floor(cy0 + uy * length).astype(np.int64) - iy0
@@ -222,16 +242,6 @@ class Costmap:
         sx, sy = sx[take], sy[take]
         ok = (sx >= 0) & (sx < w) & (sy >= 0) & (sy < h)
         self.sensed[sy[ok], sx[ok]] = False
-
-        # --- marking
-        mark = ret & (r <= obstacle_range)
-        if mark.any():
-            mx = np.floor(cx0 + ux[mark] * r[mark]).astype(np.int64)
-            my = np.floor(cy0 + uy[mark] * r[mark]).astype(np.int64)
-            ok = (mx >= 0) & (mx < w) & (my >= 0) & (my < h)
-            mx, my = mx[ok], my[ok]
-            keep = ~self.mark_blind[my, mx]
-            self.sensed[my[keep], mx[keep]] = True
 
     def clear_sensed(self) -> None:
         """move_base's "clear costmap" recovery: forget every sensed obstacle."""
@@ -282,10 +292,17 @@ class Costmap:
 
     def cost_at(self, x, y):
         """Cost at world (x, y); NO_INFORMATION off the grid."""
-        ix, iy = self.frame.cell_of(x, y)
-        ok = self.frame.inside(ix, iy)
-        h, w = self.shape
-        v = self.cost[np.clip(iy, 0, h - 1), np.clip(ix, 0, w - 1)]
+        f = self.frame
+        ox, oy, yaw = f.origin
+        dx, dy = np.asarray(x, np.float64) - ox, np.asarray(y, np.float64) - oy
+        if yaw != 0.0:  # the general case of GridFrame.cell_of
+            c, s = math.cos(yaw), math.sin(yaw)
+            dx, dy = c * dx + s * dy, -s * dx + c * dy
+        ix = np.floor(dx / f.resolution).astype(np.int64)
+        iy = np.floor(dy / f.resolution).astype(np.int64)
+        h, w = f.height, f.width
+        ok = (ix >= 0) & (ix < w) & (iy >= 0) & (iy < h)
+        v = self.cost.ravel()[np.where(ok, iy * w + ix, 0)]
         return np.where(ok, v, NO_INFORMATION)
 
     def is_lethal_at(self, x, y):

@@ -72,6 +72,18 @@ def likelihood_field(occ_map: OccupancyMap, max_dist: float) -> np.ndarray:
     return np.minimum(d, max_dist).astype(np.float32)
 
 
+def beam_likelihood(d, p: LocalizationConfig, range_max: float) -> np.ndarray:
+    """pz^3 of a beam ending at distance d (m) from the nearest obstacle, amcl_laser.cpp's
+    pz = z_hit exp(-d^2 / (2 sigma_hit^2)) + z_rand / range_max, cubed as amcl sums it."""
+    d = np.asarray(d, np.float64)
+    pz = p.z_hit * np.exp(-d * d / (2.0 * p.sigma_hit ** 2)) + p.z_rand / range_max
+    return pz ** 3
+
+
+# the update counter of the hash starts here, far from reset()'s counters
+_UPDATE_KEY0 = 1 << 20
+
+
 class AMCL:
     """Particle filters for R robots in each of B worlds (one map per world)."""
 
@@ -88,12 +100,15 @@ class AMCL:
         self.particles = ti.field(ti.f32, (B, R, N, 3))
         self._spare = ti.field(ti.f32, (B, R, N, 3))
         self.weights = ti.field(ti.f64, (B, R, N))
-        self.dist = ti.field(ti.f32, (B, *shape))
-        self.dist.from_numpy(np.stack([likelihood_field(m, self.p.likelihood_max_dist)
-                                       for m in maps]))
+        self.range_max = float(range_max)
+        self.lik = ti.field(ti.f32, (B, *shape))
+        self.lik.from_numpy(np.stack([
+            beam_likelihood(likelihood_field(m, self.p.likelihood_max_dist), self.p,
+                            self.range_max) for m in maps]).astype(np.float32))
+        self._lik_outside = float(beam_likelihood(self.p.likelihood_max_dist, self.p,
+                                                  self.range_max))
         f = maps[0].frame
         self._frame = np.array([f.origin[0], f.origin[1], f.origin[2], f.resolution])
-        self.range_max = float(range_max)
         self._dirs = beam_directions(beams)
         self._step = max(1, beams // self.p.max_beams)
         self._alphas = np.asarray(self.p.alphas, np.float64)
@@ -123,15 +138,15 @@ class AMCL:
         if not moved.any():
             return moved
         active = moved.astype(np.uint8)
-        self.counter += 1
-        K.motion(self.particles, delta, active, self._alphas, self.seeds, self.counter)
-        p = self.p
-        K.weigh(self.particles, self.weights, self.dist, np.ascontiguousarray(ranges, np.float32),
-                self._dirs, active, self._frame, self._step, self.range_max, p.z_hit, p.z_rand,
-                p.sigma_hit, p.likelihood_max_dist)
+        # each robot's randomness counts its own updates: a world's filter does not
+        # depend on when the other worlds of a batch move
+        counters = (self.updates + _UPDATE_KEY0).astype(np.uint32)
+        K.motion(self.particles, delta, active, self._alphas, self.seeds, counters)
+        K.weigh(self.particles, self.weights, self.lik, np.ascontiguousarray(ranges, np.float32),
+                self._dirs, active, self._frame, self._step, self.range_max, self._lik_outside)
         est = np.zeros((*self.shape, 3))
         K.normalize_and_estimate(self.particles, self.weights, active, est)
-        K.resample(self.particles, self._spare, self.weights, active, self.seeds, self.counter)
+        K.resample(self.particles, self._spare, self.weights, active, self.seeds, counters)
         self.particles, self._spare = self._spare, self.particles
         self.estimate_at_update[moved] = est[moved]
         self.odom_at_update[moved] = odom[moved]

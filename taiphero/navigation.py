@@ -109,6 +109,9 @@ class Navigator:
         self.front_clearance = math.inf
         self.rear_clearance = math.inf
         self._planned_version = 0
+        self._sectors = None  # (angles, front mask, rear mask) of the last scan's beams
+        self._vfrac = np.repeat(np.linspace(0.0, 1.0, self.p.v_samples), self.p.w_samples)
+        self._wfrac = np.tile(np.linspace(0.0, 1.0, self.p.w_samples), self.p.v_samples)
 
     # --- the action interface --------------------------------------------------------
 
@@ -143,8 +146,10 @@ class Navigator:
         self.costmap.mark_and_clear(x, y, th, ranges, angles, range_max)
         self.costmap.update()  # the controller sees new obstacles at once
         r = np.where(np.isneginf(ranges), 0.0, ranges)
-        front = np.abs(wrap(angles)) < math.radians(30)
-        rear = np.abs(wrap(angles - math.pi)) < math.radians(30)
+        if self._sectors is None or self._sectors[0] is not angles:
+            self._sectors = (angles, np.abs(wrap(angles)) < math.radians(30),
+                             np.abs(wrap(angles - math.pi)) < math.radians(30))
+        _, front, rear = self._sectors
         self.front_clearance = float(r[front].min()) if front.any() else math.inf
         self.rear_clearance = float(r[rear].min()) if rear.any() else math.inf
 
@@ -259,11 +264,11 @@ class Navigator:
         v_top = min(v_top, max(0.6 * dist_goal, 0.03))  # arrive, don't overshoot
         v_lo = max(0.0, v0 - p.acc_v * p.dt)
         v_hi = max(min(v_top, v0 + p.acc_v * p.dt), v_lo)
-        vs = np.linspace(v_lo, v_hi, p.v_samples)
-        ws = np.linspace(max(-p.max_w, w0 - p.acc_w * p.dt), min(p.max_w, w0 + p.acc_w * p.dt),
-                         p.w_samples)
-        V, Wm = np.meshgrid(vs, ws, indexing="ij")
-        V, Wm = V.ravel(), Wm.ravel()
+        w_lo = max(-p.max_w, w0 - p.acc_w * p.dt)
+        w_hi = min(p.max_w, w0 + p.acc_w * p.dt)
+        # the (v, w) grid, v-major: linspace(v_lo, v_hi) x linspace(w_lo, w_hi)
+        V = v_lo + (v_hi - v_lo) * self._vfrac
+        Wm = w_lo + (w_hi - w_lo) * self._wfrac
         ax, ay, ath = arcs(V, Wm, self._times)
         c, s = math.cos(th), math.sin(th)
         wx, wy = x + c * ax - s * ay, y + s * ax + c * ay

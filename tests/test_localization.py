@@ -13,6 +13,7 @@ from taiphero.kernels import amcl as K
 from taiphero.kernels import reference as ref
 from taiphero.localization import (
     AMCL,
+    beam_likelihood,
     compose_correction,
     likelihood_field,
     odometry_delta,
@@ -63,7 +64,8 @@ def test_initial_cloud_and_exact_motion(one):
     delta = np.zeros((1, 2, 5))
     delta[0, 0] = (0.3, 0.2, -0.1, 0.3, 0.1)
     before = a.particles.to_numpy()
-    K.motion(a.particles, delta, np.array([[1, 0]], np.uint8), a._alphas, a.seeds, 9)
+    K.motion(a.particles, delta, np.array([[1, 0]], np.uint8), a._alphas, a.seeds,
+             np.full((1, 2), 9, np.uint32))
     after = a.particles.to_numpy()
     th = before[0, 0, :, 2].astype(np.float64)
     np.testing.assert_allclose(after[0, 0, :, 0], before[0, 0, :, 0] + 0.2 * np.cos(th + 0.3),
@@ -78,7 +80,7 @@ def test_motion_noise_follows_the_diff_model(one):
     a.reset(np.array([[[3.0, 2.0, 0.0]]]), np.zeros((1, 1, 3)))
     start = a.particles.to_numpy()[0, 0].astype(np.float64)
     K.motion(a.particles, np.array([[[0.0, 0.5, 0.0, 0.0, 0.0]]]), np.ones((1, 1), np.uint8),
-             a._alphas, a.seeds, 5)
+             a._alphas, a.seeds, np.full((1, 1), 5, np.uint32))
     moved = a.particles.to_numpy()[0, 0].astype(np.float64)
     step = np.hypot(moved[:, 0] - start[:, 0], moved[:, 1] - start[:, 1])
     # trans_hat = 0.5 - N(0, sqrt(alpha3) 0.5): mean 0.5, spread 0.158
@@ -94,13 +96,21 @@ def test_weigh_matches_reference(one):
     ranges[0, :, ::7] = np.inf
     ranges[0, :, ::11] = -np.inf
     parts, w0 = a.particles.to_numpy(), a.weights.to_numpy()
-    p = a.p
-    K.weigh(a.particles, a.weights, a.dist, ranges, a._dirs, np.ones((1, 2), np.uint8),
-            a._frame, a._step, a.range_max, p.z_hit, p.z_rand, p.sigma_hit,
-            p.likelihood_max_dist)
-    expect = ref.amcl_weigh(parts, w0, a.dist.to_numpy(), ranges, a._dirs, a._frame, a._step,
-                            a.range_max, p.z_hit, p.z_rand, p.sigma_hit, p.likelihood_max_dist)
+    K.weigh(a.particles, a.weights, a.lik, ranges, a._dirs, np.ones((1, 2), np.uint8),
+            a._frame, a._step, a.range_max, a._lik_outside)
+    expect = ref.amcl_weigh(parts, w0, a.lik.to_numpy(), ranges, a._dirs, a._frame, a._step,
+                            a.range_max, a._lik_outside)
     np.testing.assert_allclose(a.weights.to_numpy(), expect, rtol=1e-9)
+
+
+def test_beam_likelihood_is_amcls_pz_cubed(one):
+    p = LocalizationConfig()
+    d = np.array([0.0, 0.05, 0.2, 2.0])
+    pz = p.z_hit * np.exp(-d * d / (2 * p.sigma_hit ** 2)) + p.z_rand / 3.5
+    np.testing.assert_allclose(beam_likelihood(d, p, 3.5), pz ** 3, rtol=1e-12)
+    a = AMCL([one], 1, 360, 3.5, p)
+    field = likelihood_field(one, p.likelihood_max_dist)
+    np.testing.assert_allclose(a.lik.to_numpy()[0], beam_likelihood(field, p, 3.5), rtol=1e-6)
 
 
 def test_likelihood_field_measures_to_wall_faces(one):
@@ -124,7 +134,8 @@ def test_resampling_follows_the_weights():
     weights = np.zeros((1, 1, n))
     weights[0, 0, [3, 10, 500]] = [0.5, 0.3, 0.2]
     w.from_numpy(weights)
-    K.resample(src, dst, w, np.ones((1, 1), np.uint8), np.array([1], np.uint32), 1)
+    K.resample(src, dst, w, np.ones((1, 1), np.uint8), np.array([1], np.uint32),
+               np.ones((1, 1), np.uint32))
     got = dst.to_numpy()[0, 0, :, 0].astype(int)
     counts = {k: int((got == k).sum()) for k in (3, 10, 500)}
     assert sum(counts.values()) == n
