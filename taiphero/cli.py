@@ -169,6 +169,23 @@ def _cmd_reproduce(args) -> int:
     print(text)
     print(f"{len(frame)} runs, {wall:.0f} s wall with --jobs {args.jobs}; tables in "
           f"{out / 'tables.md'}")
+    _write_report(out, out / "report")
+    return 0
+
+
+def _write_report(results: Path, out: Path) -> None:
+    from taiphero.reports.page import write_report
+
+    report = write_report(results, out)
+    for item in report.missing:
+        print(f"taiphero: missing: {item}", file=sys.stderr)
+    print(f"report in {report.folder / 'report.html'} and {report.folder / 'report.md'} "
+          f"({len(report.files)} files)")
+
+
+def _cmd_report(args) -> int:
+    results = Path(args.results)
+    _write_report(results, Path(args.out) if args.out else results / "report")
     return 0
 
 
@@ -210,7 +227,7 @@ def _cmd_render(args) -> int:
         info = render.render_video(sim, duration, args.out, renderer, fps=args.fps,
                                    speedup=args.speedup, rays=args.rays,
                                    particles=args.particles, paths=args.paths,
-                                   progress=bar.update, after_step=check)
+                                   progress=bar.update, after_step=check, still=args.still)
     if check is not None:
         check.finish()
     wall = time.perf_counter() - t0
@@ -346,7 +363,8 @@ def build_parser() -> argparse.ArgumentParser:
     s = sub.add_parser("reproduce", help="the thesis's experiment matrix and its tables",
                        description="Scenarios one and two with their baselines and scenario "
                        "three (whose baseline is two's, as in the thesis), --runs seeds each, "
-                       "then tables 4.1-4.3 next to the thesis's values (OUT/tables.md).")
+                       "then tables 4.1-4.3 next to the thesis's values (OUT/tables.md) and "
+                       "the report (OUT/report, see `taiphero report`).")
     s.add_argument("--runs", type=_positive_int, default=31, help="seeds per condition (31)")
     s.add_argument("--jobs", type=_positive_int, default=max(1, os.cpu_count() or 1),
                    help="worker processes (default: the CPU count)")
@@ -354,6 +372,16 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--resume", action="store_true", help="skip runs already finished")
     _add_progress(s)
     s.set_defaults(func=_cmd_reproduce)
+
+    s = sub.add_parser("report", help="the thesis's tables and figures from a results folder",
+                       description="Read a batch or reproduce folder (summary.csv and "
+                       "runs/<condition>/<seed>/) and write tables 4.1-4.3 (Markdown and CSV), "
+                       "figures 4.1-4.10 (PNG), report.md and a self-contained report.html, "
+                       "each beside the thesis's values. Conditions the folder lacks are "
+                       "skipped and listed on stderr.")
+    s.add_argument("results", metavar="RESULTS_DIR", help="the results folder")
+    s.add_argument("--out", metavar="DIR", help="report folder (default RESULTS_DIR/report)")
+    s.set_defaults(func=_cmd_report)
 
     s = sub.add_parser("map", help="record a map by a simulated mapping tour (ROS format)",
                        description="Drive one robot through the arena and map it from its "
@@ -389,6 +417,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--rays", action="store_true", help="draw the laser rays")
     s.add_argument("--particles", action="store_true", help="draw the AMCL particle clouds")
     s.add_argument("--paths", action="store_true", help="draw the planned paths")
+    s.add_argument("--still", metavar="FILE.png", help="also save the last frame as a PNG")
     _add_progress(s)
     s.set_defaults(func=_cmd_render)
 
