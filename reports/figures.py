@@ -133,10 +133,17 @@ def collection(series: dict, path: Path) -> Path:
             ax.fill_between(t, q1, q3, color=colour, alpha=0.25, lw=0)
             ax.plot(t, med, color=colour, label=f"{label}: median, quartiles "
                     f"({len(curves)} runs)")
-            # the thesis's final median, at the end of the thesis's experiment
+            # the thesis's final median, at the end of the thesis's experiment; runs
+            # much shorter than it get the values in words rather than a squashed plot
             end = DURATION_S[BASELINE_OF[name] if kind == "baseline" else name]
-            ax.plot([end], [RESULTS[name][t_index]], "D", color=THESIS, ms=7,
-                    label="thesis median total" if kind == "pheromone" else None)
+            if t[-1] >= 0.9 * end:
+                ax.plot([end], [RESULTS[name][t_index]], "D", color=THESIS, ms=7,
+                        label="thesis median total" if kind == "pheromone" else None)
+            else:
+                ax.text(0.98, 0.04 + 0.07 * t_index, f"thesis {kind}: "
+                        f"{RESULTS[name][t_index]:g} at {end:g} s", transform=ax.transAxes,
+                        ha="right", color=THESIS, fontsize=8,
+                        bbox={"fc": "white", "alpha": 0.8, "lw": 0})
         if not got:
             ax.text(0.5, 0.5, "no runs", transform=ax.transAxes, ha="center", color="grey")
         ax.set_title(f"scenario {name}")

@@ -51,6 +51,14 @@ def _mean(values: np.ndarray, mask: np.ndarray) -> float:
     return float(values[mask].mean()) if mask.any() else float("nan")
 
 
+def _ratio(a: float, b: float) -> float:
+    return a / b if b > 0 else (float("inf") if a > 0 else float("nan"))
+
+
+def _times(ratio: float) -> str:
+    return "none elsewhere" if ratio == float("inf") else f"{ratio:.1f} x"
+
+
 def trail(densities: dict) -> tuple[dict, dict]:
     """(b) a trail between home and each resource: mean pheromone density within 0.5 m
     of the shortest free path against the other free cells; (b2) along the trail the
@@ -73,9 +81,9 @@ def trail(densities: dict) -> tuple[dict, dict]:
                 continue
             corridor, along = got
             rest = free & ~corridor
-            ratio = _mean(pher, corridor) / max(_mean(pher, rest), 1e-12)
-            pos_ratio = (_mean(pos, corridor) / max(_mean(pos, rest), 1e-12)
-                         if pos is not None else float("nan"))
+            ratio = _ratio(_mean(pher, corridor), _mean(pher, rest))
+            pos_ratio = _ratio(_mean(pos, corridor), _mean(pos, rest)) if pos is not None \
+                else float("nan")
             judged = len(resources) == 1  # the thesis claims it of scenarios one and two
             ok = ratio >= TRAIL_RATIO
             if judged:
@@ -83,8 +91,8 @@ def trail(densities: dict) -> tuple[dict, dict]:
             lines.append(
                 f"scenario {name}, home to {res.name}: mean pheromone density "
                 f"{_mean(pher, corridor):.3f} within 0.5 m of the shortest path against "
-                f"{_mean(pher, rest):.3f} on the other free cells, {ratio:.1f} x; robot "
-                f"positions {pos_ratio:.1f} x"
+                f"{_mean(pher, rest):.3f} on the other free cells, {_times(ratio)}; robot "
+                f"positions {_times(pos_ratio)}"
                 + (f" - {'holds' if ok else 'does not hold'} (at least {TRAIL_RATIO:g} x)"
                    if judged else " (not judged: two resources)"))
             # the trail's ends are home and the resource themselves: compare the

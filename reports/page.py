@@ -281,8 +281,8 @@ def _html(results, tables, findings, versions, configs, report) -> str:
                      + "".join(f"<li>{e(m)}</li>" for m in report.missing) + "</ul>")
     parts.append("<h2>Versions</h2>" + _html_table(versions) + "<h2>Configuration</h2>")
     for cond, note, text in configs:
-        parts.append(f"<details><summary>{e(cond)}: {e(note)}</summary><pre>{e(text)}</pre>"
-                     "</details>")
+        parts.append(f"<details><summary>{e(cond)}: {e(note)}</summary>"
+                     f"<pre>{e(text, quote=False)}</pre></details>")
     parts.append("</body></html>\n")
     return "\n".join(parts)
 
