@@ -183,9 +183,11 @@ def _map_axes(ax, occ: OccupancyMap, home: Place, resources: list[Place]) -> Non
     for r in resources:
         x, y = at(r)
         ax.add_patch(Circle((x, y), r.radius, fill=False, ec="lime", lw=1.5))
-        ax.annotate(f"{r.name} (q {r.quality:g})", (x, y - r.radius), (0, -3),
-                    textcoords="offset points", color="green", fontsize=9, ha="center",
-                    va="top")
+        # beside the circle, on the side toward the map's centre (clear of the walls)
+        left = x > (_extent(occ)[0] + _extent(occ)[1]) / 2
+        ax.annotate(f"{r.name} (q {r.quality:g})", (x - r.radius if left else x + r.radius, y),
+                    (-3 if left else 3, 0), textcoords="offset points", color="green",
+                    fontsize=9, ha="right" if left else "left", va="center")
     ax.set_aspect("equal")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
@@ -205,7 +207,8 @@ def density(number: str, name: str, occ: OccupancyMap, home: Place, resources: l
             ax.text(0.5, 0.5, "no data" if dens is None else "zero everywhere",
                     transform=ax.transAxes, ha="center", color="grey")
         if dens is not None:
-            shown = np.ma.masked_less_equal(dens, 0.01)  # the map shows through elsewhere
+            # the map shows through where the density is ~0, and the walls stay visible
+            shown = np.ma.masked_where((dens <= 0.01) | ~occ.free_mask(), dens)
             im = ax.imshow(shown, cmap=cmap, vmin=0, vmax=1, origin="lower", alpha=0.85,
                            extent=_extent(occ), interpolation="bilinear")
             fig.colorbar(im, ax=ax, shrink=0.8, label="fraction of the maximum")

@@ -138,11 +138,13 @@ def poor_resource_bias(runs, resources: list[Place] | None, pos: np.ndarray | No
         mostly_poor = sum(c[poor.name] > c[rich.name] for c in counts)
         some = sum(c[poor.name] + c[rich.name] > 0 for c in counts)
         ok = n_poor > n_rich
-        verdicts.append(ok)
+        if n_poor + n_rich > 0:  # with no delivery at all there is no bias to judge
+            verdicts.append(ok)
         lines.append(
             f"deliveries from {poor.name} (q {poor.quality:g}): {n_poor:g}, from {rich.name} "
             f"(q {rich.quality:g}): {n_rich:g} over {len(runs)} runs - "
-            f"{'holds' if ok else 'does not hold'} (more from {poor.name})")
+            + (f"{'holds' if ok else 'does not hold'} (more from {poor.name})"
+               if n_poor + n_rich > 0 else "no deliveries to judge by"))
         lines.append(f"runs with more deliveries from {poor.name} than from {rich.name}: "
                      f"{mostly_poor} of {len(runs)} ({some} delivered at all; the thesis: "
                      "about half of the runs)")

@@ -211,3 +211,21 @@ def test_cli_report_of_no_runs_is_one_line_error(tmp_path, capsys):
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith("taiphero: error: ") and "no runs" in err
     assert main(["report", str(tmp_path / "absent")]) == 2
+
+
+def test_reproduce_ends_by_writing_the_report(tmp_path, monkeypatch, capsys):
+    """`taiphero reproduce` writes tables.md and then the report; the simulations are
+    replaced by the synthetic folder."""
+    from taiphero import cli
+
+    def fake_batch(tasks, out, jobs, resume, no_progress):
+        from taiphero.batch import summary_rows
+
+        make_results(out)
+        return summary_rows(out)
+
+    monkeypatch.setattr(cli, "_batch", fake_batch)
+    out = tmp_path / "repro"
+    assert cli.main(["reproduce", "--runs", "1", "--jobs", "1", "--out", str(out)]) == 0
+    assert (out / "tables.md").is_file() and (out / "report" / "report.html").is_file()
+    assert "report in" in capsys.readouterr().out
