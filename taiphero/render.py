@@ -212,13 +212,13 @@ class Renderer:
             px = np.round(self.to_px(f.particles[..., :2].reshape(-1, 2))).astype(np.int64)
             ok = (px[:, 0] >= 0) & (px[:, 0] < self.size[0]) & (px[:, 1] >= HUD_H) \
                 & (px[:, 1] < self.size[1])
-            img[px[ok, 1], px[ok, 0]] = (0, 0, 230)
+            img[px[ok, 1], px[ok, 0]] = (150, 0, 70)
         if f.ranges is not None:
             self._draw_rays(img, f)
         if f.paths is not None:
             lines = [self._fixed(p) for p in f.paths if p is not None and len(p) > 1]
             if lines:
-                cv2.polylines(img, lines, False, (90, 90, 255), 1, cv2.LINE_AA, _SHIFT)
+                cv2.polylines(img, lines, False, (20, 20, 20), 1, cv2.LINE_AA, _SHIFT)
         self._draw_robots(img, f)
         self._draw_hud(img, f)
         return img
@@ -349,18 +349,23 @@ def _quiet_ffmpeg_tag_notice():
 
 def render_video(sim, duration_s: float, out, renderer: Renderer, fps: float = 30.0,
                  speedup: float = 30.0, rays: bool = False, particles: bool = False,
-                 paths: bool = False, progress=None, after_step=None) -> dict:
+                 paths: bool = False, progress=None, after_step=None,
+                 still=None) -> dict:
     """Step `sim` to duration_s, writing a frame at each t = k * speedup / fps before
     it (k = 0, 1, ...: ceil(duration_s * fps / speedup) frames, the first at t = 0;
     for a sim already under way, from its time on).
 
     progress(n) is told the simulated seconds done; after_step(sim) runs after each
-    step (it may raise to stop). Returns {"frames", "sim_time_s", "render_wall_s"}.
+    step (it may raise to stop); still: a .png path for the last frame, uncompressed.
+    Returns {"frames", "sim_time_s", "render_wall_s"}.
     """
     import time
 
     period = speedup / fps
+    if still is not None and Path(still).suffix.lower() != ".png":
+        raise InputError("--still", None, f"{Path(still).name}: expected a .png file")
     video = VideoFile(out, fps, renderer.size)
+    img = None
     ok = False
     render_s, last = 0.0, int(sim.t)
     k = math.ceil(sim.t / period - 1e-9)  # a sim already under way: frames from now on
@@ -368,7 +373,8 @@ def render_video(sim, duration_s: float, out, renderer: Renderer, fps: float = 3
         while True:
             while k * period <= sim.t + 1e-9 and k * period < duration_s - 1e-9:
                 t0 = time.perf_counter()
-                video.write(renderer.draw(frame_of(sim, rays, particles, paths)))
+                img = renderer.draw(frame_of(sim, rays, particles, paths))
+                video.write(img)
                 render_s += time.perf_counter() - t0
                 k += 1
             if sim.t >= duration_s - 1e-9:
@@ -379,6 +385,8 @@ def render_video(sim, duration_s: float, out, renderer: Renderer, fps: float = 3
             if progress is not None and int(sim.t) > last:
                 progress(int(sim.t) - last)
                 last = int(sim.t)
+        if still is not None and (img is None or not cv2.imwrite(str(still), img)):
+            raise InputError("--still", None, f"could not write {still}")
         ok = True
     finally:
         t0 = time.perf_counter()

@@ -141,7 +141,7 @@ def test_options_draw_rays_particles_and_paths(small):
     assert any(p is not None for p in f.paths)
     full = r.draw(f)
     assert (full != plain).any(axis=2).sum() > 200
-    # particles are red dots; each option alone changes the picture
+    # each option alone changes the picture
     for opt in ("rays", "particles", "paths"):
         one = r.draw(render.frame_of(sim, **{opt: True}))
         assert (one != plain).any(axis=2).sum() > 10, opt
