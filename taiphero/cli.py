@@ -223,6 +223,9 @@ def _cmd_render(args) -> int:
     sim, duration, check = render.open_source(args.source, overrides, args.seed,
                                               args.baseline, args.duration)
     renderer = render.Renderer(sim.map, sim.scenario, scale=args.scale, size=size)
+    if args.particles and sim.drive.amcl is None:
+        print(f"taiphero: note: no particles to draw: localization.mode is "
+              f"{sim.scenario.localization.mode}, not amcl", file=sys.stderr)
     with tqdm(total=int(duration), unit=" sim-s", disable=args.no_progress) as bar:
         info = render.render_video(sim, duration, args.out, renderer, fps=args.fps,
                                    speedup=args.speedup, rays=args.rays,
@@ -411,7 +414,8 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--fps", type=_positive_float, default=30.0, help="frames per second (30)")
     s.add_argument("--speedup", type=_positive_float, default=30.0,
                    help="simulated seconds per video second (30)")
-    s.add_argument("--size", metavar="WxH", help="frame size in pixels (map fitted inside)")
+    s.add_argument("--size", metavar="WxH", help="frame size in pixels, rounded down to even "
+                   "(map fitted inside)")
     s.add_argument("--scale", type=_positive_float, metavar="PX_PER_M",
                    help="pixels per metre (default 100, less for maps over 12.8 m)")
     s.add_argument("--rays", action="store_true", help="draw the laser rays")

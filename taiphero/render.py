@@ -113,11 +113,11 @@ class Renderer:
         f = occ_map.frame
         self.frame = f
         if size is not None:
-            ppc = min(size[0] / f.width, (size[1] - HUD_H) / f.height)
+            canvas = (size[0] - size[0] % 2, size[1] - size[1] % 2)  # codecs want even sides
+            ppc = min(canvas[0] / f.width, (canvas[1] - HUD_H) / f.height)
             if ppc <= 0:
                 raise InputError("--size", None, f"{size[0]}x{size[1]} leaves no room for "
                                  "the map")
-            canvas = size
         else:
             if scale is None:
                 scale = min(DEFAULT_SCALE, MAX_DEFAULT_SIDE / max(f.size_m))

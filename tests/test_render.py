@@ -133,7 +133,7 @@ def test_options_draw_rays_particles_and_paths(small):
     sim = ForagingSim(sc, seed=2)
     for _ in range(40):
         sim.step()
-    r = render.Renderer(sim.map, sc, size=(400, 300))
+    r = render.Renderer(sim.map, sc, size=(401, 301))  # odd sides: rounded down to even
     plain = r.draw(render.frame_of(sim))
     assert plain.shape == (300, 400, 3)
     f = render.frame_of(sim, rays=True, particles=True, paths=True)
