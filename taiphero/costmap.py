@@ -26,10 +26,11 @@ incremental planner (taiphero.planner.DStarLite.update_cells) needs.
 
 from __future__ import annotations
 
+import functools
 import math
 
+import cv2
 import numpy as np
-from scipy import ndimage
 
 from taiphero.maps import OccupancyMap
 
@@ -76,12 +77,29 @@ def inflate(
     """Inflated cost (uint8, same shape) of a boolean mask of lethal cells.
 
     d = Euclidean distance between cell centres (exact EDT) times ``resolution``.
+    OpenCV's exact EDT (DIST_MASK_PRECISE) is several times faster than scipy's here;
+    its float32 distances are square roots of integers, so rounding their squares
+    recovers the exact squared cell distance, and a table per squared distance gives
+    the cost: the same values as cost_of_distance(sqrt(d2) * resolution).
     """
     lethal = np.asarray(lethal_mask, dtype=bool)
     if not lethal.any():
         return np.zeros(lethal.shape, dtype=np.uint8)
-    d = ndimage.distance_transform_edt(~lethal) * resolution
-    return cost_of_distance(d, inscribed_radius, inflation_radius, cost_scaling)
+    d = cv2.distanceTransform((~lethal).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    d2 = np.rint(np.square(d, dtype=np.float64)).astype(np.int64)
+    lut = _cost_table(float(resolution), float(inscribed_radius), float(inflation_radius),
+                      float(cost_scaling))
+    return lut[np.minimum(d2, len(lut) - 1)]
+
+
+@functools.lru_cache(maxsize=16)
+def _cost_table(resolution, inscribed_radius, inflation_radius, cost_scaling) -> np.ndarray:
+    """Cost (uint8) for each squared cell distance 0..K; K lies past the inflation radius."""
+    k = int((inflation_radius / resolution) ** 2) + 2
+    table = cost_of_distance(np.sqrt(np.arange(k + 1)) * resolution, inscribed_radius,
+                             inflation_radius, cost_scaling)
+    table.flags.writeable = False
+    return table
 
 
 def step_cost(cost, neutral_cost: float = NEUTRAL_COST, cost_factor: float = COST_FACTOR):
@@ -117,6 +135,7 @@ class Costmap:
         cost_scaling: float = COST_SCALING_FACTOR,
         unknown_is_lethal: bool = True,
         occupied_threshold: int = 65,
+        sensed: np.ndarray | None = None,
     ):
         self.frame = occupancy.frame
         self.resolution = self.frame.resolution
@@ -129,7 +148,15 @@ class Costmap:
             static = static | unknown
             unknown = np.zeros_like(unknown)
         self.static_lethal = static
-        self.sensed = np.zeros_like(static)
+        # the obstacle layer; a caller may hand in a view of a batch's shared array
+        # (taiphero.drive: all robots marked and cleared by one kernel)
+        if sensed is None:
+            sensed = np.zeros_like(static)
+        elif sensed.shape != static.shape or sensed.dtype != np.bool_:
+            raise ValueError(f"sensed must be bool {static.shape}, not {sensed.dtype} "
+                             f"{sensed.shape}")
+        sensed[...] = False
+        self.sensed = sensed
         # unknown cells that are not lethal show NO_INFORMATION
         self._unknown = unknown & ~static
         # cells a lethal cell can influence: ceil(radius / resolution), plus one for safety

@@ -25,10 +25,11 @@ from taiphero import backend, physics
 from taiphero.config import LidarConfig, LocalizationConfig
 from taiphero.costmap import Costmap
 from taiphero.kernels import RobotLayer, scan
+from taiphero.kernels import costmap as obstacle_layer
 from taiphero.kernels.lidar import beam_directions
 from taiphero.localization import AMCL
 from taiphero.maps import OccupancyMap
-from taiphero.navigation import Navigator, NavParams, Status
+from taiphero.navigation import Navigator, NavParams, Status, wrap
 from taiphero.odometry import Odometry
 
 LOCALIZATION = ("ground_truth", "odometry", "amcl")
@@ -38,13 +39,21 @@ FOOTPRINT_BOX = (float(physics.FOOTPRINT[:, 0].min()), float(physics.FOOTPRINT[:
 
 
 class DriveSim:
-    """One world: `n` Burgers on `occ_map`, each with a laser and a navigator."""
+    """B worlds of `n` Burgers each on `occ_map`, in lockstep; each robot has a laser
+    and a navigator. Every kernel (laser, amcl, the costmaps' obstacle layers) runs
+    once for all robots of all worlds; physics, odometry and navigators are per world.
+
+    start_poses: (n, 3) for one world, or (B, n, 3); seeds: one per world (default
+    [seed]); robot_maps: the map the robots of each world know (default robot_map,
+    or the true map). A world's results do not depend on the others in its batch.
+    The single-world accessors (physics, nav, odometry) are world 0's.
+    """
 
     def __init__(self, occ_map: OccupancyMap, start_poses, lidar: LidarConfig | None = None,
                  nav: NavParams | None = None, seed: int = 0, dt: float = 0.1,
                  substeps: int = 10, localization: str = "ground_truth",
                  amcl: LocalizationConfig | None = None,
-                 robot_map: OccupancyMap | None = None):
+                 robot_map: OccupancyMap | None = None, seeds=None, robot_maps=None):
         if localization not in LOCALIZATION:
             raise ValueError(f"localization must be one of {LOCALIZATION}, not {localization!r}")
         backend.init()
@@ -53,83 +62,157 @@ class DriveSim:
         self.lidar = lidar or LidarConfig()
         self.dt = dt
         start = np.asarray(start_poses, dtype=np.float64)
-        self.n = len(start)
-        self.physics = physics.PhysicsWorld(occ_map, self.n, start, dt=dt, substeps=substeps)
+        if start.ndim == 2:
+            start = start[None]
+        B, n = start.shape[:2]
+        self.worlds, self.n = B, n
+        self.seeds = [int(v) for v in (seeds if seeds is not None else [seed])]
+        if len(self.seeds) != B:
+            raise ValueError(f"need one seed per world: {B} worlds, {len(self.seeds)} seeds")
+        self.seed = self.seeds[0]
+        self.worlds_physics = [physics.PhysicsWorld(occ_map, n, start[b], dt=dt,
+                                                    substeps=substeps) for b in range(B)]
         # the map the robots know (a recorded one, where given) for costmaps and amcl;
         # physics and the laser keep the true walls
-        self.robot_map = robot_map or occ_map
-        self.nav = [Navigator(Costmap(self.robot_map), nav) for _ in range(self.n)]
-        self.seed = seed
-        streams = np.random.SeedSequence(seed).spawn(1)
-        self.odometry = None
+        self.robot_maps = list(robot_maps) if robot_maps is not None \
+            else [robot_map or occ_map] * B
+        self.robot_map = self.robot_maps[0]
+        H, W = self.frame.shape
+        self.sensed = np.zeros((B, n, H, W), dtype=bool)  # every costmap's obstacle layer
+        self.navs = [[Navigator(Costmap(self.robot_maps[b], sensed=self.sensed[b, i]), nav)
+                      for i in range(n)] for b in range(B)]
+        self._blind = np.ascontiguousarray(
+            np.stack([nv[0].costmap.mark_blind for nv in self.navs]).astype(np.uint8))
+        self.odometries = None
         self.amcl = None
         if localization != "ground_truth":
-            self.odometry = Odometry(self.n, rng=np.random.default_rng(streams[0]))
-            self.odometry.reset(self.physics.poses())
+            self.odometries = [
+                Odometry(n, rng=np.random.default_rng(np.random.SeedSequence(s).spawn(1)[0]))
+                for s in self.seeds]
+            for od, ph in zip(self.odometries, self.worlds_physics, strict=True):
+                od.reset(ph.poses())
         if localization == "amcl":
-            self.amcl = AMCL([self.robot_map], self.n, self.lidar.beams,
-                             self.lidar.range_max, amcl, seeds=[seed])
-            self.amcl.reset(start[None], self.odometry.poses[None])
+            self.amcl = AMCL(self.robot_maps, n, self.lidar.beams, self.lidar.range_max, amcl,
+                             seeds=self.seeds)
+            self.amcl.reset(start, self.odometry_poses())
         self.t = 0.0
         self.steps = 0
         self.scans = 0
         self.scan_every = max(1, round(1.0 / (self.lidar.rate_hz * dt)))
-        blocked = occ_map.occupied_mask().astype(np.uint8)[None]
-        self.occ = ti.field(ti.u8, blocked.shape)
-        self.occ.from_numpy(blocked)
-        self.robots = RobotLayer(1, self.frame.shape, FOOTPRINT_BOX, self.frame.resolution)
-        self.ranges = np.zeros((1, self.n, self.lidar.beams), np.float32)
+        blocked = occ_map.occupied_mask().astype(np.uint8)
+        self.occ = ti.field(ti.u8, (B, H, W))
+        self.occ.from_numpy(np.ascontiguousarray(np.broadcast_to(blocked, (B, H, W))))
+        self.robots = RobotLayer(B, self.frame.shape, FOOTPRINT_BOX, self.frame.resolution)
+        self.ranges = np.zeros((B, n, self.lidar.beams), np.float32)
         self.angles = np.arange(self.lidar.beams) * (2 * math.pi / self.lidar.beams)
+        self._front = np.abs(wrap(self.angles)) < math.radians(30)
+        self._rear = np.abs(wrap(self.angles - math.pi)) < math.radians(30)
         beam_directions(self.lidar.beams)  # warm the direction cache
         self.timing = {"sense": 0.0, "decide": 0.0, "plan+control": 0.0, "act": 0.0}
 
+    # --- world 0, for single-world callers --------------------------------------------
+
+    @property
+    def physics(self) -> physics.PhysicsWorld:
+        return self.worlds_physics[0]
+
+    @property
+    def nav(self) -> list[Navigator]:
+        return self.navs[0]
+
+    @property
+    def odometry(self) -> Odometry | None:
+        return None if self.odometries is None else self.odometries[0]
+
+    @odometry.setter
+    def odometry(self, value: Odometry) -> None:
+        self.odometries[0] = value
+
+    # --- state ----------------------------------------------------------------------------
+
+    def poses(self) -> np.ndarray:
+        """(B, n, 3) true poses."""
+        return np.stack([ph.poses() for ph in self.worlds_physics])
+
+    def odometry_poses(self) -> np.ndarray:
+        return np.stack([od.poses for od in self.odometries])
+
     def pose_cells(self, poses: np.ndarray) -> np.ndarray:
-        cx, cy = self.frame.world_to_cell(poses[:, 0], poses[:, 1])
-        th = self.frame.heading_to_grid(poses[:, 2])
-        return np.stack([cx, cy, th], axis=-1)[None].astype(np.float32)
+        """float32 (B, n, 3) continuous cells and grid heading of (n, 3) or (B, n, 3) poses."""
+        poses = np.asarray(poses)
+        if poses.ndim == 2:
+            poses = poses[None]
+        cx, cy = self.frame.world_to_cell(poses[..., 0], poses[..., 1])
+        th = self.frame.heading_to_grid(poses[..., 2])
+        return np.stack([cx, cy, th], axis=-1).astype(np.float32)
+
+    def estimates_all(self, true_poses: np.ndarray) -> np.ndarray:
+        """(B, n, 3) poses the robots believe they have."""
+        if self.amcl is not None:
+            return self.amcl.estimate(self.odometry_poses())
+        return true_poses if self.odometries is None else self.odometry_poses()
 
     def estimates(self, true_poses: np.ndarray) -> np.ndarray:
-        """The poses the robots believe they have."""
-        if self.amcl is not None:
-            return self.amcl.estimate(self.odometry.poses[None])[0]
-        return true_poses if self.odometry is None else self.odometry.poses
+        """World 0's (n, 3) believed poses, from its (n, 3) true poses."""
+        if self.amcl is None and self.odometries is None:
+            return true_poses
+        return self.estimates_all(None)[0]
+
+    # --- the step -------------------------------------------------------------------------
 
     def sense(self, poses: np.ndarray) -> None:
-        """One scan from the true poses; amcl filters it, the costmaps take it at the
-        (updated) estimates."""
+        """One scan from the true poses (B, n, 3); amcl filters it, the costmaps take
+        it at the (updated) estimates."""
         pc = self.pose_cells(poses)
         self.robots.update(pc)
         lc = self.lidar
         scan(self.occ, pc, self.ranges, self.frame.resolution, lc.range_min, lc.range_max,
-             lc.noise_sigma, seeds=[self.seed], counter=self.scans, robots=self.robots)
+             lc.noise_sigma, seeds=self.seeds, counter=self.scans, robots=self.robots)
         self.scans += 1
         if self.amcl is not None:
-            self.amcl.update(self.odometry.poses[None], self.ranges)
-        estimates = self.estimates(poses)
-        for i, nav in enumerate(self.nav):
-            nav.observe(estimates[i], self.ranges[0, i], self.angles, lc.range_max)
+            self.amcl.update(self.odometry_poses(), self.ranges)
+        est = self.estimates_all(poses)
+        cx, cy = self.frame.world_to_cell(est[..., 0], est[..., 1])
+        sensor = np.ascontiguousarray(
+            np.stack([cx, cy, self.frame.heading_to_grid(est[..., 2])], axis=-1))
+        changed = np.zeros((self.worlds, self.n), np.int32)
+        p = self.navs[0][0].p
+        obstacle_layer.mark_and_clear(self.sensed.view(np.uint8), self._blind, self.ranges,
+                                      sensor, self.angles, changed, self.frame.resolution,
+                                      lc.range_max, p.obstacle_range_m, p.raytrace_range_m)
+        r = np.where(np.isneginf(self.ranges), 0.0, self.ranges)
+        front = r[..., self._front].min(axis=-1)
+        rear = r[..., self._rear].min(axis=-1)
+        for b, navs in enumerate(self.navs):
+            for i, nav in enumerate(navs):
+                nav.take_scan(float(front[b, i]), float(rear[b, i]), bool(changed[b, i]))
 
     def step(self, decide=None) -> None:
         """One control step: laser (every scan_every steps), decide, navigators, physics.
 
-        decide(true_poses, estimates) may set navigation goals and returns the robots
-        it drives directly, {robot: (v, w)}, bypassing their navigators.
+        decide(true_poses, estimates), both (B, n, 3), may set navigation goals and
+        returns, per world, the robots it drives directly, {robot: (v, w)}, bypassing
+        their navigators.
         """
         t0 = time.perf_counter()
-        poses = self.physics.poses()
+        poses = self.poses()
         if self.steps % self.scan_every == 0:
             self.sense(poses)
-        est = self.estimates(poses)
+        est = self.estimates_all(poses)
         td = time.perf_counter()
-        direct = decide(poses, est) if decide is not None else {}
+        direct = decide(poses, est) if decide is not None else [{}] * self.worlds
         t1 = time.perf_counter()
-        vel = self.physics.velocities()
-        cmd = np.array([direct[i] if i in direct else nav.control(est[i], vel[i], self.t)
-                        for i, nav in enumerate(self.nav)])
+        cmds = []
+        for b, ph in enumerate(self.worlds_physics):
+            vel = ph.velocities()
+            d = direct[b]
+            cmds.append(np.array([d[i] if i in d else nav.control(est[b, i], vel[i], self.t)
+                                  for i, nav in enumerate(self.navs[b])]))
         t2 = time.perf_counter()
-        self.physics.step(cmd)
-        if self.odometry is not None:
-            self.odometry.update(self.physics.poses())
+        for b, ph in enumerate(self.worlds_physics):
+            ph.step(cmds[b])
+            if self.odometries is not None:
+                self.odometries[b].update(ph.poses())
         self.steps += 1
         self.t = self.steps * self.dt  # no drift from summing dt
         t3 = time.perf_counter()
@@ -141,7 +224,7 @@ class DriveSim:
     def run_until_done(self, max_time_s: float) -> None:
         """Step until no navigator is active, or max_time_s of simulated time passed."""
         end = self.t + max_time_s
-        while self.t < end and any(n.status is Status.ACTIVE for n in self.nav):
+        while self.t < end and any(n.status is Status.ACTIVE for nv in self.navs for n in nv):
             self.step()
 
 

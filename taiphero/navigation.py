@@ -55,6 +55,8 @@ class NavParams:
     lookahead_m: float = 0.35  # carrot distance along the path (DWA forward_point 0.325)
     sim_time_s: float = 1.5  # DWA sim_time
     rollout_points: int = 10
+    obstacle_range_m: float = 3.0  # costmap_common_params_burger obstacle_range
+    raytrace_range_m: float = 3.5  # ... raytrace_range
     v_samples: int = 8
     w_samples: int = 15
     max_v: float = physics.MAX_V
@@ -141,17 +143,28 @@ class Navigator:
     # --- sensing ------------------------------------------------------------------------
 
     def observe(self, pose, ranges: np.ndarray, angles: np.ndarray, range_max: float) -> None:
-        """One laser scan from the (estimated) pose: marks and clears the sensed layer."""
+        """One laser scan from the (estimated) pose: marks and clears the sensed layer.
+
+        (taiphero.drive does the marking of all robots in one kernel and calls
+        take_scan; this is the same for a lone navigator.)"""
         x, y, th = (float(v) for v in pose)
-        self.costmap.mark_and_clear(x, y, th, ranges, angles, range_max)
-        self.costmap.update()  # the controller sees new obstacles at once
+        self.costmap.mark_and_clear(x, y, th, ranges, angles, range_max,
+                                    self.p.obstacle_range_m, self.p.raytrace_range_m)
         r = np.where(np.isneginf(ranges), 0.0, ranges)
         if self._sectors is None or self._sectors[0] is not angles:
             self._sectors = (angles, np.abs(wrap(angles)) < math.radians(30),
                              np.abs(wrap(angles - math.pi)) < math.radians(30))
         _, front, rear = self._sectors
-        self.front_clearance = float(r[front].min()) if front.any() else math.inf
-        self.rear_clearance = float(r[rear].min()) if rear.any() else math.inf
+        self.take_scan(float(r[front].min()) if front.any() else math.inf,
+                       float(r[rear].min()) if rear.any() else math.inf, True)
+
+    def take_scan(self, front_clearance: float, rear_clearance: float, changed: bool) -> None:
+        """A scan's effect: the free distance ahead and behind (within 30 deg), and, if
+        the sensed layer changed, the costmap's update (the controller sees new
+        obstacles at once; an unchanged layer leaves the cost as it is)."""
+        self.front_clearance, self.rear_clearance = front_clearance, rear_clearance
+        if changed:
+            self.costmap.update()
 
     # --- planning -----------------------------------------------------------------------
 
@@ -161,19 +174,24 @@ class Navigator:
         self._planned_version = self.costmap.version
         cell_cost = self.costmap.traversal_cost()
         start = self._free_start(cell_cost, x, y)
-        if self.dstar is None:
-            gx, gy = self.frame.cell_of(*self.goal)
-            self.dstar = DStarLite(cell_cost, (int(gy), int(gx)))
+        goal = self._free_goal(cell_cost)
+        self._next_plan = t + self.p.planner_period_s if self.p.planner_period_s > 0 else math.inf
+        if not np.isfinite(cell_cost[goal]):  # no path can end there: skip the search
+            self.path = None
+            return False
+        if self.dstar is None or self.dstar.s_goal != self.dstar._index(goal):
+            self.dstar = DStarLite(cell_cost, goal)
         elif changed.size:
             self.dstar.update_cells(changed, cell_cost)
         cells = self.dstar.plan(start)
-        self._next_plan = t + self.p.planner_period_s if self.p.planner_period_s > 0 else math.inf
         if cells is None:
             self.path = None
             return False
         iy, ix = np.asarray(cells, dtype=np.int64).T
         pts = np.stack(self.frame.cell_center(ix, iy), axis=1)
-        pts[-1] = self.goal  # end exactly at the goal, not its cell centre
+        gx, gy = self.frame.cell_of(*self.goal)
+        if (int(gy), int(gx)) == goal:
+            pts[-1] = self.goal  # end exactly at the goal, not its cell centre
         self.path = pts
         return True
 
@@ -183,15 +201,40 @@ class Navigator:
         blocked cell would fail, while the controller can still drive out of it."""
         ix, iy = (int(v) for v in self.frame.cell_of(x, y))
         h, w = cell_cost.shape
+        near = self._nearest_passable(cell_cost, x, y, 0.3)
+        return near if near is not None else (min(max(iy, 0), h - 1), min(max(ix, 0), w - 1))
+
+    def _free_goal(self, cell_cost: np.ndarray) -> tuple[int, int]:
+        """The goal's cell, or, where it lies in an inflated zone (another robot waiting
+        at home, a wall), the nearest passable cell whose centre is within the goal
+        tolerance, as navfn's default_tolerance: a robot there has arrived."""
+        gx, gy = self.goal
+        near = self._nearest_passable(cell_cost, gx, gy, self.tolerance)
+        if near is not None:
+            return near
+        ix, iy = (int(v) for v in self.frame.cell_of(gx, gy))
+        h, w = cell_cost.shape
+        return min(max(iy, 0), h - 1), min(max(ix, 0), w - 1)
+
+    def _nearest_passable(self, cell_cost: np.ndarray, x: float, y: float,
+                          radius_m: float) -> tuple[int, int] | None:
+        """(iy, ix) of the point's own cell if passable, else of the passable cell whose
+        centre is nearest to it within radius_m; None if there is none."""
+        ix, iy = (int(v) for v in self.frame.cell_of(x, y))
+        h, w = cell_cost.shape
         if 0 <= iy < h and 0 <= ix < w and np.isfinite(cell_cost[iy, ix]):
             return iy, ix
-        r = int(math.ceil(0.3 / self.frame.resolution))
+        r = int(math.ceil(radius_m / self.frame.resolution)) + 1
         y0, x0 = max(iy - r, 0), max(ix - r, 0)
-        window = cell_cost[y0:iy + r + 1, x0:ix + r + 1]
+        window = cell_cost[y0:max(iy + r + 1, 0), x0:max(ix + r + 1, 0)]
         wy, wx = np.nonzero(np.isfinite(window))
         if wy.size == 0:
-            return min(max(iy, 0), h - 1), min(max(ix, 0), w - 1)
-        k = int(np.argmin((wy + y0 - iy) ** 2 + (wx + x0 - ix) ** 2))
+            return None
+        cx, cy = self.frame.cell_center(wx + x0, wy + y0)
+        d2 = (cx - x) ** 2 + (cy - y) ** 2
+        k = int(np.argmin(d2))
+        if d2[k] > radius_m ** 2:
+            return None
         return int(wy[k] + y0), int(wx[k] + x0)
 
     def _path_blocked(self, x: float, y: float) -> bool:

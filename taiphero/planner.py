@@ -49,8 +49,8 @@ floats in lists are several times faster to read and write than numpy scalars.
 
 Seeding. A first D* Lite search from scratch expands most of the grid in Python.
 Instead ``g`` and ``rhs`` start as an exact backward Dijkstra distance field from
-the goal, computed by ``scipy.sparse.csgraph.dijkstra`` (undirected, each edge
-stored once) on the same graph with bit-identical edge weights (the same float
+the goal, computed by ``scipy.sparse.csgraph.dijkstra`` (each edge stored in both
+directions) on the same graph with bit-identical edge weights (the same float
 expression), with ``U`` empty and km = 0. That is a valid D* Lite state: every
 vertex is consistent and rhs(s) = min over Succ(s) of c + g exactly, because
 Dijkstra's float distances satisfy the Bellman equation exactly. So the first
@@ -65,7 +65,7 @@ x RESEED_CHANGE_RATIO exceed it. ``reseeds`` counts both.
 
 Measured on scenario "two"'s costmap (158 x 202 cells at 0.05 m, start home, goal
 resource B, path of 191 cells; this machine's 2 CPU cores, best of several runs):
-- seeding: scipy 6-7 ms; a heapq Dijkstra on the same flat lists 28-35 ms.
+- seeding: scipy 3.5-4 ms (6-7 ms as an undirected COO graph); a heapq Dijkstra on the same flat lists 28-35 ms.
 - first plan (constructor + plan): 8-9 ms; the paper's Initialize() +
   ComputeShortestPath (``seed=False``, unbounded) 35-40 ms; a plan after no
   change (path extraction only) 0.3 ms.
@@ -203,29 +203,35 @@ class DStarLite:
         self._push(self.s_goal, self.h(self.s_start, self.s_goal), 0.0)
 
     def distance_field(self) -> np.ndarray:
-        """Exact cost-to-goal of every padded vertex (flat), by scipy's Dijkstra."""
+        """Exact cost-to-goal of every padded vertex (flat), by scipy's Dijkstra.
+
+        The graph goes straight to CSR, both directions of every edge stored, rows in
+        vertex order: half the time of an undirected COO graph (no sorting, no
+        symmetrization), measured."""
         c = self._cflat
         finite = np.isfinite(c)
-        src_all = np.flatnonzero(finite)  # never a border cell, so src + offset is in range
-        rows, cols, weights = [], [], []
-        for o, d, a, b in self._nb:
-            if o < 0:  # edges are symmetric: store each once, search it as undirected
-                continue
-            dst = src_all + o
-            ok = finite[dst]
+        src = np.flatnonzero(finite)  # never a border cell, so src + offset is in range
+        cs = c[src]
+        k = len(self._nb)
+        cols = np.empty((k, src.size), np.int64)
+        weights = np.empty((k, src.size))
+        ok = np.empty((k, src.size), bool)
+        for j, (o, d, a, b) in enumerate(self._nb):  # ascending offsets: sorted rows
+            t = src + o
+            cols[j] = t
+            valid = finite[t]
             if a:
-                ok &= finite[src_all + a] & finite[src_all + b]
-            s, t = src_all[ok], dst[ok]
-            rows.append(s)
-            cols.append(t)
+                valid &= finite[src + a] & finite[src + b]
+            ok[j] = valid
             # the same float expression as in the search: bit-identical weights
-            weights.append(d * (c[s] + c[t]) / 2)
+            weights[j] = d * (cs + c[t]) / 2
+        ok_t = ok.T
         n = c.size
-        graph = csr_matrix(
-            (np.concatenate(weights), (np.concatenate(rows), np.concatenate(cols))),
-            shape=(n, n),
-        )
-        return dijkstra(graph, directed=False, indices=self.s_goal)
+        counts = np.zeros(n, np.int64)
+        counts[src] = ok_t.sum(axis=1)
+        indptr = np.concatenate([[0], np.cumsum(counts)])
+        graph = csr_matrix((weights.T[ok_t], cols.T[ok_t], indptr), shape=(n, n))
+        return dijkstra(graph, directed=True, indices=self.s_goal)
 
     def _seed(self) -> None:
         """g = rhs = exact distances to the goal; U empty (every vertex consistent)."""

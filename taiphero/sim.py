@@ -31,31 +31,40 @@ SNAPSHOT_PERIOD_S = 10.0
 
 
 class ForagingSim:
+    """The foraging experiment in B worlds at once: one scenario and kind (pheromone
+    or baseline), one seed per world (`seeds`, default [seed]). Each world has its
+    own robots, random streams and recorder, and its results are the same whether it
+    runs alone or in a batch. The single-world accessors (seed, recorder, states,
+    robot_map, summary()) are world 0's."""
+
     def __init__(self, scenario: Scenario, seed: int = 0, baseline: bool = False,
-                 robots: int | None = None):
+                 robots: int | None = None, seeds=None):
         self.scenario = scenario
-        self.seed = int(seed)
+        self.seeds = [int(v) for v in (seeds if seeds is not None else [seed])]
+        self.seed = self.seeds[0]
+        self.worlds = B = len(self.seeds)
         self.baseline = baseline
         self.map = scenario_map(scenario)
-        self.robot_map = robots_map(scenario, self.map, seed)
+        self.robot_maps = [robots_map(scenario, self.map, s) for s in self.seeds]
+        self.robot_map = self.robot_maps[0]
         n = robots or scenario.robots.count
         home = scenario.home
         # all robots at home, as the thesis places them; physics pushes them apart
         start = np.tile([home.x, home.y, 0.0], (n, 1))
         start[:, 2] = np.linspace(0, 2 * math.pi, n, endpoint=False)
-        streams = np.random.SeedSequence(self.seed).spawn(2)
-        self.rng = np.random.default_rng(streams[0])
-        self.drive = DriveSim(self.map, start, lidar=scenario.lidar, seed=self.seed,
-                              localization=scenario.localization.mode,
-                              amcl=scenario.localization, robot_map=self.robot_map)
+        self.rngs = [np.random.default_rng(np.random.SeedSequence(s).spawn(2)[1])
+                     for s in self.seeds]
+        self.drive = DriveSim(self.map, np.tile(start, (B, 1, 1)), lidar=scenario.lidar,
+                              seeds=self.seeds, localization=scenario.localization.mode,
+                              amcl=scenario.localization, robot_maps=self.robot_maps)
         self.n = n
         self.resources = ResourceMap(scenario.resources)
         self.target = int(np.argmax(self.resources.quality))  # the baseline's resource
-        self.pheromone = PheromoneMaps([self.robot_map], n, scenario.pheromone, scenario.sensor)
-        self.states = [State.IDLE] * n
-        self.carrying = np.full(n, -1)
-        self.last_deposit = np.zeros((n, 2))
-        self.recorder = Recorder(n)
+        self.pheromone = PheromoneMaps(self.robot_maps, n, scenario.pheromone, scenario.sensor)
+        self.world_states = [[State.IDLE] * n for _ in range(B)]
+        self.carrying = np.full((B, n), -1)
+        self.last_deposit = np.zeros((B, n, 2))
+        self.recorders = [Recorder(n) for _ in range(B)]
         self._next_evaporation = scenario.pheromone.update_period_s
         self._next_broadcast = scenario.pheromone.broadcast_period_s
         self.wall_time_s = 0.0
@@ -67,85 +76,97 @@ class ForagingSim:
     def t(self) -> float:
         return self.drive.t
 
+    @property
+    def recorder(self) -> Recorder:
+        return self.recorders[0]
+
+    @property
+    def states(self) -> list[State]:
+        return self.world_states[0]
+
     # --- decide -------------------------------------------------------------------------
 
-    def _enter(self, i: int, state: State, est) -> None:
-        nav, b, t = self.drive.nav[i], self.scenario.behaviour, self.t
-        self.recorder.event(t, i, "state", state=state.value)
-        self.states[i] = state
+    def _enter(self, b: int, i: int, state: State, est) -> None:
+        nav, bh, t = self.drive.navs[b][i], self.scenario.behaviour, self.t
+        self.recorders[b].event(t, i, "state", state=state.value)
+        self.world_states[b][i] = state
         if state is State.DRIVE_HOME:
             home = self.scenario.home
-            nav.set_goal(home.x, home.y, t, timeout_s=b.home_timeout_s,
+            nav.set_goal(home.x, home.y, t, timeout_s=bh.home_timeout_s,
                          tolerance=0.5 * home.radius)
-            self.last_deposit[i] = est[:2]
+            self.last_deposit[b, i] = est[:2]
         elif state is State.TO_RESOURCE:
             r = self.scenario.resources[self.target]
-            nav.set_goal(r.x, r.y, t, timeout_s=b.home_timeout_s, tolerance=0.5 * r.radius)
+            nav.set_goal(r.x, r.y, t, timeout_s=bh.home_timeout_s, tolerance=0.5 * r.radius)
         else:
             nav.cancel()
 
-    def decide(self, poses: np.ndarray, est: np.ndarray) -> dict:
-        sc, b, t = self.scenario, self.scenario.behaviour, self.t
+    def decide(self, poses: np.ndarray, est: np.ndarray) -> list[dict]:
+        """Every robot's FSM transition and action from (B, n, 3) true and estimated
+        poses; returns, per world, the robots driven directly (the reactive follower)."""
+        sc, bh, t = self.scenario, self.scenario.behaviour, self.t
         if t < sc.robots.start_delay_s:
-            return {}
+            return [{}] * self.worlds
         pose_cells = self.drive.pose_cells(est)
-        under = self.resources.at(est[:, 0], est[:, 1])
-        sums = self.pheromone.sense(pose_cells)[0]
-        seen = sums.max(axis=1) >= b.detection_threshold
-        at_home = np.hypot(est[:, 0] - sc.home.x, est[:, 1] - sc.home.y) <= sc.home.radius
-        direct, amounts = {}, np.zeros((1, self.n), np.float32)
-        for i in range(self.n):
-            old = self.states[i]
-            new = transition(old, int(under[i]), bool(seen[i]), bool(at_home[i]),
-                             self.baseline, self.target)
-            if old is State.DRIVE_HOME and new is not old:
-                k = int(self.carrying[i])
-                self.recorder.event(t, i, "delivered", resource=self.resources.names[k],
-                                    quality=float(self.resources.quality[k]))
-                self.carrying[i] = -1
-            if new is State.DRIVE_HOME and old is not State.DRIVE_HOME:
-                k = int(under[i])
-                self.carrying[i] = k
-                self.recorder.event(t, i, "resource_found", resource=self.resources.names[k],
-                                    quality=float(self.resources.quality[k]))
-            if new is not old:
-                self._enter(i, new, est[i])
-            direct.update(self._act(i, new, est[i], sums[i], amounts))
+        under = self.resources.at(est[..., 0].ravel(), est[..., 1].ravel()).reshape(est.shape[:2])
+        sums = self.pheromone.sense(pose_cells)
+        seen = sums.max(axis=-1) >= bh.detection_threshold
+        at_home = np.hypot(est[..., 0] - sc.home.x, est[..., 1] - sc.home.y) <= sc.home.radius
+        direct, amounts = [{} for _ in range(self.worlds)], np.zeros(est.shape[:2], np.float32)
+        for b in range(self.worlds):
+            states, rec = self.world_states[b], self.recorders[b]
+            for i in range(self.n):
+                old = states[i]
+                new = transition(old, int(under[b, i]), bool(seen[b, i]), bool(at_home[b, i]),
+                                 self.baseline, self.target)
+                if old is State.DRIVE_HOME and new is not old:
+                    k = int(self.carrying[b, i])
+                    rec.event(t, i, "delivered", resource=self.resources.names[k],
+                              quality=float(self.resources.quality[k]))
+                    self.carrying[b, i] = -1
+                if new is State.DRIVE_HOME and old is not State.DRIVE_HOME:
+                    k = int(under[b, i])
+                    self.carrying[b, i] = k
+                    rec.event(t, i, "resource_found", resource=self.resources.names[k],
+                              quality=float(self.resources.quality[k]))
+                if new is not old:
+                    self._enter(b, i, new, est[b, i])
+                direct[b].update(self._act(b, i, new, est[b, i], sums[b, i], amounts))
         if amounts.any():
             self.pheromone.deposit(pose_cells, amounts)
         return direct
 
-    def _act(self, i: int, state: State, est, sums, amounts) -> dict:
-        nav, b, t = self.drive.nav[i], self.scenario.behaviour, self.t
+    def _act(self, b: int, i: int, state: State, est, sums, amounts) -> dict:
+        nav, bh, t = self.drive.navs[b][i], self.scenario.behaviour, self.t
         idle = nav.status is not Status.ACTIVE
         if state is State.RANDOM_WALK and idle:
             def fits(xs, ys):  # on this robot's own costmap: its map and what it saw
                 return nav.costmap.cost_at(xs, ys) < INSCRIBED
 
-            gx, gy = levy.levy_goal(self.rng, est[0], est[1], fits, b.levy_mu,
-                                    b.levy_min_step_m, b.levy_max_step_m,
+            gx, gy = levy.levy_goal(self.rngs[b], est[0], est[1], fits, bh.levy_mu,
+                                    bh.levy_min_step_m, bh.levy_max_step_m,
                                     self.map.frame.resolution)
-            nav.set_goal(gx, gy, t, timeout_s=b.walk_timeout_s, tolerance=0.1)
+            nav.set_goal(gx, gy, t, timeout_s=bh.walk_timeout_s, tolerance=0.1)
         elif state is State.FOLLOW:
-            if b.follower_mode == "reactive":
+            if bh.follower_mode == "reactive":
                 return {i: follower.reactive_command(sums, self.scenario.sensor.angle_deg,
                                                      physics.MAX_V, physics.MAX_W)}
             if idle:
                 gx, gy = follower.goal_toward(sums, self.scenario.sensor.angle_deg, est,
-                                              b.follower_distance_m)
-                nav.set_goal(gx, gy, t, timeout_s=b.follower_timeout_s, tolerance=0.1)
+                                              bh.follower_distance_m)
+                nav.set_goal(gx, gy, t, timeout_s=bh.follower_timeout_s, tolerance=0.1)
         elif state is State.DRIVE_HOME:
-            if not self.baseline and math.hypot(*(est[:2] - self.last_deposit[i])) \
-                    >= b.deposit_spacing_m:
-                amounts[0, i] = self.resources.quality[self.carrying[i]]
-                self.last_deposit[i] = est[:2]
+            if not self.baseline and math.hypot(*(est[:2] - self.last_deposit[b, i])) \
+                    >= bh.deposit_spacing_m:
+                amounts[b, i] = self.resources.quality[self.carrying[b, i]]
+                self.last_deposit[b, i] = est[:2]
             if idle:  # aborted: ask again
                 home = self.scenario.home
-                nav.set_goal(home.x, home.y, t, timeout_s=b.home_timeout_s,
+                nav.set_goal(home.x, home.y, t, timeout_s=bh.home_timeout_s,
                              tolerance=0.5 * home.radius)
         elif state is State.TO_RESOURCE and idle:
             r = self.scenario.resources[self.target]
-            nav.set_goal(r.x, r.y, t, timeout_s=b.home_timeout_s, tolerance=0.5 * r.radius)
+            nav.set_goal(r.x, r.y, t, timeout_s=bh.home_timeout_s, tolerance=0.5 * r.radius)
         return {}
 
     # --- the loop ---------------------------------------------------------------------------
@@ -171,10 +192,13 @@ class ForagingSim:
     def _record(self, t: float, snapshot: bool) -> None:
         """The 1 Hz trajectory sample (true and estimated poses, states), and a
         central-map snapshot when due."""
-        poses = self.drive.physics.poses()
-        self.recorder.pose(t, poses, self.drive.estimates(poses), self.states)
-        if snapshot:
-            self.recorder.snapshot(t, self.pheromone.central_numpy()[0])
+        poses = self.drive.poses()
+        est = self.drive.estimates_all(poses)
+        central = self.pheromone.central_numpy() if snapshot else None
+        for b, rec in enumerate(self.recorders):
+            rec.pose(t, poses[b], est[b], self.world_states[b])
+            if snapshot:
+                rec.snapshot(t, central[b])
 
     def run(self, duration_s: float | None = None, progress=None) -> None:
         end = self.scenario.duration_s if duration_s is None else duration_s
@@ -187,6 +211,8 @@ class ForagingSim:
                 last = int(self.t)
         self.wall_time_s += time.perf_counter() - t0
 
-    def summary(self) -> dict:
-        return self.recorder.summary(self.t, self.wall_time_s, self.scenario, self.seed,
-                                     self.baseline, self.resources.names)
+    def summary(self, world: int = 0) -> dict:
+        """The run figures of one world (wall_time_s: the whole batch's, shared)."""
+        return self.recorders[world].summary(self.t, self.wall_time_s, self.scenario,
+                                             self.seeds[world], self.baseline,
+                                             self.resources.names)

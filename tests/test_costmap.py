@@ -343,3 +343,55 @@ def test_queries_off_grid_and_on_walls(room):
     assert int(cm.cost_at(2.0, 2.0)) == 0 and not bool(cm.is_lethal_at(2.0, 2.0))
     np.testing.assert_array_equal(cm.cost_at([2.0, 0.0], [2.0, 2.0]), [0, LETHAL])
     assert np.isinf(cm.traversal_cost()[cm.static_lethal]).all()
+
+
+def test_obstacle_layer_kernel_marks_and_clears_as_the_numpy_costmap():
+    """kernels.costmap.mark_and_clear (all robots at once) = Costmap.mark_and_clear per robot."""
+    from taiphero import backend
+    from taiphero.kernels import costmap as obstacle_layer
+
+    backend.init()
+    occ = scenario_map(load_scenario("two"))
+    frame = occ.frame
+    gen = np.random.default_rng(3)
+    B, R, beams = 2, 3, 360
+    angles = np.arange(beams) * (2 * math.pi / beams)
+    free_y, free_x = np.nonzero(occ.free_mask())
+    pick = gen.choice(len(free_y), B * R, replace=False)
+    x, y = frame.cell_center(free_x[pick], free_y[pick])
+    poses = np.stack([x, y, gen.uniform(-math.pi, math.pi, B * R)], axis=1).reshape(B, R, 3)
+    ranges = gen.uniform(0.05, 4.5, (B, R, beams)).astype(np.float32)
+    ranges[..., ::13] = np.inf
+    ranges[..., ::17] = -np.inf
+    ranges[..., ::19] = np.nan
+    ranges[..., ::23] = 0.0
+    sensed = gen.random((B, R, *frame.shape)) < 0.05
+    ref = [[Costmap(occ) for _ in range(R)] for _ in range(B)]
+    for b in range(B):
+        for r in range(R):
+            ref[b][r].sensed[...] = sensed[b, r]
+    before = sensed.copy()
+    blind = np.stack([ref[b][0].mark_blind for b in range(B)]).astype(np.uint8)
+    cx, cy = frame.world_to_cell(poses[..., 0], poses[..., 1])
+    sensor = np.stack([cx, cy, frame.heading_to_grid(poses[..., 2])], axis=-1)
+    changed = np.zeros((B, R), np.int32)
+    obstacle_layer.mark_and_clear(sensed.view(np.uint8), blind, ranges, sensor, angles,
+                                  changed, frame.resolution, 3.5, 3.0, 3.5)
+    for b in range(B):
+        for r in range(R):
+            cm = ref[b][r]
+            cm.mark_and_clear(*poses[b, r], ranges[b, r], angles, 3.5)
+            np.testing.assert_array_equal(sensed[b, r], cm.sensed)
+            assert changed[b, r] == int((before[b, r] != cm.sensed).any())
+    # the same scan again: the layer stays, though a mark cleared by another beam and
+    # marked again is reported (update() then finds no cost change)
+    again = sensed.copy()
+    obstacle_layer.mark_and_clear(sensed.view(np.uint8), blind, ranges, sensor, angles,
+                                  changed, frame.resolution, 3.5, 3.0, 3.5)
+    np.testing.assert_array_equal(sensed, again)
+    # nothing sensed, no returns: no change reported
+    sensed[...] = False
+    changed[:] = 0
+    obstacle_layer.mark_and_clear(sensed.view(np.uint8), blind, np.full_like(ranges, np.inf),
+                                  sensor, angles, changed, frame.resolution, 3.5, 3.0, 3.5)
+    assert not changed.any() and not sensed.any()

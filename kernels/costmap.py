@@ -1,0 +1,75 @@
+"""The costmaps' obstacle layer: every robot's laser scan marked and cleared at once.
+
+The same cells as taiphero.costmap.Costmap.mark_and_clear (costmap_2d's
+ObstacleLayer with raytraceLine / bresenham2D), for all robots of all worlds in
+one launch instead of one numpy pass per robot. `sensed` is (B, R, H, W) uint8,
+one obstacle layer per robot (the Costmaps' own `sensed` arrays are views of it);
+`blind` (B, H, W) uint8 the cells of each world's robot map where a mark is
+dropped (inside a wall's inscribed zone, see Costmap). `sensor` holds each robot's
+scan origin in continuous cell coordinates and its grid-frame heading, float64,
+as Costmap computes them. `changed` (B, R) int32 is set to 1 for every robot whose
+layer changed, so that only those recompute their inflation.
+"""
+
+import taichi as ti
+
+
+@ti.func
+def _sign(v):
+    return 1 if v > 0 else (-1 if v < 0 else 0)
+
+
+@ti.func
+def _beam_kind(z, range_max):
+    """(no return, return) flags of a reading, REP 117: +inf or >= range_max is no
+    return; a finite r > 0 below range_max a return; -inf, NaN, r <= 0 neither."""
+    finite = z == z and ti.abs(z) < ti.math.inf
+    noreturn = z == ti.math.inf or (finite and z >= range_max)
+    ret = finite and z > 0 and not noreturn
+    return noreturn, ret
+
+
+@ti.kernel
+def mark_and_clear(sensed: ti.types.ndarray(dtype=ti.u8, ndim=4),
+                   blind: ti.types.ndarray(dtype=ti.u8, ndim=3),
+                   ranges: ti.types.ndarray(dtype=ti.f32, ndim=3),
+                   sensor: ti.types.ndarray(dtype=ti.f64, ndim=3),
+                   angles: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                   changed: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                   resolution: ti.f64, range_max: ti.f64, obstacle_range: ti.f64,
+                   raytrace_range: ti.f64):
+    B, R, H, W = sensed.shape[0], sensed.shape[1], sensed.shape[2], sensed.shape[3]
+    # clearing: every cell from the sensor's cell to the beam's end cell
+    for b, r, k in ti.ndrange(B, R, ranges.shape[2]):
+        z = ti.cast(ranges[b, r, k], ti.f64)
+        noreturn, ret = _beam_kind(z, range_max)
+        if noreturn or ret:
+            cx0, cy0 = sensor[b, r, 0], sensor[b, r, 1]
+            phi = sensor[b, r, 2] + angles[k]
+            ux, uy = ti.cos(phi) / resolution, ti.sin(phi) / resolution
+            ix0, iy0 = ti.cast(ti.floor(cx0), ti.i32), ti.cast(ti.floor(cy0), ti.i32)
+            length = raytrace_range if noreturn else ti.min(z, raytrace_range)
+            ex = ti.cast(ti.floor(cx0 + ux * length), ti.i32) - ix0
+            ey = ti.cast(ti.floor(cy0 + uy * length), ti.i32) - iy0
+            ax, ay = ti.abs(ex), ti.abs(ey)
+            n = ti.max(ax, ay)
+            nn = ti.max(n, 1)
+            sx, sy = _sign(ex), _sign(ey)
+            for j in range(n + 1):
+                # bresenham2D's minor coordinate: round-half-up(j |e| / n)
+                x = ix0 + sx * ((2 * j * ax + nn) // (2 * nn))
+                y = iy0 + sy * ((2 * j * ay + nn) // (2 * nn))
+                if 0 <= x < W and 0 <= y < H and sensed[b, r, y, x] != 0:
+                    sensed[b, r, y, x] = 0
+                    changed[b, r] = 1
+    # marking wins over clearing within one scan: a second pass
+    for b, r, k in ti.ndrange(B, R, ranges.shape[2]):
+        z = ti.cast(ranges[b, r, k], ti.f64)
+        _, ret = _beam_kind(z, range_max)
+        if ret and z <= obstacle_range:
+            phi = sensor[b, r, 2] + angles[k]
+            x = ti.cast(ti.floor(sensor[b, r, 0] + ti.cos(phi) / resolution * z), ti.i32)
+            y = ti.cast(ti.floor(sensor[b, r, 1] + ti.sin(phi) / resolution * z), ti.i32)
+            if 0 <= x < W and 0 <= y < H and blind[b, y, x] == 0 and sensed[b, r, y, x] == 0:
+                sensed[b, r, y, x] = 1
+                changed[b, r] = 1
