@@ -65,7 +65,8 @@ x RESEED_CHANGE_RATIO exceed it. ``reseeds`` counts both.
 
 Measured on scenario "two"'s costmap (158 x 202 cells at 0.05 m, start home, goal
 resource B, path of 191 cells; this machine's 2 CPU cores, best of several runs):
-- seeding: scipy 3.5-4 ms (6-7 ms as an undirected COO graph); a heapq Dijkstra on the same flat lists 28-35 ms.
+- seeding: scipy 3.5-4 ms (6-7 ms as an undirected COO graph); a heapq Dijkstra
+  on the same flat lists 28-35 ms.
 - first plan (constructor + plan): 8-9 ms; the paper's Initialize() +
   ComputeShortestPath (``seed=False``, unbounded) 35-40 ms; a plan after no
   change (path extraction only) 0.3 ms.
