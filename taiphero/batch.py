@@ -5,6 +5,11 @@ atomically by taiphero.record) and `summary.csv`, one row per finished run, rebu
 from the run folders after every run so it always matches them. A condition is
 `<scenario>-pheromone` or `<scenario>-baseline`. With `resume`, runs whose folder
 is complete are not run again.
+
+The runs of one condition are simulated `worlds` at a time in one process, as the
+worlds of one ForagingSim (every kernel one launch for all of them); a run's
+results are the same whatever the group it ran in. Progress is reported in
+simulated world-seconds, from the workers as they go.
 """
 
 from __future__ import annotations
@@ -15,6 +20,7 @@ import os
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
+from queue import Empty
 
 import pandas as pd
 
@@ -56,17 +62,70 @@ def is_done(task: Task) -> bool:
     return (Path(task.folder) / "summary.json").is_file()
 
 
-def run_task(task: Task) -> dict:
-    """Run one task and write its folder; returns its summary (used in workers)."""
+def groups(tasks: list[Task], worlds: int) -> list[list[Task]]:
+    """Consecutive tasks of one condition (scenario, overrides, kind), `worlds` at a time."""
+    out: list[list[Task]] = []
+    for task in tasks:
+        key = (task.scenario, task.overrides, task.baseline)
+        last = out[-1] if out else None
+        if last and len(last) < worlds and \
+                (last[0].scenario, last[0].overrides, last[0].baseline) == key:
+            last.append(task)
+        else:
+            out.append([task])
+    return out
+
+
+def run_group(group: list[Task], progress=None) -> list[dict]:
+    """Run one condition's tasks as the worlds of one simulation and write each run's
+    folder; returns their summaries. progress(simulated world-seconds) as it goes."""
     from taiphero.record import write_run
     from taiphero.sim import ForagingSim
 
-    scenario = load_scenario(task.scenario, task.overrides)
-    sim = ForagingSim(scenario, seed=task.seed, baseline=task.baseline)
-    sim.run()
-    summary = sim.summary()
-    write_run(Path(task.folder), sim.recorder, summary, scenario, sim.robot_map)
-    return summary
+    first = group[0]
+    scenario = load_scenario(first.scenario, first.overrides)
+    sim = ForagingSim(scenario, seeds=[t.seed for t in group], baseline=first.baseline)
+    sim.run(progress=None if progress is None else (lambda s: progress(s * len(group))))
+    summaries = []
+    for b, task in enumerate(group):
+        summary = sim.summary(b)
+        write_run(Path(task.folder), sim.recorders[b], summary, scenario, sim.robot_maps[b],
+                  batch_worlds=len(group))
+        summaries.append(summary)
+    return summaries
+
+
+def run_task(task: Task) -> dict:
+    """Run one task alone and write its folder; returns its summary."""
+    return run_group([task])[0]
+
+
+_queue = None  # a worker's progress queue (set by _init_worker)
+
+
+def _init_worker(queue) -> None:
+    global _queue
+    _queue = queue
+
+
+def _run_group_in_worker(group: list[Task]) -> int:
+    pending = [0.0]
+
+    def report(world_seconds):  # batched: a few messages per group, not one per step
+        pending[0] += world_seconds
+        if pending[0] >= 60:
+            _queue.put(pending[0])
+            pending[0] = 0.0
+
+    run_group(group, report)
+    if pending[0]:
+        _queue.put(pending[0])
+    return len(group)
+
+
+def world_seconds(tasks: list[Task]) -> float:
+    """Simulated world-seconds of the tasks (the progress total)."""
+    return float(sum(load_scenario(t.scenario, t.overrides).duration_s for t in tasks))
 
 
 def summary_rows(out: Path) -> pd.DataFrame:
@@ -96,24 +155,34 @@ def write_summary(out: Path) -> pd.DataFrame:
 
 
 def run_batch(tasks: list[Task], out: Path, jobs: int = 1, resume: bool = False,
-              progress=None) -> pd.DataFrame:
-    """Run the tasks (skipping finished ones with resume) on `jobs` processes."""
+              progress=None, worlds: int = 8) -> pd.DataFrame:
+    """Run the tasks (skipping finished ones with resume) on `jobs` processes, up to
+    `worlds` runs of a condition per simulation. progress(simulated world-seconds)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     todo = [t for t in tasks if not (resume and is_done(t))]
-    if progress is not None:
-        progress(len(tasks) - len(todo))
-    if jobs <= 1:
-        for task in todo:
-            run_task(task)
+    work = groups(todo, max(1, worlds))
+    if jobs <= 1 or len(work) <= 1:
+        for group in work:
+            run_group(group, progress)
             write_summary(out)
-            if progress is not None:
-                progress(1)
     else:
-        # spawn: every worker initializes its own Taichi runtime
-        with multiprocessing.get_context("spawn").Pool(jobs, maxtasksperchild=8) as pool:
-            for _ in pool.imap_unordered(run_task, todo):
-                write_summary(out)
-                if progress is not None:
-                    progress(1)
+        ctx = multiprocessing.get_context("spawn")  # each worker its own Taichi runtime
+        queue = ctx.Manager().Queue()
+        with ctx.Pool(min(jobs, len(work)), initializer=_init_worker, initargs=(queue,),
+                      maxtasksperchild=4) as pool:
+            pending = [pool.apply_async(_run_group_in_worker, (g,)) for g in work]
+            while pending:
+                try:
+                    seconds = queue.get(timeout=0.5)
+                    if progress is not None:
+                        progress(seconds)
+                except Empty:
+                    pass
+                for r in [r for r in pending if r.ready()]:
+                    pending.remove(r)
+                    r.get()  # a worker's error ends the batch here, finished runs kept
+                    write_summary(out)
+            while not queue.empty() and progress is not None:
+                progress(queue.get())
     return write_summary(out)

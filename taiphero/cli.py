@@ -120,6 +120,12 @@ def _cmd_run(args) -> int:
     return 0
 
 
+def _add_worlds(s) -> None:
+    s.add_argument("--worlds", type=_positive_int, default=8,
+                   help="runs of a condition simulated together in one process, as the "
+                   "worlds of one batch (8); results do not depend on it")
+
+
 def _run_overrides(args) -> list[str]:
     overrides = list(args.set)
     if args.duration is not None:
@@ -129,13 +135,16 @@ def _run_overrides(args) -> list[str]:
     return overrides
 
 
-def _batch(tasks, out: Path, jobs: int, resume: bool, no_progress: bool):
+def _batch(tasks, out: Path, jobs: int, resume: bool, no_progress: bool, worlds: int):
     from tqdm import tqdm
 
     from taiphero import batch
 
-    with tqdm(total=len(tasks), unit=" run", disable=no_progress) as bar:
-        return batch.run_batch(tasks, out, jobs=jobs, resume=resume, progress=bar.update)
+    todo = [t for t in tasks if not (resume and batch.is_done(t))]
+    with tqdm(total=round(batch.world_seconds(todo)), unit=" world-s", unit_scale=True,
+              disable=no_progress, desc=f"{len(todo)} runs") as bar:
+        return batch.run_batch(tasks, out, jobs=jobs, resume=resume, progress=bar.update,
+                               worlds=worlds)
 
 
 def _cmd_batch(args) -> int:
@@ -144,7 +153,7 @@ def _cmd_batch(args) -> int:
     out = Path(args.out)
     tasks = batch.plan(args.scenarios, args.runs, out, baseline=args.baseline,
                        pheromone=not args.baseline_only, overrides=_run_overrides(args))
-    frame = _batch(tasks, out, args.jobs, args.resume, args.no_progress)
+    frame = _batch(tasks, out, args.jobs, args.resume, args.no_progress, args.worlds)
     print(f"{len(frame)} runs in {out / 'summary.csv'}")
     if len(frame):
         cols = ["total_collected", "time_to_first_detection_s", "wall_time_s"]
@@ -162,7 +171,7 @@ def _cmd_reproduce(args) -> int:
     import time
 
     t0 = time.perf_counter()
-    frame = _batch(tasks, out, args.jobs, args.resume, args.no_progress)
+    frame = _batch(tasks, out, args.jobs, args.resume, args.no_progress, args.worlds)
     wall = time.perf_counter() - t0
     text = reproduction_markdown(reproduction_tables(frame))
     (out / "tables.md").write_text(text)
@@ -358,6 +367,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--jobs", type=_positive_int, default=1, help="worker processes (1)")
     s.add_argument("--out", default="results/batch", help="batch folder (results/batch)")
     s.add_argument("--resume", action="store_true", help="skip runs already finished")
+    _add_worlds(s)
     _add_size(s)
     _add_set(s)
     _add_progress(s)
@@ -373,6 +383,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="worker processes (default: the CPU count)")
     s.add_argument("--out", default="results/reproduce", help="batch folder")
     s.add_argument("--resume", action="store_true", help="skip runs already finished")
+    _add_worlds(s)
     _add_progress(s)
     s.set_defaults(func=_cmd_reproduce)
 

@@ -97,7 +97,7 @@ def versions() -> dict:
 
 
 def write_run(folder: Path, recorder: Recorder, summary: dict, scenario: Scenario,
-              robot_map: OccupancyMap) -> Path:
+              robot_map: OccupancyMap, batch_worlds: int = 1) -> Path:
     """Write the run folder atomically (a temporary sibling, renamed at the end)."""
     folder = Path(folder)
     folder.parent.mkdir(parents=True, exist_ok=True)
@@ -112,7 +112,7 @@ def write_run(folder: Path, recorder: Recorder, summary: dict, scenario: Scenari
         save_ros_map(robot_map, tmp / "map.yaml")
         config = {"scenario": to_dict(scenario), "seed": summary["seed"],
                   "baseline": summary["baseline"], "robots": summary["robots"],
-                  "versions": versions()}
+                  "batch_worlds": batch_worlds, "versions": versions()}
         (tmp / "config.json").write_text(json.dumps(config, indent=2) + "\n")
         if folder.exists():
             shutil.rmtree(folder)

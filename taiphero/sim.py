@@ -212,7 +212,8 @@ class ForagingSim:
         self.wall_time_s += time.perf_counter() - t0
 
     def summary(self, world: int = 0) -> dict:
-        """The run figures of one world (wall_time_s: the whole batch's, shared)."""
-        return self.recorders[world].summary(self.t, self.wall_time_s, self.scenario,
+        """The run figures of one world (wall_time_s: its share of the batch's)."""
+        return self.recorders[world].summary(self.t, self.wall_time_s / self.worlds,
+                                             self.scenario,
                                              self.seeds[world], self.baseline,
                                              self.resources.names)
