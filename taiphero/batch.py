@@ -106,6 +106,9 @@ _queue = None  # a worker's progress queue (set by _init_worker)
 def _init_worker(queue) -> None:
     global _queue
     _queue = queue
+    from taiphero import backend
+
+    backend.init(threads=1)  # the processes are the parallelism; threads would contend
 
 
 def _run_group_in_worker(group: list[Task]) -> int:
@@ -167,6 +170,9 @@ def run_batch(tasks: list[Task], out: Path, jobs: int = 1, resume: bool = False,
             run_group(group, progress)
             write_summary(out)
     else:
+        # longest groups first, so that the processes finish together
+        work.sort(key=lambda g: -len(g) * load_scenario(g[0].scenario, g[0].overrides)
+                  .duration_s)
         ctx = multiprocessing.get_context("spawn")  # each worker its own Taichi runtime
         queue = ctx.Manager().Queue()
         with ctx.Pool(min(jobs, len(work)), initializer=_init_worker, initargs=(queue,),
