@@ -1,4 +1,5 @@
-"""`taiphero bench`: kernel throughput, side by side with numpy, scipy and OpenCV.
+"""`taiphero bench`: kernel throughput, side by side with numpy, scipy and OpenCV, and
+whole-simulation speed (robot-seconds per second, phase shares, swarm scale).
 
 Every figure is a rate measured here and now: a case runs once to compile and
 warm up, then in repeats of at least `min_time` seconds; the best repeat counts
@@ -308,6 +309,100 @@ def bench_drive(sim_s: float, progress) -> list[dict]:
     return out
 
 
+WARMUP_S = 6.0  # simulated before timing: every kernel compiled, the first evaporation done
+PHASES = ("sense", "localize", "decide", "plan+control", "act", "stigmergy", "record")
+
+# the depot swarm: home in its widest free space, one resource (q 100) at the far end
+DEPOT_SCENARIO = """
+name = "depot"
+description = "swarm scale on the depot map"
+duration_s = 60
+[map]
+yaml = "{yaml}"
+[home]
+x = 4.62
+y = 7.73
+radius = 0.5
+[robots]
+count = {robots}
+[[resources]]
+name = "R"
+x = 27.73
+y = 8.68
+radius = 0.5
+quality = 100
+"""
+
+
+def _simulation_records(name: str, sim, sim_s: float, wall: float, robots: int,
+                        **extra) -> list[dict]:
+    worlds = sim.worlds
+    out = [_record(name, "robot-seconds per second", robots * worlds * sim_s / wall,
+                   "robot-s/s", sim_s=sim_s, worlds=worlds, robots=robots, **extra),
+           _record(name, "real-time factor per world", sim_s / wall, "x", sim_s=sim_s,
+                   worlds=worlds, robots=robots, **extra)]
+    timing = sim.drive.timing
+    total = sum(v for k, v in timing.items() if k != "localize")  # sense includes it
+    for phase in PHASES:
+        share = timing.get(phase, 0.0) - (timing["localize"] if phase == "sense" else 0.0)
+        out.append(_record(name, f"{phase} share", 100 * share / total, "%", worlds=worlds,
+                           robots=robots))
+    return out
+
+
+def bench_simulation(sim_s: float, worlds: Iterable[int], progress) -> list[dict]:
+    """The whole foraging simulation (amcl on) of scenario one with 3 robots, as 1
+    world and as a batch of worlds in one process; phases by share of wall time."""
+    from taiphero.sim import ForagingSim
+
+    scenario = load_scenario("one")
+    out = []
+    for w in worlds:
+        progress(f"simulation: scenario one, {w} worlds")
+        sim = ForagingSim(scenario, seeds=list(range(w)))
+        sim.run(WARMUP_S)  # compile every kernel (the first evaporation is at 5 s)
+        sim.drive.timing = {k: 0.0 for k in sim.drive.timing}
+        t0 = time.perf_counter()
+        sim.run(WARMUP_S + sim_s)
+        out += _simulation_records("simulation scenario one, 3 robots", sim, sim_s,
+                                   time.perf_counter() - t0, 3)
+    return out
+
+
+def bench_swarm(robot_counts: Iterable[int], sim_s: float, progress,
+                maps_dir: str | None = None) -> list[dict]:
+    """The foraging simulation on ../shared/maps/depot.yaml with growing swarms (robots
+    on a 0.35 m lattice around home); skipped without the map."""
+    import tempfile
+
+    from taiphero import physics
+    from taiphero.sim import ForagingSim
+
+    yaml = os.path.join(maps_dir or shared_maps_dir(), "depot.yaml")
+    if not os.path.isfile(yaml):
+        log.warning("swarm benchmark skipped: %s not found (set TAIPHERO_SHARED_MAPS)", yaml)
+        return []
+    out = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for n in robot_counts:
+            progress(f"swarm: depot, {n} robots")
+            path = os.path.join(tmp, f"depot{n}.toml")
+            with open(path, "w") as f:
+                f.write(DEPOT_SCENARIO.format(yaml=yaml, robots=n))
+            scenario = load_scenario(path)
+            occ = scenario_map(scenario)
+            start = physics.grid_start_poses(occ, n, (scenario.home.x, scenario.home.y))
+            sim = ForagingSim(scenario, start_poses=start)
+            sim.run(WARMUP_S)
+            sim.drive.timing = {k: 0.0 for k in sim.drive.timing}
+            t0 = time.perf_counter()
+            sim.run(WARMUP_S + sim_s)
+            out += _simulation_records(f"swarm depot, {n} robots", sim, sim_s,
+                                       time.perf_counter() - t0, n)
+            del sim
+    return out
+
+
 def bandwidth_bound(records: list[dict]) -> list[dict]:
     """The stencil's share of the memory-bandwidth bound on the 2048x2048 grid.
 
@@ -326,9 +421,17 @@ def bandwidth_bound(records: list[dict]) -> list[dict]:
     return out
 
 
-def run(quick: bool = False, arch: str = "cpu", show_progress: bool = True) -> list[dict]:
-    """All kernel benchmarks; `quick` runs small cases only (for tests and smoke runs)."""
+PARTS = ("kernels", "simulation", "swarm")
+
+
+def run(quick: bool = False, arch: str = "cpu", show_progress: bool = True,
+        swarm: Iterable[int] = (10, 30, 100, 300), parts: Iterable[str] = PARTS,
+        reproduce_dir: str | None = None) -> list[dict]:
+    """The benchmarks of `parts`: kernels, whole simulations, the depot swarm (`swarm`:
+    its sizes); `quick` runs small cases only (for tests and smoke runs). With
+    reproduce_dir, also the wall time a finished `taiphero reproduce` recorded there."""
     backend.init(arch)
+    parts = set(parts)
     min_time = 0.02 if quick else 0.15
     bar = tqdm(total=None, disable=not show_progress, unit=" case", leave=False)
 
@@ -337,19 +440,45 @@ def run(quick: bool = False, arch: str = "cpu", show_progress: bool = True) -> l
         bar.update(1)
 
     records = []
-    if not quick:
-        progress("memory bandwidth")
-        records += bench_bandwidth(min_time)
-    records += bench_stencil(stencil_cases(quick), min_time, progress)
-    records += bandwidth_bound(records)
-    counts = (3, 30) if quick else (3, 30, 300, 3000)
-    records += bench_raycast(counts, min_time, progress, numpy_upto=30)
-    records += bench_sectors((3, 300) if quick else (3, 3000), min_time, progress)
-    records += bench_planner(min_time, progress)
-    records += bench_amcl((3, 300), min_time, progress)
-    records += bench_drive(10.0 if quick else 120.0, progress)
+    if "kernels" in parts:
+        if not quick:
+            progress("memory bandwidth")
+            records += bench_bandwidth(min_time)
+        records += bench_stencil(stencil_cases(quick), min_time, progress)
+        records += bandwidth_bound(records)
+        counts = (3, 30) if quick else (3, 30, 300, 3000)
+        records += bench_raycast(counts, min_time, progress, numpy_upto=30)
+        records += bench_sectors((3, 300) if quick else (3, 3000), min_time, progress)
+        records += bench_planner(min_time, progress)
+        records += bench_amcl((3, 300), min_time, progress)
+        records += bench_drive(10.0 if quick else 120.0, progress)
+    if "simulation" in parts:
+        records += bench_simulation(5.0 if quick else 60.0, (1, 2) if quick else (1, 31),
+                                    progress)
+    if "swarm" in parts:
+        records += bench_swarm((10,) if quick else swarm, 3.0 if quick else 10.0, progress)
+    if reproduce_dir is not None:
+        records += reproduce_record(reproduce_dir)
     bar.close()
     arch_used = backend.current()
     for r in records:
         r.setdefault("arch", arch_used)
     return records
+
+
+def reproduce_record(folder: str) -> list[dict]:
+    """The wall time of the `taiphero reproduce` whose reproduce.json lies in folder."""
+    import json
+
+    from taiphero.errors import InputError
+
+    path = os.path.join(folder, "reproduce.json")
+    try:
+        info = json.loads(open(path).read())
+        return [_record("taiphero reproduce", "wall time", float(info["wall_s"]), "s",
+                        runs=info["runs"], jobs=info["jobs"], worlds=info["worlds"])]
+    except FileNotFoundError:
+        raise InputError(path, None, "no reproduce.json: run `taiphero reproduce` first") \
+            from None
+    except (ValueError, KeyError, TypeError) as e:
+        raise InputError(path, None, f"not a reproduce record ({e})") from None

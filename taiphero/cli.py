@@ -178,6 +178,9 @@ def _cmd_reproduce(args) -> int:
     print(text)
     print(f"{len(frame)} runs, {wall:.0f} s wall with --jobs {args.jobs}; tables in "
           f"{out / 'tables.md'}")
+    (out / "reproduce.json").write_text(json.dumps(
+        {"wall_s": round(wall, 1), "runs": len(frame), "runs_per_condition": args.runs,
+         "jobs": args.jobs, "worlds": args.worlds, "resumed": args.resume}, indent=1) + "\n")
     _write_report(out, out / "report")
     return 0
 
@@ -251,6 +254,27 @@ def _cmd_render(args) -> int:
     return 0
 
 
+PARTS = ("kernels", "simulation", "swarm")  # taiphero.bench.PARTS, without importing it
+
+
+def _parts(text: str) -> list[str]:
+    parts = [p.strip() for p in text.split(",") if p.strip()]
+    bad = [p for p in parts if p not in PARTS]
+    if bad or not parts:
+        raise argparse.ArgumentTypeError(f"parts are {', '.join(PARTS)}, not {text!r}")
+    return parts
+
+
+def _counts(text: str) -> list[int]:
+    try:
+        counts = [int(v) for v in text.split(",")]
+    except ValueError:
+        counts = []
+    if not counts or min(counts) < 1:
+        raise argparse.ArgumentTypeError(f"need positive integers like 10,30,100, not {text!r}")
+    return counts
+
+
 def _positive_int(text: str) -> int:
     try:
         value = int(text)
@@ -275,7 +299,8 @@ def _cmd_bench(args) -> int:
     from taiphero import bench
     from taiphero.reports.tables import markdown_table
 
-    records = bench.run(quick=args.quick, arch=args.arch, show_progress=not args.no_progress)
+    records = bench.run(quick=args.quick, arch=args.arch, show_progress=not args.no_progress,
+                        swarm=args.swarm, parts=args.parts, reproduce_dir=args.reproduce)
     print(markdown_table(records, ["name", "impl", "value", "unit"]))
     if args.json:
         Path(args.json).write_text(json.dumps(records, indent=1) + "\n")
@@ -440,6 +465,12 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", metavar="FILE", help="also write the records as JSON")
     s.add_argument("--quick", action="store_true", help="small cases only (a smoke test)")
     s.add_argument("--arch", choices=["cpu", "gpu"], default="cpu", help="Taichi backend")
+    s.add_argument("--parts", type=_parts, default=list(PARTS), metavar="LIST",
+                   help=f"comma-separated parts to run, of {','.join(PARTS)} (all)")
+    s.add_argument("--swarm", type=_counts, default=[10, 30, 100, 300], metavar="LIST",
+                   help="robot counts of the depot swarm part (10,30,100,300)")
+    s.add_argument("--reproduce", metavar="DIR", help="also report the wall time of the "
+                   "finished `taiphero reproduce` in DIR")
     _add_progress(s)
     s.set_defaults(func=_cmd_bench)
     return p

@@ -108,7 +108,9 @@ class DriveSim:
         self._front = np.abs(wrap(self.angles)) < math.radians(30)
         self._rear = np.abs(wrap(self.angles - math.pi)) < math.radians(30)
         beam_directions(self.lidar.beams)  # warm the direction cache
-        self.timing = {"sense": 0.0, "decide": 0.0, "plan+control": 0.0, "act": 0.0}
+        # wall seconds by phase; "sense" includes "localize" (amcl), measured inside it
+        self.timing = {"sense": 0.0, "localize": 0.0, "decide": 0.0, "plan+control": 0.0,
+                       "act": 0.0}
 
     # --- world 0, for single-world callers --------------------------------------------
 
@@ -169,9 +171,11 @@ class DriveSim:
         scan(self.occ, pc, self.ranges, self.frame.resolution, lc.range_min, lc.range_max,
              lc.noise_sigma, seeds=self.seeds, counter=self.scans, robots=self.robots)
         self.scans += 1
+        t0 = time.perf_counter()
         if self.amcl is not None:
             self.amcl.update(self.odometry_poses(), self.ranges)
         est = self.estimates_all(poses)
+        self.timing["localize"] += time.perf_counter() - t0
         cx, cy = self.frame.world_to_cell(est[..., 0], est[..., 1])
         sensor = np.ascontiguousarray(
             np.stack([cx, cy, self.frame.heading_to_grid(est[..., 2])], axis=-1))

@@ -38,7 +38,7 @@ class ForagingSim:
     robot_map, summary()) are world 0's."""
 
     def __init__(self, scenario: Scenario, seed: int = 0, baseline: bool = False,
-                 robots: int | None = None, seeds=None):
+                 robots: int | None = None, seeds=None, start_poses=None):
         self.scenario = scenario
         self.seeds = [int(v) for v in (seeds if seeds is not None else [seed])]
         self.seed = self.seeds[0]
@@ -49,9 +49,12 @@ class ForagingSim:
         self.robot_map = self.robot_maps[0]
         n = robots or scenario.robots.count
         home = scenario.home
-        # all robots at home, as the thesis places them; physics pushes them apart
-        start = np.tile([home.x, home.y, 0.0], (n, 1))
-        start[:, 2] = np.linspace(0, 2 * math.pi, n, endpoint=False)
+        if start_poses is None:
+            # all robots at home, as the thesis places them; physics pushes them apart
+            start = np.tile([home.x, home.y, 0.0], (n, 1))
+            start[:, 2] = np.linspace(0, 2 * math.pi, n, endpoint=False)
+        else:  # a swarm too large for home: e.g. physics.grid_start_poses around it
+            start = np.asarray(start_poses, np.float64).reshape(n, 3)
         self.rngs = [np.random.default_rng(np.random.SeedSequence(s).spawn(2)[1])
                      for s in self.seeds]
         self.drive = DriveSim(self.map, np.tile(start, (B, 1, 1)), lidar=scenario.lidar,
@@ -173,6 +176,7 @@ class ForagingSim:
 
     def step(self) -> None:
         self.drive.step(self.decide)
+        t0 = time.perf_counter()
         t, pc = self.t, self.scenario.pheromone
         if t >= self._next_evaporation - 1e-9:
             self.pheromone.evaporate()
@@ -180,6 +184,7 @@ class ForagingSim:
         if t >= self._next_broadcast - 1e-9:
             self.pheromone.broadcast()
             self._next_broadcast += pc.broadcast_period_s
+        t1 = time.perf_counter()
         record = t >= self._next_record - 1e-9
         snapshot = t >= self._next_snapshot - 1e-9
         if record or snapshot:
@@ -188,6 +193,9 @@ class ForagingSim:
             self._next_record += 1.0
         if snapshot:
             self._next_snapshot += SNAPSHOT_PERIOD_S
+        timing = self.drive.timing
+        timing["stigmergy"] = timing.get("stigmergy", 0.0) + t1 - t0
+        timing["record"] = timing.get("record", 0.0) + time.perf_counter() - t1
 
     def _record(self, t: float, snapshot: bool) -> None:
         """The 1 Hz trajectory sample (true and estimated poses, states), and a

@@ -116,3 +116,29 @@ def test_run_command_writes_the_run_folder(small, tmp_path, capsys):
     cfg = json.loads((out / "config.json").read_text())
     assert cfg["seed"] == 5 and cfg["scenario"]["name"] == "small" and cfg["versions"]["taichi"]
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no leftovers
+
+
+def test_skipped_work_leaves_the_run_unchanged(small, pheromone_run, monkeypatch):
+    """Costmaps recompute their inflation only after a scan changed their obstacle
+    layer, and the planner searches no path to a blocked goal: doing that work anyway
+    gives the same run."""
+    from taiphero import navigation
+
+    take_scan = navigation.Navigator.take_scan
+    monkeypatch.setattr(navigation.Navigator, "take_scan",
+                        lambda self, front, rear, changed: take_scan(self, front, rear, True))
+    plan = navigation.Navigator._plan
+
+    def plan_always(self, x, y, t):  # search even toward a blocked goal
+        goal = self._free_goal(self.costmap.traversal_cost())
+        if not np.isfinite(self.costmap.traversal_cost()[goal]):
+            self.dstar = navigation.DStarLite(self.costmap.traversal_cost(), goal)
+            assert self.dstar.plan(self._free_start(self.costmap.traversal_cost(), x, y)) \
+                is None
+        return plan(self, x, y, t)
+
+    monkeypatch.setattr(navigation.Navigator, "_plan", plan_always)
+    sim = ForagingSim(load_scenario(small), seed=3)
+    sim.run(60.0)
+    ours = pheromone_run.recorder.trajectory_frame()
+    pd.testing.assert_frame_equal(sim.recorder.trajectory_frame(), ours[ours.t <= 60.0])
