@@ -11,6 +11,7 @@ from __future__ import annotations
 import contextlib
 import io
 import logging
+import os
 
 import taichi as ti
 
@@ -20,9 +21,13 @@ _arch: str | None = None
 ARCHS = ("cpu", "gpu")
 
 
-def init(arch: str = "cpu", threads: int | None = None) -> str:
-    """Initialize Taichi once for this process; returns the arch in use."""
+def init(arch: str | None = None, threads: int | None = None) -> str:
+    """Initialize Taichi once for this process; returns the arch in use.
+
+    arch: "cpu" or "gpu" (CUDA; the CPU, with a warning, where there is none); default the
+    environment's TAIPHERO_ARCH, else "cpu"."""
     global _arch
+    arch = arch or os.environ.get("TAIPHERO_ARCH", "cpu")
     if _arch is not None:
         if arch != _arch:
             log.warning("Taichi already runs on %s; ignoring request for %s", _arch, arch)
@@ -32,7 +37,8 @@ def init(arch: str = "cpu", threads: int | None = None) -> str:
     kwargs = dict(fast_math=False, log_level=ti.WARN, random_seed=0)
     if threads:
         kwargs["cpu_max_num_threads"] = int(threads)
-    target = ti.cpu if arch == "cpu" else ti.gpu
+    # CUDA, not ti.gpu: probing the other GPU backends can crash a machine without one
+    target = ti.cpu if arch == "cpu" else ti.cuda
     with contextlib.redirect_stdout(io.StringIO()):  # Taichi prints "Starting on arch=..."
         ti.init(arch=target, **kwargs)
     actual = "cpu" if ti.lang.impl.current_cfg().arch in (ti.x64, ti.arm64) else "gpu"

@@ -120,6 +120,17 @@ def _cmd_run(args) -> int:
     return 0
 
 
+def _add_arch(s) -> None:
+    s.add_argument("--arch", choices=["cpu", "gpu"], default=None,
+                   help="Taichi backend for the kernels (cpu; gpu: CUDA where present); "
+                   "worker processes follow")
+
+
+def _use_arch(args) -> None:
+    if getattr(args, "arch", None):
+        os.environ["TAIPHERO_ARCH"] = args.arch  # spawned workers inherit it
+
+
 def _add_worlds(s) -> None:
     s.add_argument("--worlds", type=_positive_int, default=8,
                    help="runs of a condition simulated together in one process, as the "
@@ -378,6 +389,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_size(s)
     s.add_argument("--out", metavar="DIR", help="run folder (default results/NAME-KIND-SEED)")
     _add_progress(s)
+    _add_arch(s)
     s.set_defaults(func=_cmd_run)
 
     s = sub.add_parser("batch", help="many runs: scenarios x seeds, in worker processes",
@@ -396,6 +408,7 @@ def build_parser() -> argparse.ArgumentParser:
     _add_size(s)
     _add_set(s)
     _add_progress(s)
+    _add_arch(s)
     s.set_defaults(func=_cmd_batch)
 
     s = sub.add_parser("reproduce", help="the thesis's experiment matrix and its tables",
@@ -410,6 +423,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--resume", action="store_true", help="skip runs already finished")
     _add_worlds(s)
     _add_progress(s)
+    _add_arch(s)
     s.set_defaults(func=_cmd_reproduce)
 
     s = sub.add_parser("report", help="the thesis's tables and figures from a results folder",
@@ -459,6 +473,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--paths", action="store_true", help="draw the planned paths")
     s.add_argument("--still", metavar="FILE.png", help="also save the last frame as a PNG")
     _add_progress(s)
+    _add_arch(s)
     s.set_defaults(func=_cmd_render)
 
     s = sub.add_parser("bench", help="benchmark the kernels against numpy, scipy and OpenCV")
@@ -478,6 +493,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.func is not _cmd_bench:
+        _use_arch(args)
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(levelname)s %(name)s: %(message)s")
     try:
