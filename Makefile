@@ -15,7 +15,7 @@ $(STAMP): $(BIN)/python pyproject.toml
 	touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/taiphero bench
+	$(BIN)/taiphero reproduce --resume
 
 test: $(STAMP)
 	$(BIN)/ruff check .

@@ -96,6 +96,8 @@ def load(folder) -> Results:
     frame = summary_rows(folder) if runs else pd.DataFrame()
     if not len(frame) and (folder / "summary.csv").is_file():
         frame = pd.read_csv(folder / "summary.csv")
+    if "status" in frame:  # failed runs are listed in summary.csv, not reported on
+        frame = frame[frame["status"] != "error"].reset_index(drop=True)
     if not len(frame):
         raise InputError(str(folder), None, "no runs found (expected runs/<condition>/<seed>/"
                          "summary.json or a non-empty summary.csv)")

@@ -1,8 +1,11 @@
 """Batches of runs: several scenarios x seeds, in worker processes, resumable.
 
 A batch folder holds `runs/<condition>/<seed>/` (one run folder each, written
-atomically by taiphero.record) and `summary.csv`, one row per finished run, rebuilt
-from the run folders after every run so it always matches them. A condition is
+atomically by taiphero.record; a failed run's holds only `error.json`) and
+`summary.csv`, one row per finished or failed run (`status` ok or error, with the
+error), rebuilt from the run folders after every group so it always matches them.
+A batch killed at any moment leaves only dot-named temporary files, removed at the
+next start. A condition is
 `<scenario>-pheromone` or `<scenario>-baseline`. With `resume`, runs whose folder
 is complete are not run again.
 
@@ -15,8 +18,10 @@ simulated world-seconds, from the workers as they go.
 from __future__ import annotations
 
 import json
+import logging
 import multiprocessing
 import os
+import shutil
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -25,6 +30,8 @@ from queue import Empty
 import pandas as pd
 
 from taiphero.config import load_scenario
+
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -78,14 +85,21 @@ def groups(tasks: list[Task], worlds: int) -> list[list[Task]]:
 
 def run_group(group: list[Task], progress=None) -> list[dict]:
     """Run one condition's tasks as the worlds of one simulation and write each run's
-    folder; returns their summaries. progress(simulated world-seconds) as it goes."""
+    folder; returns their summaries (none if it failed: each run's folder then holds
+    only error.json, and the batch goes on). progress(simulated world-seconds)."""
     from taiphero.record import write_run
     from taiphero.sim import ForagingSim
 
     first = group[0]
-    scenario = load_scenario(first.scenario, first.overrides)
-    sim = ForagingSim(scenario, seeds=[t.seed for t in group], baseline=first.baseline)
-    sim.run(progress=None if progress is None else (lambda s: progress(s * len(group))))
+    try:
+        scenario = load_scenario(first.scenario, first.overrides)
+        sim = ForagingSim(scenario, seeds=[t.seed for t in group], baseline=first.baseline)
+        sim.run(progress=None if progress is None else (lambda s: progress(s * len(group))))
+    except Exception as error:  # noqa: BLE001 - any failure is recorded, not fatal
+        log.error("%s seeds %s failed: %s", first.condition, [t.seed for t in group], error)
+        for task in group:
+            write_error(task, error)
+        return []
     summaries = []
     for b, task in enumerate(group):
         summary = sim.summary(b)
@@ -93,6 +107,33 @@ def run_group(group: list[Task], progress=None) -> list[dict]:
                   batch_worlds=len(group))
         summaries.append(summary)
     return summaries
+
+
+def write_error(task: Task, error: BaseException) -> None:
+    """The folder of a failed run: error.json only (atomically), so that --resume runs
+    it again and summary.csv lists it with its error."""
+    folder = Path(task.folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    text = json.dumps({"seed": task.seed, "baseline": task.baseline, "error":
+                       f"{type(error).__name__}: {error}"}, indent=1) + "\n"
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".error.", suffix=".json")
+    with os.fdopen(fd, "w") as f:
+        f.write(text)
+    os.replace(tmp, folder / "error.json")
+
+
+def clean_partial(out: Path) -> int:
+    """Remove what a killed batch left half-written (temporary run folders and files,
+    all named with a leading dot); returns how many."""
+    n = 0
+    for path in list(Path(out).glob("runs/*/.*")) + list(Path(out).glob("runs/*/*/.*")) + \
+            list(Path(out).glob(".summary.*")):
+        if path.is_dir():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
+        n += 1
+    return n
 
 
 def run_task(task: Task) -> dict:
@@ -134,11 +175,19 @@ def world_seconds(tasks: list[Task]) -> float:
 def summary_rows(out: Path) -> pd.DataFrame:
     """One row per finished run folder under out/runs, with its condition."""
     rows = []
-    for path in sorted(Path(out).glob("runs/*/*/summary.json")):
-        s = json.loads(path.read_text())
-        by = s.pop("collected_by_resource", {})
-        row = {"condition": path.parent.parent.name, **s}
-        row.update({f"collected_{k}": v for k, v in by.items()})
+    for folder in sorted(p for p in Path(out).glob("runs/*/*") if not p.name.startswith(".")):
+        path = folder / "summary.json"
+        if path.is_file():
+            s = json.loads(path.read_text())
+            by = s.pop("collected_by_resource", {})
+            row = {"condition": folder.parent.name, "status": "ok", **s}
+            row.update({f"collected_{k}": v for k, v in by.items()})
+        elif (folder / "error.json").is_file():
+            e = json.loads((folder / "error.json").read_text())
+            row = {"condition": folder.parent.name, "status": "error", "seed": e["seed"],
+                   "baseline": e["baseline"], "error": e["error"]}
+        else:
+            continue
         rows.append(row)
     frame = pd.DataFrame(rows)
     if len(frame):
@@ -158,11 +207,12 @@ def write_summary(out: Path) -> pd.DataFrame:
 
 
 def run_batch(tasks: list[Task], out: Path, jobs: int = 1, resume: bool = False,
-              progress=None, worlds: int = 8) -> pd.DataFrame:
+              progress=None, worlds: int = 16) -> pd.DataFrame:
     """Run the tasks (skipping finished ones with resume) on `jobs` processes, up to
     `worlds` runs of a condition per simulation. progress(simulated world-seconds)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
+    clean_partial(out)
     todo = [t for t in tasks if not (resume and is_done(t))]
     work = groups(todo, max(1, worlds))
     if jobs <= 1 or len(work) <= 1:

@@ -132,9 +132,9 @@ def _use_arch(args) -> None:
 
 
 def _add_worlds(s) -> None:
-    s.add_argument("--worlds", type=_positive_int, default=8,
+    s.add_argument("--worlds", type=_positive_int, default=16,
                    help="runs of a condition simulated together in one process, as the "
-                   "worlds of one batch (8); results do not depend on it")
+                   "worlds of one batch (16); results do not depend on it")
 
 
 def _run_overrides(args) -> list[str]:
@@ -166,10 +166,15 @@ def _cmd_batch(args) -> int:
                        pheromone=not args.baseline_only, overrides=_run_overrides(args))
     frame = _batch(tasks, out, args.jobs, args.resume, args.no_progress, args.worlds)
     print(f"{len(frame)} runs in {out / 'summary.csv'}")
-    if len(frame):
+    failed = _failed(frame)
+    ok = frame[frame["status"] == "ok"] if len(frame) else frame
+    if len(ok):
         cols = ["total_collected", "time_to_first_detection_s", "wall_time_s"]
-        print(frame.groupby("condition")[cols].median().to_string())
-    return 0
+        print(ok.groupby("condition")[cols].median().to_string())
+    if failed:
+        print(f"taiphero: {failed} runs failed (see summary.csv); --resume runs them again",
+              file=sys.stderr)
+    return 1 if failed else 0
 
 
 def _cmd_reproduce(args) -> int:
@@ -184,6 +189,8 @@ def _cmd_reproduce(args) -> int:
     t0 = time.perf_counter()
     frame = _batch(tasks, out, args.jobs, args.resume, args.no_progress, args.worlds)
     wall = time.perf_counter() - t0
+    failed = _failed(frame)
+    frame = frame[frame["status"] == "ok"] if failed else frame
     text = reproduction_markdown(reproduction_tables(frame))
     (out / "tables.md").write_text(text)
     print(text)
@@ -193,7 +200,18 @@ def _cmd_reproduce(args) -> int:
         {"wall_s": round(wall, 1), "runs": len(frame), "runs_per_condition": args.runs,
          "jobs": args.jobs, "worlds": args.worlds, "resumed": args.resume}, indent=1) + "\n")
     _write_report(out, out / "report")
-    return 0
+    return 1 if failed else 0
+
+
+def _failed(frame) -> int:
+    """Print the failed runs of a batch frame, one line each; returns how many."""
+    if "status" not in frame:
+        return 0
+    bad = frame[frame["status"] == "error"]
+    for _, row in bad.iterrows():
+        print(f"taiphero: run {row['condition']} seed {row['seed']} failed: {row['error']}",
+              file=sys.stderr)
+    return len(bad)
 
 
 def _write_report(results: Path, out: Path) -> None:

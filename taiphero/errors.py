@@ -1,7 +1,8 @@
-"""The one error type for bad user input (scenario, map, command-line value).
+"""The error types: bad user input (scenario, map, command-line value), and a
+simulation that went wrong (a robot out of the map, a pheromone value out of range).
 
-The CLI turns it into a single line `error: FILE: FIELD: message` and exit code 2;
-library code raises it and never prints.
+The CLI turns an InputError into a single line `error: FILE: FIELD: message` and
+exit code 2; library code raises them and never prints.
 """
 
 from __future__ import annotations
@@ -21,6 +22,10 @@ class InputError(Exception):
     def line(self) -> str:
         parts = [p for p in (self.source, self.field) if p]
         return ": ".join(parts + [self.message])
+
+
+class SimulationError(RuntimeError):
+    """A run that cannot go on (a numerical guard tripped); batches record it."""
 
 
 def did_you_mean(word: str, choices) -> str:

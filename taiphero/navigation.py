@@ -111,6 +111,10 @@ class Navigator:
         self.front_clearance = math.inf
         self.rear_clearance = math.inf
         self._planned_version = 0
+        # control time spent in recoveries, with no valid arc, or in a window without
+        # progress that ended in a recovery
+        self.stuck_time_s = 0.0
+        self._stuck_at_anchor = 0.0
         self._sectors = None  # (angles, front mask, rear mask) of the last scan's beams
         self._vfrac = np.repeat(np.linspace(0.0, 1.0, self.p.v_samples), self.p.w_samples)
         self._wfrac = np.tile(np.linspace(0.0, 1.0, self.p.w_samples), self.p.v_samples)
@@ -269,13 +273,16 @@ class Navigator:
         if t >= self.deadline:
             return self._finish(Status.ABORTED, "timeout")
         if self._recovery:
+            self.stuck_time_s += self.p.dt
             return self._recover(t)
         if self._anchor is None:
-            self._anchor = (t, x, y)
+            self._anchor, self._stuck_at_anchor = (t, x, y), self.stuck_time_s
         elif math.hypot(x - self._anchor[1], y - self._anchor[2]) >= self.p.oscillation_distance_m:
-            self._anchor = (t, x, y)
+            self._anchor, self._stuck_at_anchor = (t, x, y), self.stuck_time_s
             self._recoveries = 0
         elif t - self._anchor[0] >= self.p.oscillation_timeout_s:
+            # the whole window without progress was stuck time, not only its invalid steps
+            self.stuck_time_s = self._stuck_at_anchor + (t - self._anchor[0])
             return self._start_recovery(t, "no progress")
 
         need = self.path is None or t >= self._next_plan
@@ -292,6 +299,7 @@ class Navigator:
             carrot = self._carrot(x, y)
             cmd = self._best_arc(x, y, th, float(velocity[0]), float(velocity[1]), carrot)
         if cmd is None:
+            self.stuck_time_s += self.p.dt
             self._invalid_since = t if self._invalid_since is None else self._invalid_since
             if t - self._invalid_since >= self.p.patience_s:
                 return self._start_recovery(t, "no valid trajectory")

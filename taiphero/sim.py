@@ -21,6 +21,8 @@ from taiphero.config import Scenario
 from taiphero.controller import State, transition
 from taiphero.costmap import INSCRIBED
 from taiphero.drive import DriveSim
+from taiphero.errors import SimulationError
+from taiphero.kernels.pheromone import P_MAX
 from taiphero.navigation import Status
 from taiphero.pheromone import PheromoneMaps
 from taiphero.record import Recorder
@@ -202,11 +204,34 @@ class ForagingSim:
         central-map snapshot when due."""
         poses = self.drive.poses()
         est = self.drive.estimates_all(poses)
+        self._guard_poses(t, poses)
         central = self.pheromone.central_numpy() if snapshot else None
+        if snapshot:
+            self._guard_pheromone(t, central)
         for b, rec in enumerate(self.recorders):
             rec.pose(t, poses[b], est[b], self.world_states[b])
             if snapshot:
                 rec.snapshot(t, central[b])
+
+    def _guard_poses(self, t: float, poses: np.ndarray) -> None:
+        """A robot that tunnelled out of the map (or whose pose is not finite) ends the
+        run with an error, never silently."""
+        x0, y0, x1, y1 = self.map.frame.bounds()
+        bad = ~(np.isfinite(poses).all(axis=-1) & (poses[..., 0] >= x0) & (poses[..., 0] <= x1)
+                & (poses[..., 1] >= y0) & (poses[..., 1] <= y1))
+        if bad.any():
+            b, i = (int(v) for v in np.argwhere(bad)[0])
+            raise SimulationError(f"seed {self.seeds[b]}: robot {i} left the map at t = "
+                                  f"{t:g} s (pose {np.round(poses[b, i], 3).tolist()})")
+
+    def _guard_pheromone(self, t: float, central: np.ndarray) -> None:
+        """The central map stays within 0..P_MAX (the clamp) and finite."""
+        bad = ~np.isfinite(central) | (central < 0) | (central > P_MAX)
+        if bad.any():
+            b = int(np.argwhere(bad)[0][0])
+            raise SimulationError(f"seed {self.seeds[b]}: pheromone out of range at t = "
+                                  f"{t:g} s (min {np.nanmin(central[b]):g}, max "
+                                  f"{np.nanmax(central[b]):g})")
 
     def run(self, duration_s: float | None = None, progress=None) -> None:
         end = self.scenario.duration_s if duration_s is None else duration_s
@@ -221,7 +246,10 @@ class ForagingSim:
 
     def summary(self, world: int = 0) -> dict:
         """The run figures of one world (wall_time_s: its share of the batch's)."""
-        return self.recorders[world].summary(self.t, self.wall_time_s / self.worlds,
-                                             self.scenario,
-                                             self.seeds[world], self.baseline,
-                                             self.resources.names)
+        s = self.recorders[world].summary(self.t, self.wall_time_s / self.worlds,
+                                          self.scenario, self.seeds[world], self.baseline,
+                                          self.resources.names)
+        stuck = sum(nav.stuck_time_s for nav in self.drive.navs[world])
+        s["stuck_time_s"] = round(stuck, 1)  # robot-seconds in recoveries or without a move
+        s["status"] = "ok"
+        return s

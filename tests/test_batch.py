@@ -68,3 +68,67 @@ def test_reproduction_tables_put_ours_next_to_the_thesis():
         400.0 / 18.0
     assert tables["4.3 collection rate after detection"][0]["rate (q/s)"] == 1.0
     assert tables["4.1 total collected"][1]["runs"] == 0  # scenario two: no runs yet
+
+
+def test_a_failing_run_is_recorded_and_the_batch_goes_on(tmp_path, monkeypatch, capsys):
+    from taiphero import sim as sim_module
+
+    spec = tmp_path / "small.toml"
+    spec.write_text(SMALL)
+    out = tmp_path / "b"
+    args = ["batch", str(spec), "--runs", "3", "--duration", "5", "--worlds", "1",
+            "--no-progress", "--out", str(out)]
+    run = sim_module.ForagingSim.run
+
+    def failing(self, *a, **k):
+        if self.seed == 1:
+            raise RuntimeError("boom")
+        return run(self, *a, **k)
+
+    monkeypatch.setattr(sim_module.ForagingSim, "run", failing)
+    assert main(args) == 1
+    frame = pd.read_csv(out / "summary.csv")
+    assert list(frame.status) == ["ok", "error", "ok"]
+    assert frame.error[1] == "RuntimeError: boom"
+    assert "small-pheromone seed 1 failed: RuntimeError: boom" in capsys.readouterr().err
+    monkeypatch.setattr(sim_module.ForagingSim, "run", run)
+    assert main([*args, "--resume"]) == 0  # only the failed run again
+    frame = pd.read_csv(out / "summary.csv")
+    assert list(frame.status) == ["ok"] * 3 and not (out / "runs/small-pheromone/1/error.json"
+                                                     ).exists()
+
+
+def test_a_killed_batch_resumes_to_every_run_exactly_once(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    spec = tmp_path / "small.toml"
+    spec.write_text(SMALL)
+    out = tmp_path / "b"
+    cmd = [sys.executable, "-m", "taiphero.cli", "batch", str(spec), "--runs", "4",
+           "--duration", "15", "--worlds", "1", "--no-progress", "--out", str(out)]
+    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+    deadline = time.time() + 300
+    while not (out / "runs/small-pheromone/1/summary.json").exists() and time.time() < deadline:
+        time.sleep(0.05)
+    time.sleep(0.7)  # somewhere inside the third run
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    done_before = {p.parent.name for p in out.glob("runs/*/*/summary.json")}
+    assert {"0", "1"} <= done_before and len(done_before) < 4
+    mtimes = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/*/summary.json")}
+    assert subprocess.run([*cmd, "--resume"], capture_output=True).returncode == 0
+    folders = sorted(p.name for p in out.glob("runs/small-pheromone/*"))
+    assert folders == ["0", "1", "2", "3"]  # every run exactly once, no temporary leftovers
+    assert not list(out.rglob(".*"))
+    assert {p: p.stat().st_mtime_ns for p in mtimes} == mtimes  # finished runs untouched
+    frame = pd.read_csv(out / "summary.csv")
+    assert sorted(frame.seed) == [0, 1, 2, 3] and (frame.status == "ok").all()
+    for seed in range(4):
+        s = json.loads((out / f"runs/small-pheromone/{seed}/summary.json").read_text())
+        row = frame[frame.seed == seed].iloc[0]
+        assert row.total_collected == s["total_collected"]

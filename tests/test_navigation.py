@@ -100,6 +100,8 @@ def test_stuck_robot_recovers_then_aborts():
     assert len(starts) == 2  # one full in-place turn per recovery, then it gave up
     assert rotating.sum() >= 2 * 60
     assert (cmds[:, 0] < 0).sum() == 0  # no backing off into the ring behind it
+    # it was stuck all along, to within the steps where a phase begins or ends
+    assert nav.stuck_time_s == pytest.approx(0.1 * len(cmds), abs=0.35)
 
 
 def test_controller_respects_limits_and_slows_near_obstacles():

@@ -142,3 +142,18 @@ def test_skipped_work_leaves_the_run_unchanged(small, pheromone_run, monkeypatch
     sim.run(60.0)
     ours = pheromone_run.recorder.trajectory_frame()
     pd.testing.assert_frame_equal(sim.recorder.trajectory_frame(), ours[ours.t <= 60.0])
+
+
+def test_a_robot_out_of_the_map_or_a_bad_pheromone_value_is_an_error(small):
+    from taiphero.errors import SimulationError
+
+    sim = ForagingSim(load_scenario(small), seed=1)
+    sim.run(2.0)
+    assert sim.summary()["status"] == "ok" and sim.summary()["stuck_time_s"] >= 0
+    sim.drive.physics.set_pose(1, 50.0, 1.0, 0.0)  # tunnelled far out of the 3.2 m room
+    with pytest.raises(SimulationError, match="robot 1 left the map at t = 3"):
+        sim.run(4.0)  # caught at the next 1 Hz sample
+    central = sim.pheromone.central_numpy()
+    central[0, 5, 5] = np.nan
+    with pytest.raises(SimulationError, match="pheromone out of range"):
+        sim._guard_pheromone(sim.t, central)
