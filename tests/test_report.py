@@ -218,7 +218,7 @@ def test_reproduce_ends_by_writing_the_report(tmp_path, monkeypatch, capsys):
     replaced by the synthetic folder."""
     from taiphero import cli
 
-    def fake_batch(tasks, out, jobs, resume, no_progress):
+    def fake_batch(tasks, out, jobs, resume, no_progress, worlds):
         from taiphero.batch import summary_rows
 
         make_results(out)
