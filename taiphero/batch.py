@@ -207,15 +207,29 @@ def write_summary(out: Path) -> pd.DataFrame:
 
 
 def run_batch(tasks: list[Task], out: Path, jobs: int = 1, resume: bool = False,
-              progress=None, worlds: int = 16) -> pd.DataFrame:
+              progress=None, worlds: int = 16, scheduler: str | None = None) -> pd.DataFrame:
     """Run the tasks (skipping finished ones with resume) on `jobs` processes, up to
-    `worlds` runs of a condition per simulation. progress(simulated world-seconds)."""
+    `worlds` runs of a condition per simulation, or on the Dask cluster at `scheduler`
+    ("local": a new one of `jobs` workers). progress(simulated world-seconds)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     clean_partial(out)
     todo = [t for t in tasks if not (resume and is_done(t))]
     work = groups(todo, max(1, worlds))
-    if jobs <= 1 or len(work) <= 1:
+    if scheduler is not None:
+        from taiphero import cluster
+
+        client = cluster.connect(scheduler, jobs)
+        try:
+            def done(group):
+                write_summary(out)
+                if progress is not None:
+                    progress(world_seconds(group))
+
+            cluster.run_on_cluster(work, client, done)
+        finally:
+            cluster.close(client)
+    elif jobs <= 1 or len(work) <= 1:
         for group in work:
             run_group(group, progress)
             write_summary(out)

@@ -146,7 +146,8 @@ def _run_overrides(args) -> list[str]:
     return overrides
 
 
-def _batch(tasks, out: Path, jobs: int, resume: bool, no_progress: bool, worlds: int):
+def _batch(tasks, out: Path, jobs: int, resume: bool, no_progress: bool, worlds: int,
+           scheduler: str | None = None):
     from tqdm import tqdm
 
     from taiphero import batch
@@ -155,7 +156,7 @@ def _batch(tasks, out: Path, jobs: int, resume: bool, no_progress: bool, worlds:
     with tqdm(total=round(batch.world_seconds(todo)), unit=" world-s", unit_scale=True,
               disable=no_progress, desc=f"{len(todo)} runs") as bar:
         return batch.run_batch(tasks, out, jobs=jobs, resume=resume, progress=bar.update,
-                               worlds=worlds)
+                               worlds=worlds, scheduler=scheduler)
 
 
 def _cmd_batch(args) -> int:
@@ -164,7 +165,8 @@ def _cmd_batch(args) -> int:
     out = Path(args.out)
     tasks = batch.plan(args.scenarios, args.runs, out, baseline=args.baseline,
                        pheromone=not args.baseline_only, overrides=_run_overrides(args))
-    frame = _batch(tasks, out, args.jobs, args.resume, args.no_progress, args.worlds)
+    frame = _batch(tasks, out, args.jobs, args.resume, args.no_progress, args.worlds,
+                   args.scheduler)
     print(f"{len(frame)} runs in {out / 'summary.csv'}")
     failed = _failed(frame)
     ok = frame[frame["status"] == "ok"] if len(frame) else frame
@@ -423,6 +425,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--out", default="results/batch", help="batch folder (results/batch)")
     s.add_argument("--resume", action="store_true", help="skip runs already finished")
     _add_worlds(s)
+    s.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask distributed "
+                   "cluster at ADDRESS (e.g. tcp://10.0.0.5:8786), or 'local' for a new "
+                   "cluster of --jobs workers on this machine; same folders and summary")
     _add_size(s)
     _add_set(s)
     _add_progress(s)
