@@ -56,8 +56,13 @@ def plan(scenarios, runs: int, out: Path, baseline: bool = False, pheromone: boo
     """Every (scenario, kind, seed) task of a batch, in a fixed order."""
     tasks = []
     kinds = ([False] if pheromone else []) + ([True] if baseline else [])
+    from taiphero.sim import start_at_home
+    from taiphero.world import scenario_map
+
     for spec in scenarios:
-        name = load_scenario(spec, overrides).name  # validates the scenario up front
+        scenario = load_scenario(spec, overrides)  # validated up front, not in a worker
+        start_at_home(scenario, scenario_map(scenario), scenario.robots.count)
+        name = scenario.name
         for kind in kinds:
             for seed in range(first_seed, first_seed + runs):
                 folder = Path(out) / "runs" / condition_name(name, kind) / str(seed)

@@ -37,10 +37,12 @@ def _cmd_scenarios(args) -> int:
 def _cmd_check(args) -> int:
     from taiphero.config import load_scenario, to_dict
     from taiphero.maps import save_ros_map
+    from taiphero.sim import start_at_home
     from taiphero.world import scenario_map
 
     scenario = load_scenario(args.scenario, args.set)
     occ = scenario_map(scenario)
+    start_at_home(scenario, occ, scenario.robots.count)  # the swarm fits
     if args.json:
         print(json.dumps(to_dict(scenario), indent=2))
     else:

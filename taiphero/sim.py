@@ -21,7 +21,7 @@ from taiphero.config import Scenario
 from taiphero.controller import State, transition
 from taiphero.costmap import INSCRIBED
 from taiphero.drive import DriveSim
-from taiphero.errors import SimulationError
+from taiphero.errors import InputError, SimulationError
 from taiphero.kernels.pheromone import P_MAX
 from taiphero.navigation import Status
 from taiphero.pheromone import PheromoneMaps
@@ -30,6 +30,24 @@ from taiphero.resources import ResourceMap
 from taiphero.world import robots_map, scenario_map
 
 SNAPSHOT_PERIOD_S = 10.0
+
+
+def start_at_home(scenario: Scenario, occ, n: int) -> np.ndarray:
+    """(n, 3) start poses: all robots at home, as the thesis places them (physics pushes
+    them apart), while their footprints fit in the home disk; a larger swarm on a
+    0.35 m lattice around home, nearest first."""
+    home = scenario.home
+    x, y = physics.FOOTPRINT[:, 0], physics.FOOTPRINT[:, 1]
+    area = 0.5 * abs(float(np.dot(x, np.roll(y, 1)) - np.dot(y, np.roll(x, 1))))
+    if n * area <= math.pi * home.radius ** 2:
+        start = np.tile([home.x, home.y, 0.0], (n, 1))
+        start[:, 2] = np.linspace(0, 2 * math.pi, n, endpoint=False)
+        return start
+    try:
+        return physics.grid_start_poses(occ, n, (home.x, home.y))
+    except ValueError as e:
+        raise InputError(scenario.source, "robots.count", f"{n} robots do not fit in the "
+                         f"map's free space ({e})") from None
 
 
 class ForagingSim:
@@ -50,13 +68,10 @@ class ForagingSim:
         self.robot_maps = [robots_map(scenario, self.map, s) for s in self.seeds]
         self.robot_map = self.robot_maps[0]
         n = robots or scenario.robots.count
-        home = scenario.home
-        if start_poses is None:
-            # all robots at home, as the thesis places them; physics pushes them apart
-            start = np.tile([home.x, home.y, 0.0], (n, 1))
-            start[:, 2] = np.linspace(0, 2 * math.pi, n, endpoint=False)
-        else:  # a swarm too large for home: e.g. physics.grid_start_poses around it
+        if start_poses is not None:
             start = np.asarray(start_poses, np.float64).reshape(n, 3)
+        else:
+            start = start_at_home(scenario, self.map, n)
         self.rngs = [np.random.default_rng(np.random.SeedSequence(s).spawn(2)[1])
                      for s in self.seeds]
         self.drive = DriveSim(self.map, np.tile(start, (B, 1, 1)), lidar=scenario.lidar,

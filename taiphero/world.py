@@ -24,16 +24,45 @@ def scenario_map(scenario: Scenario) -> OccupancyMap:
     else:
         try:
             occ = rasterize_walls(cfg.walls, cfg.resolution, cfg.wall_thickness)
+            occ = mark_outside_unknown(occ, scenario.home.x, scenario.home.y, field="home")
         except InputError as e:
             raise InputError(scenario.source, e.field, e.message) from None
-        occ = mark_outside_unknown(occ, scenario.home.x, scenario.home.y)
     places = [("home", scenario.home.x, scenario.home.y)]
     places += [(f"resources.{i}", r.x, r.y) for i, r in enumerate(scenario.resources)]
     for key, x, y in places:
+        if not bool(occ.frame.inside(*occ.frame.cell_of(x, y))):
+            raise InputError(scenario.source, key, f"({x:g}, {y:g}) is outside the map")
         if not bool(occ.is_free_at(x, y)):
             raise InputError(scenario.source, key,
                              f"({x:g}, {y:g}) is not in a free cell of the map")
+    _check_reachable(scenario, occ)
     return occ
+
+
+def _check_reachable(scenario: Scenario, occ: OccupancyMap) -> None:
+    """A robot (its inscribed radius) must fit at home, and from there reach some
+    point of every resource patch through cells it fits in."""
+    import numpy as np
+    from scipy import ndimage
+
+    from taiphero.costmap import INSCRIBED_RADIUS
+
+    frame = occ.frame
+    room = ndimage.distance_transform_edt(occ.free_mask()) * frame.resolution > INSCRIBED_RADIUS
+    labels, _ = ndimage.label(room, structure=np.ones((3, 3)))
+    home = scenario.home
+    ys, xs = np.nonzero(room)
+    cx, cy = frame.cell_center(xs, ys)
+    at_home = np.hypot(cx - home.x, cy - home.y) <= max(home.radius, frame.resolution)
+    if not at_home.any():
+        raise InputError(scenario.source, "home", f"({home.x:g}, {home.y:g}) is too close "
+                         f"to a wall for a robot ({INSCRIBED_RADIUS} m inscribed radius)")
+    reach = set(labels[ys[at_home], xs[at_home]].tolist())
+    for i, r in enumerate(scenario.resources):
+        on = np.hypot(cx - r.x, cy - r.y) <= max(r.radius, frame.resolution)
+        if not on.any() or not reach & set(labels[ys[on], xs[on]].tolist()):
+            raise InputError(scenario.source, f"resources.{i}",
+                             f"({r.x:g}, {r.y:g}) cannot be reached from home by a robot")
 
 
 def robots_map(scenario: Scenario, true_map: OccupancyMap, seed: int) -> OccupancyMap:
