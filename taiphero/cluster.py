@@ -17,12 +17,12 @@ from __future__ import annotations
 import dataclasses
 import logging
 import os
-import shutil
 import tempfile
 from pathlib import Path
 
 from taiphero.batch import Task, run_group
 from taiphero.errors import InputError
+from taiphero.record import atomic_folder
 
 log = logging.getLogger(__name__)
 
@@ -49,20 +49,12 @@ def run_group_packed(group: list[Task]) -> list[tuple[str, dict[str, bytes]]]:
 
 
 def install_folder(folder: str, files: dict[str, bytes]) -> None:
-    """Write a run folder received from a worker, atomically (a temporary sibling,
-    renamed at the end), replacing any older one."""
-    folder = Path(folder)
-    folder.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
-    try:
+    """Write a run folder received from a worker, atomically, replacing any older one."""
+    def fill(tmp: Path) -> None:
         for name, data in files.items():
             (tmp / name).write_bytes(data)
-        if folder.exists():
-            shutil.rmtree(folder)
-        os.replace(tmp, folder)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
+
+    atomic_folder(Path(folder), fill)
 
 
 def connect(scheduler: str, jobs: int):

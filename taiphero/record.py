@@ -96,13 +96,27 @@ def versions() -> dict:
             "pymunk": pymunk.version, "backend": backend.current()}
 
 
-def write_run(folder: Path, recorder: Recorder, summary: dict, scenario: Scenario,
-              robot_map: OccupancyMap, batch_worlds: int = 1) -> Path:
-    """Write the run folder atomically (a temporary sibling, renamed at the end)."""
+def atomic_folder(folder: Path, fill) -> Path:
+    """Make `folder` by fill(tmp) in a temporary sibling renamed at the end (replacing
+    an older one), so that it exists whole or not at all."""
     folder = Path(folder)
     folder.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{folder.name}.", dir=folder.parent))
     try:
+        fill(tmp)
+        if folder.exists():
+            shutil.rmtree(folder)
+        os.replace(tmp, folder)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return folder
+
+
+def write_run(folder: Path, recorder: Recorder, summary: dict, scenario: Scenario,
+              robot_map: OccupancyMap, batch_worlds: int = 1) -> Path:
+    """Write the run folder atomically."""
+    def fill(tmp: Path) -> None:
         (tmp / "summary.json").write_text(json.dumps(summary, indent=2) + "\n")
         recorder.events_frame().to_csv(tmp / "events.csv", index=False)
         recorder.trajectory_frame().to_csv(tmp / "trajectory.csv", index=False,
@@ -114,10 +128,5 @@ def write_run(folder: Path, recorder: Recorder, summary: dict, scenario: Scenari
                   "baseline": summary["baseline"], "robots": summary["robots"],
                   "batch_worlds": batch_worlds, "versions": versions()}
         (tmp / "config.json").write_text(json.dumps(config, indent=2) + "\n")
-        if folder.exists():
-            shutil.rmtree(folder)
-        os.replace(tmp, folder)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
-    return folder
+
+    return atomic_folder(folder, fill)

@@ -15,23 +15,7 @@ from taiphero.controller import State
 from taiphero.errors import InputError
 from taiphero.sim import ForagingSim
 
-SMALL = """
-name = "small"
-duration_s = 150
-[map]
-walls = [[0, 0, 3.2, 0], [3.2, 0, 3.2, 2.2], [3.2, 2.2, 0.6, 2.2], [0.6, 2.2, 0, 1.6],
-         [0, 1.6, 0, 0]]
-[home]
-x = 0.5
-y = 0.5
-radius = 0.3
-[[resources]]
-name = "R"
-x = 2.3
-y = 1.3
-radius = 0.6
-quality = 100
-"""
+from .test_sim import SMALL
 
 MOVING = [State.RANDOM_WALK, State.FOLLOW, State.DRIVE_HOME, State.TO_RESOURCE]
 
