@@ -157,3 +157,23 @@ def test_a_robot_out_of_the_map_or_a_bad_pheromone_value_is_an_error(small):
     central[0, 5, 5] = np.nan
     with pytest.raises(SimulationError, match="pheromone out of range"):
         sim._guard_pheromone(sim.t, central)
+
+
+@pytest.mark.parametrize("name", ["one", "two", "three"])
+def test_each_builtin_scenario_runs_briefly(name):
+    sim = ForagingSim(load_scenario(name), seed=0)
+    sim.run(30.0)
+    check_invariants(sim)
+    traj = sim.recorder.trajectory_frame()
+    start, end = traj[traj.t == 0], traj[traj.t == traj.t.max()]
+    moved = np.hypot(end.x.to_numpy() - start.x.to_numpy(), end.y.to_numpy() - start.y.to_numpy())
+    assert (moved > 0.3).all()  # every robot left home on its random walk
+    assert set(traj.state) >= {"random_walk"}
+
+
+def test_the_baseline_of_scenario_one_finds_the_resource_at_once():
+    sim = ForagingSim(load_scenario("one"), seed=0, baseline=True)
+    sim.run(60.0)
+    check_invariants(sim)
+    first = sim.summary()["time_to_first_detection_s"]
+    assert first is not None and first < 60  # thesis: median 36 s
