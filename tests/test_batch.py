@@ -132,3 +132,16 @@ def test_a_killed_batch_resumes_to_every_run_exactly_once(tmp_path):
         s = json.loads((out / f"runs/small-pheromone/{seed}/summary.json").read_text())
         row = frame[frame.seed == seed].iloc[0]
         assert row.total_collected == s["total_collected"]
+
+
+def test_the_order_of_runs_does_not_change_them(tmp_path):
+    spec = tmp_path / "small.toml"
+    spec.write_text(SMALL)
+    forward, backward = tmp_path / "f", tmp_path / "b"
+    tasks = batch.plan([str(spec)], 3, forward, overrides=["duration_s=6"])
+    batch.run_batch(tasks, forward, worlds=2)  # seeds (0, 1) together, then 2
+    tasks = batch.plan([str(spec)], 3, backward, overrides=["duration_s=6"])
+    batch.run_batch(tasks[::-1], backward, worlds=2)  # (2, 1) together, then 0
+    for run in forward.glob("runs/*/*"):
+        twin = backward / run.relative_to(forward)
+        assert (run / "trajectory.csv").read_bytes() == (twin / "trajectory.csv").read_bytes()
