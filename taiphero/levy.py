@@ -2,10 +2,11 @@
 
 An isotropic random walk as in Font Llenas et al.: a uniform random direction and
 a step length from a Pareto (power-law) distribution p(l) ~ l^-mu for l >= l_min,
-truncated at l_max. Where the straight step would leave free space the goal is
-pulled back along the ray to the last cell the robot fits in, so every goal is
-reachable in a straight line; the navigator gets it with a timeout, as the thesis
-allots "only a limited time".
+truncated at l_max. The goal is the step's end wherever the robot fits there, even
+behind a wall: as in the thesis, the navigation stack plans the way (through a door
+or a corridor), with "only a limited time" to get there. Where the end lies in a
+wall or outside the arena (move_base could not plan to it), the goal is pulled back
+along the ray to the last cell the robot fits in before the first obstacle.
 """
 
 from __future__ import annotations
@@ -41,6 +42,8 @@ def levy_goal(rng: np.random.Generator, x: float, y: float, free_at, mu: float,
         ok = np.asarray(free_at(xs, ys), bool)
         if not ok.any():
             continue
+        if ok[-1] and length >= l_min:  # the end is free: the planner finds the way there
+            return float(xs[-1]), float(ys[-1])
         first = int(np.argmax(ok))  # blocked cells at the start: leaving an inflated zone
         if steps[first] > l_min:
             continue

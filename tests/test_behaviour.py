@@ -65,6 +65,23 @@ def test_levy_goals_stay_in_free_space():
     assert np.histogram(directions, bins=4, range=(-math.pi, math.pi))[0].min() > 60
 
 
+def test_levy_goals_behind_a_wall_stay_where_the_step_ends():
+    """A free end behind a wall is the goal (the planner goes round); an end in the wall
+    or outside the arena is pulled back before the wall."""
+    gen = np.random.default_rng(3)
+
+    def room(xs, ys):  # two rooms side by side, a wall at x = 1 (0.95..1.05)
+        return (np.abs(ys) < 3.0) & (np.abs(xs) < 3.0) & (np.abs(xs - 1.0) > 0.05)
+
+    beyond = pulled = 0
+    for _ in range(400):
+        gx, gy = levy.levy_goal(gen, 0.0, 0.0, room, 2.0, 0.2, 5.0, 0.05)
+        assert room(np.array([gx]), np.array([gy]))[0]
+        beyond += gx > 1.05
+        pulled += 0.9 < gx < 0.95
+    assert beyond > 5 and pulled > 0  # (a step longer than 1 m toward +x: about 1 in 15)
+
+
 def test_follower_turns_toward_the_strongest_sector():
     assert follower.strongest(np.array([0, 5, 5, 5, 0])) == 2  # ties go to the centre
     v, w = follower.reactive_command(np.array([0, 0, 9, 0, 0.0]), 180, 0.22, 2.84)
