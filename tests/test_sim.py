@@ -165,9 +165,9 @@ def test_each_builtin_scenario_runs_briefly(name):
     sim.run(30.0)
     check_invariants(sim)
     traj = sim.recorder.trajectory_frame()
-    start, end = traj[traj.t == 0], traj[traj.t == traj.t.max()]
-    moved = np.hypot(end.x.to_numpy() - start.x.to_numpy(), end.y.to_numpy() - start.y.to_numpy())
-    assert (moved > 0.3).all()  # every robot left home on its random walk
+    home = sim.scenario.home
+    away = np.hypot(traj.x - home.x, traj.y - home.y).groupby(traj.robot).max()
+    assert (away > 0.5).all()  # every robot left home on its random walk
     assert set(traj.state) >= {"random_walk"}
 
 
