@@ -29,7 +29,7 @@ from taiphero.kernels import costmap as obstacle_layer
 from taiphero.kernels.lidar import beam_directions
 from taiphero.localization import AMCL
 from taiphero.maps import OccupancyMap
-from taiphero.navigation import Navigator, NavParams, Status, wrap
+from taiphero.navigation import Navigator, NavParams, Status, beam_sectors
 from taiphero.odometry import Odometry
 
 LOCALIZATION = ("ground_truth", "odometry", "amcl")
@@ -105,8 +105,7 @@ class DriveSim:
         self.robots = RobotLayer(B, self.frame.shape, FOOTPRINT_BOX, self.frame.resolution)
         self.ranges = np.zeros((B, n, self.lidar.beams), np.float32)
         self.angles = np.arange(self.lidar.beams) * (2 * math.pi / self.lidar.beams)
-        self._front = np.abs(wrap(self.angles)) < math.radians(30)
-        self._rear = np.abs(wrap(self.angles - math.pi)) < math.radians(30)
+        self._front, self._rear = beam_sectors(self.angles)
         beam_directions(self.lidar.beams)  # warm the direction cache
         # wall seconds by phase; "sense" includes "localize" (amcl), measured inside it
         self.timing = {"sense": 0.0, "localize": 0.0, "decide": 0.0, "plan+control": 0.0,

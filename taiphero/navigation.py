@@ -94,6 +94,12 @@ def arcs(v: np.ndarray, w: np.ndarray, times: np.ndarray):
     return x, y, th
 
 
+def beam_sectors(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Masks of the beams within 30 deg of straight ahead and straight behind."""
+    return (np.abs(wrap(angles)) < math.radians(30),
+            np.abs(wrap(angles - math.pi)) < math.radians(30))
+
+
 class Navigator:
     """One robot's move_base: `set_goal`, then `observe` each scan and `control` each step."""
 
@@ -156,8 +162,7 @@ class Navigator:
                                     self.p.obstacle_range_m, self.p.raytrace_range_m)
         r = np.where(np.isneginf(ranges), 0.0, ranges)
         if self._sectors is None or self._sectors[0] is not angles:
-            self._sectors = (angles, np.abs(wrap(angles)) < math.radians(30),
-                             np.abs(wrap(angles - math.pi)) < math.radians(30))
+            self._sectors = (angles, *beam_sectors(angles))
         _, front, rear = self._sectors
         self.take_scan(float(r[front].min()) if front.any() else math.inf,
                        float(r[rear].min()) if rear.any() else math.inf, True)
