@@ -7,8 +7,9 @@ one obstacle layer per robot (the Costmaps' own `sensed` arrays are views of it)
 `blind` (B, H, W) uint8 the cells of each world's robot map where a mark is
 dropped (inside a wall's inscribed zone, see Costmap). `sensor` holds each robot's
 scan origin in continuous cell coordinates and its grid-frame heading, float64,
-as Costmap computes them. `changed` (B, R) int32 is set to 1 for every robot whose
-layer changed, so that only those recompute their inflation.
+as Costmap computes them. `box` (B, R, 4) int32, (y_min, y_max, x_min, x_max) on
+entry (H, -1, W, -1), grows to hold every cell whose layer value changed, so that
+only those robots recompute their inflation, and only there.
 """
 
 import taichi as ti
@@ -17,6 +18,23 @@ import taichi as ti
 @ti.func
 def _sign(v):
     return 1 if v > 0 else (-1 if v < 0 else 0)
+
+
+@ti.func
+def _touch(box: ti.template(), b: ti.i32, r: ti.i32, y: ti.i32, x: ti.i32):
+    ti.atomic_min(box[b, r, 0], y)
+    ti.atomic_max(box[b, r, 1], y)
+    ti.atomic_min(box[b, r, 2], x)
+    ti.atomic_max(box[b, r, 3], x)
+
+
+def empty_boxes(worlds: int, robots: int, shape: tuple[int, int]):
+    """(B, R, 4) int32 boxes that hold no cell, for mark_and_clear."""
+    import numpy as np
+
+    box = np.empty((worlds, robots, 4), np.int32)
+    box[...] = (shape[0], -1, shape[1], -1)
+    return box
 
 
 @ti.func
@@ -35,7 +53,7 @@ def mark_and_clear(sensed: ti.types.ndarray(dtype=ti.u8, ndim=4),
                    ranges: ti.types.ndarray(dtype=ti.f32, ndim=3),
                    sensor: ti.types.ndarray(dtype=ti.f64, ndim=3),
                    angles: ti.types.ndarray(dtype=ti.f64, ndim=1),
-                   changed: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                   box: ti.types.ndarray(dtype=ti.i32, ndim=3),
                    resolution: ti.f64, range_max: ti.f64, obstacle_range: ti.f64,
                    raytrace_range: ti.f64):
     B, R, H, W = sensed.shape[0], sensed.shape[1], sensed.shape[2], sensed.shape[3]
@@ -61,7 +79,7 @@ def mark_and_clear(sensed: ti.types.ndarray(dtype=ti.u8, ndim=4),
                 y = iy0 + sy * ((2 * j * ay + nn) // (2 * nn))
                 if 0 <= x < W and 0 <= y < H and sensed[b, r, y, x] != 0:
                     sensed[b, r, y, x] = 0
-                    changed[b, r] = 1
+                    _touch(box, b, r, y, x)
     # marking wins over clearing within one scan: a second pass
     for b, r, k in ti.ndrange(B, R, ranges.shape[2]):
         z = ti.cast(ranges[b, r, k], ti.f64)
@@ -72,4 +90,4 @@ def mark_and_clear(sensed: ti.types.ndarray(dtype=ti.u8, ndim=4),
             y = ti.cast(ti.floor(sensor[b, r, 1] + ti.sin(phi) / resolution * z), ti.i32)
             if 0 <= x < W and 0 <= y < H and blind[b, y, x] == 0 and sensed[b, r, y, x] == 0:
                 sensed[b, r, y, x] = 1
-                changed[b, r] = 1
+                _touch(box, b, r, y, x)

@@ -167,7 +167,8 @@ class Costmap:
         # lie in the wall's inscribed zone, where no robot can go anyway, so they are
         # not marked: marking them would only churn the cost of every cell within the
         # inflation radius at each scan (a departure from ObstacleLayer).
-        self.mark_blind = self.cost >= INSCRIBED
+        self.static_blocked = self.cost >= INSCRIBED  # no robot centre can ever be there
+        self.mark_blind = self.static_blocked
         self.version = 0  # +1 at every update() that changed a cost
         self._changed_at = np.zeros(self.frame.shape, dtype=np.int64)  # version per cell
 
@@ -274,20 +275,32 @@ class Costmap:
         """move_base's "clear costmap" recovery: forget every sensed obstacle."""
         self.sensed[:] = False
 
-    def update(self) -> np.ndarray:
+    def update(self, window: tuple[int, int, int, int] | None = None) -> np.ndarray:
         """Recompute the inflated cost after layer changes.
 
+        window: (y_min, y_max, x_min, x_max), inclusive: the caller knows that the
+        sensed layer changed only there since the last update (the obstacle-layer
+        kernel reports it), so only there is it compared; default the whole grid.
         Returns the flat indices (``iy * width + ix``, int64, ascending) of the cells
         whose ``cost`` changed since the last update. A consumer that does not see
         every update() (several planners on one costmap, or update() called elsewhere)
         should keep ``version`` and ask ``changed_since`` instead.
         """
-        lethal = self.static_lethal | self.sensed
-        diff = lethal != self._lethal
+        h, w = self.shape
+        wy0, wy1, wx0, wx1 = (0, h - 1, 0, w - 1) if window is None else window
+        wy0, wx0 = max(int(wy0), 0), max(int(wx0), 0)
+        wy1, wx1 = min(int(wy1), h - 1) + 1, min(int(wx1), w - 1) + 1
+        if wy1 <= wy0 or wx1 <= wx0:
+            return np.empty(0, dtype=np.int64)
+        part = (slice(wy0, wy1), slice(wx0, wx1))
+        lethal_part = self.static_lethal[part] | self.sensed[part]
+        diff = lethal_part != self._lethal[part]
         if not diff.any():
             return np.empty(0, dtype=np.int64)
-        h, w = self.shape
         ys, xs = np.nonzero(diff)
+        ys, xs = ys + wy0, xs + wx0
+        self._lethal[part] = lethal_part
+        lethal = self._lethal
         p = self._pad
         # cells whose cost can change ...
         y0, y1 = max(int(ys.min()) - p, 0), min(int(ys.max()) + p + 1, h)
@@ -300,7 +313,6 @@ class Costmap:
         old = self.cost[y0:y1, x0:x1]
         cy, cx = np.nonzero(new != old)
         old[...] = new
-        self._lethal = lethal
         idx = (cy + y0).astype(np.int64) * w + (cx + x0)
         if idx.size:
             self.version += 1

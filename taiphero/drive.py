@@ -31,6 +31,7 @@ from taiphero.localization import AMCL
 from taiphero.maps import OccupancyMap
 from taiphero.navigation import Navigator, NavParams, Status, beam_sectors
 from taiphero.odometry import Odometry
+from taiphero.planner_pool import PlannerPool
 
 LOCALIZATION = ("ground_truth", "odometry", "amcl")
 
@@ -79,7 +80,9 @@ class DriveSim:
         self.robot_map = self.robot_maps[0]
         H, W = self.frame.shape
         self.sensed = np.zeros((B, n, H, W), dtype=bool)  # every costmap's obstacle layer
-        self.navs = [[Navigator(Costmap(self.robot_maps[b], sensed=self.sensed[b, i]), nav)
+        self.planners = PlannerPool(B * n, (H, W))  # every robot's D* Lite, one pool
+        self.navs = [[Navigator(Costmap(self.robot_maps[b], sensed=self.sensed[b, i]), nav,
+                                planner=(self.planners, b * n + i))
                       for i in range(n)] for b in range(B)]
         self._blind = np.ascontiguousarray(
             np.stack([nv[0].costmap.mark_blind for nv in self.navs]).astype(np.uint8))
@@ -178,17 +181,19 @@ class DriveSim:
         cx, cy = self.frame.world_to_cell(est[..., 0], est[..., 1])
         sensor = np.ascontiguousarray(
             np.stack([cx, cy, self.frame.heading_to_grid(est[..., 2])], axis=-1))
-        changed = np.zeros((self.worlds, self.n), np.int32)
+        box = obstacle_layer.empty_boxes(self.worlds, self.n, self.frame.shape)
         p = self.navs[0][0].p
         obstacle_layer.mark_and_clear(self.sensed.view(np.uint8), self._blind, self.ranges,
-                                      sensor, self.angles, changed, self.frame.resolution,
+                                      sensor, self.angles, box, self.frame.resolution,
                                       lc.range_max, p.obstacle_range_m, p.raytrace_range_m)
         r = np.where(np.isneginf(self.ranges), 0.0, self.ranges)
         front = r[..., self._front].min(axis=-1)
         rear = r[..., self._rear].min(axis=-1)
         for b, navs in enumerate(self.navs):
             for i, nav in enumerate(navs):
-                nav.take_scan(float(front[b, i]), float(rear[b, i]), bool(changed[b, i]))
+                y0, y1, x0, x1 = box[b, i].tolist()
+                nav.take_scan(float(front[b, i]), float(rear[b, i]), y1 >= 0,
+                              (y0, y1, x0, x1))
 
     def step(self, decide=None) -> None:
         """One control step: laser (every scan_every steps), decide, navigators, physics.

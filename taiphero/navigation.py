@@ -5,7 +5,8 @@ DWA local planner, recovery behaviours) and get success or failure back. Here a
 `Navigator` does the same per robot, on the robot's own `Costmap` (static map plus
 the obstacles its laser sees, inflated as turtlebot3_navigation configures it):
 
-- global plan: a D* Lite search rooted at the goal (taiphero.planner), repaired
+- global plan: a D* Lite search rooted at the goal (taiphero.planner; compiled, its
+  state in the simulation's taiphero.planner_pool), repaired
   incrementally with the cells whose cost changed since the last plan. It replans
   when the path ahead runs into an obstacle the laser found, when the robot strays
   from the path, when no arc is valid, and every `planner_period_s` if that is set
@@ -17,7 +18,9 @@ the obstacles its laser sees, inflated as turtlebot3_navigation configures it):
   speed (DWA's trajectory scoring); arcs through lethal or inscribed cells are
   refused; the top speed shrinks with the free distance ahead seen by the laser;
 - outcome: SUCCEEDED within `xy_goal_tolerance`, ABORTED after `timeout_s`, when
-  no path exists, or when recoveries do not help;
+  no path is found for `planner_patience_s` (the robot stands and retries at 5 Hz,
+  as move_base does; other robots blocking the way often move on), or when
+  recoveries do not help;
 - recoveries when stuck (no valid arc, or less than `oscillation_distance_m`
   progress in `oscillation_timeout_s`): clear the sensed obstacles and replan,
   rotate in place, back off; after `max_recoveries` without progress, abort.
@@ -32,8 +35,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from taiphero import physics
-from taiphero.costmap import INSCRIBED, Costmap
-from taiphero.planner import DStarLite
+from taiphero.costmap import INSCRIBED, Costmap, step_cost
+from taiphero.planner_pool import PlannerPool, PooledDStarLite
 
 
 class Status(enum.Enum):
@@ -51,6 +54,8 @@ class NavParams:
     timeout_s: float = 120.0  # default goal timeout; callers usually set their own
     dt: float = 0.1  # controller period, s (controller_frequency 10 Hz)
     planner_period_s: float = 0.0  # periodic global replanning, s (0: only when needed)
+    planner_patience_s: float = 5.0  # move_base planner_patience: retry a failed plan this long
+    retry_period_s: float = 0.2  # ... at move_base's planner_frequency (5 Hz, turtlebot3)
     stray_distance_m: float = 0.5  # replan at once when this far from the path
     lookahead_m: float = 0.35  # carrot distance along the path (DWA forward_point 0.325)
     sim_time_s: float = 1.5  # DWA sim_time
@@ -101,16 +106,22 @@ def beam_sectors(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 class Navigator:
-    """One robot's move_base: `set_goal`, then `observe` each scan and `control` each step."""
+    """One robot's move_base: `set_goal`, then `observe` each scan and `control` each step.
 
-    def __init__(self, costmap: Costmap, params: NavParams | None = None):
+    planner: (pool, index), the row of a PlannerPool that holds this robot's global
+    planner (a simulation shares one pool among all its robots); default a pool of one.
+    """
+
+    def __init__(self, costmap: Costmap, params: NavParams | None = None,
+                 planner: tuple[PlannerPool, int] | None = None):
         self.costmap = costmap
+        self._planner = planner
         self.p = params or NavParams()
         self.frame = costmap.frame
         self.status = Status.IDLE
         self.reason = ""
         self.goal: tuple[float, float] | None = None
-        self.dstar: DStarLite | None = None
+        self.dstar: PooledDStarLite | None = None
         self.path: np.ndarray | None = None  # (N, 2) world points
         self._times = np.linspace(self.p.sim_time_s / self.p.rollout_points, self.p.sim_time_s,
                                   self.p.rollout_points)
@@ -140,6 +151,7 @@ class Navigator:
         self._recoveries = 0
         self._invalid_since: float | None = None
         self._anchor = None  # (t, x, y) of the oscillation check
+        self._no_path_since: float | None = None  # when the current run of failed plans began
 
     def cancel(self) -> None:
         self.status, self.reason = Status.IDLE, "cancelled"
@@ -167,31 +179,41 @@ class Navigator:
         self.take_scan(float(r[front].min()) if front.any() else math.inf,
                        float(r[rear].min()) if rear.any() else math.inf, True)
 
-    def take_scan(self, front_clearance: float, rear_clearance: float, changed: bool) -> None:
+    def take_scan(self, front_clearance: float, rear_clearance: float, changed: bool,
+                  window: tuple[int, int, int, int] | None = None) -> None:
         """A scan's effect: the free distance ahead and behind (within 30 deg), and, if
-        the sensed layer changed, the costmap's update (the controller sees new
-        obstacles at once; an unchanged layer leaves the cost as it is)."""
+        the sensed layer changed (within `window`, where known), the costmap's update
+        (the controller sees new obstacles at once; an unchanged layer leaves the cost
+        as it is). The sensed layer changes only through scans and _clear_costmap, so
+        the costmap is always up to date after them."""
         self.front_clearance, self.rear_clearance = front_clearance, rear_clearance
         if changed:
-            self.costmap.update()
+            self.costmap.update(window)
+
+    def _clear_costmap(self) -> None:
+        """move_base's clear-costmaps recovery: forget the sensed obstacles."""
+        self.costmap.clear_sensed()
+        self.costmap.update()
 
     # --- planning -----------------------------------------------------------------------
 
     def _plan(self, x: float, y: float, t: float) -> bool:
-        self.costmap.update()
         changed = self.costmap.changed_since(self._planned_version)
         self._planned_version = self.costmap.version
-        cell_cost = self.costmap.traversal_cost()
-        start = self._free_start(cell_cost, x, y)
-        goal = self._free_goal(cell_cost)
+        cost = self.costmap.cost
+        start = self._free_start(x, y)
+        goal = self._free_goal()
         self._next_plan = t + self.p.planner_period_s if self.p.planner_period_s > 0 else math.inf
-        if not np.isfinite(cell_cost[goal]):  # no path can end there: skip the search
+        if cost[goal] >= INSCRIBED:  # no path can end there: skip the search
             self.path = None
             return False
         if self.dstar is None or self.dstar.s_goal != self.dstar._index(goal):
-            self.dstar = DStarLite(cell_cost, goal)
+            if self._planner is None:
+                self._planner = (PlannerPool(1, cost.shape), 0)
+            pool, index = self._planner
+            self.dstar = pool.planner(index, self.costmap.traversal_cost(), goal)
         elif changed.size:
-            self.dstar.update_cells(changed, cell_cost)
+            self.dstar.update_cells(changed, step_cost(cost.ravel()[changed]))
         cells = self.dstar.plan(start)
         if cells is None:
             self.path = None
@@ -204,39 +226,40 @@ class Navigator:
         self.path = pts
         return True
 
-    def _free_start(self, cell_cost: np.ndarray, x: float, y: float) -> tuple[int, int]:
+    def _free_start(self, x: float, y: float) -> tuple[int, int]:
         """The robot's cell, or where it stands in an inflated zone (pushed against a
         wall, or believing so) the nearest passable cell within 0.3 m: a plan from a
         blocked cell would fail, while the controller can still drive out of it."""
         ix, iy = (int(v) for v in self.frame.cell_of(x, y))
-        h, w = cell_cost.shape
-        near = self._nearest_passable(cell_cost, x, y, 0.3)
+        h, w = self.costmap.shape
+        near = self._nearest_passable(x, y, 0.3)
         return near if near is not None else (min(max(iy, 0), h - 1), min(max(ix, 0), w - 1))
 
-    def _free_goal(self, cell_cost: np.ndarray) -> tuple[int, int]:
+    def _free_goal(self) -> tuple[int, int]:
         """The goal's cell, or, where it lies in an inflated zone (another robot waiting
         at home, a wall), the nearest passable cell whose centre is within the goal
         tolerance, as navfn's default_tolerance: a robot there has arrived."""
         gx, gy = self.goal
-        near = self._nearest_passable(cell_cost, gx, gy, self.tolerance)
+        near = self._nearest_passable(gx, gy, self.tolerance)
         if near is not None:
             return near
         ix, iy = (int(v) for v in self.frame.cell_of(gx, gy))
-        h, w = cell_cost.shape
+        h, w = self.costmap.shape
         return min(max(iy, 0), h - 1), min(max(ix, 0), w - 1)
 
-    def _nearest_passable(self, cell_cost: np.ndarray, x: float, y: float,
+    def _nearest_passable(self, x: float, y: float,
                           radius_m: float) -> tuple[int, int] | None:
         """(iy, ix) of the point's own cell if passable, else of the passable cell whose
         centre is nearest to it within radius_m; None if there is none."""
         ix, iy = (int(v) for v in self.frame.cell_of(x, y))
-        h, w = cell_cost.shape
-        if 0 <= iy < h and 0 <= ix < w and np.isfinite(cell_cost[iy, ix]):
+        cost = self.costmap.cost
+        h, w = cost.shape
+        if 0 <= iy < h and 0 <= ix < w and cost[iy, ix] < INSCRIBED:
             return iy, ix
         r = int(math.ceil(radius_m / self.frame.resolution)) + 1
         y0, x0 = max(iy - r, 0), max(ix - r, 0)
-        window = cell_cost[y0:max(iy + r + 1, 0), x0:max(ix + r + 1, 0)]
-        wy, wx = np.nonzero(np.isfinite(window))
+        window = cost[y0:max(iy + r + 1, 0), x0:max(ix + r + 1, 0)]
+        wy, wx = np.nonzero(window < INSCRIBED)  # passable: a finite step cost
         if wy.size == 0:
             return None
         cx, cy = self.frame.cell_center(wx + x0, wy + y0)
@@ -290,13 +313,18 @@ class Navigator:
             self.stuck_time_s = self._stuck_at_anchor + (t - self._anchor[0])
             return self._start_recovery(t, "no progress")
 
-        need = self.path is None or t >= self._next_plan
-        if not need:
-            need = self._path_blocked(x, y)
+        if self._no_path_since is not None:  # waiting to retry a failed plan
+            need = t >= self._next_plan
+            if not need:
+                self.stuck_time_s += self.p.dt
+                return 0.0, 0.0
+        else:
+            need = self.path is None or t >= self._next_plan or self._path_blocked(x, y)
         if need and not self._plan(x, y, t):
-            self.costmap.clear_sensed()  # the way may only be blocked by stale obstacles
-            if not self._plan(x, y, t):
-                return self._finish(Status.ABORTED, "no path")
+            wait = self._no_path(x, y, t)
+            if wait is not None:
+                return wait
+        self._no_path_since = None
         carrot = self._carrot(x, y)
         cmd = self._best_arc(x, y, th, float(velocity[0]), float(velocity[1]), carrot)
         if cmd is None and self._invalid_since is None and self._plan(x, y, t):
@@ -311,6 +339,25 @@ class Navigator:
             return 0.0, 0.0
         self._invalid_since = None
         return cmd
+
+    def _no_path(self, x: float, y: float, t: float) -> tuple[float, float] | None:
+        """move_base after a failed plan: stand and retry at the planner frequency for
+        planner_patience_s (other robots in the way often move on), then clear the
+        sensed obstacles (they may be stale) and plan once more; abort if that fails
+        too. None: that last plan worked, drive on. A goal that the map itself blocks
+        aborts at once: nothing can free it."""
+        if self._no_path_since is None:
+            self._no_path_since = t
+            if self.costmap.static_blocked[self._free_goal()]:
+                return self._finish(Status.ABORTED, "no path")
+        if t - self._no_path_since >= self.p.planner_patience_s:
+            self._clear_costmap()
+            if self._plan(x, y, t):
+                return None
+            return self._finish(Status.ABORTED, "no path")
+        self._next_plan = t + self.p.retry_period_s
+        self.stuck_time_s += self.p.dt
+        return 0.0, 0.0
 
     def _best_arc(self, x, y, th, v0, w0, carrot) -> tuple[float, float] | None:
         p = self.p
@@ -353,7 +400,7 @@ class Navigator:
         self._recoveries += 1
         if self._recoveries > self.p.max_recoveries:
             return self._finish(Status.ABORTED, f"stuck ({why})")
-        self.costmap.clear_sensed()
+        self._clear_costmap()
         self._next_plan = t  # replan on the cleared costmap
         p = self.p
         steps = [(2 * math.pi / p.rotate_speed, 0.0, p.rotate_speed)]

@@ -374,24 +374,28 @@ def test_obstacle_layer_kernel_marks_and_clears_as_the_numpy_costmap():
     blind = np.stack([ref[b][0].mark_blind for b in range(B)]).astype(np.uint8)
     cx, cy = frame.world_to_cell(poses[..., 0], poses[..., 1])
     sensor = np.stack([cx, cy, frame.heading_to_grid(poses[..., 2])], axis=-1)
-    changed = np.zeros((B, R), np.int32)
+    box = obstacle_layer.empty_boxes(B, R, frame.shape)
     obstacle_layer.mark_and_clear(sensed.view(np.uint8), blind, ranges, sensor, angles,
-                                  changed, frame.resolution, 3.5, 3.0, 3.5)
+                                  box, frame.resolution, 3.5, 3.0, 3.5)
     for b in range(B):
         for r in range(R):
             cm = ref[b][r]
             cm.mark_and_clear(*poses[b, r], ranges[b, r], angles, 3.5)
             np.testing.assert_array_equal(sensed[b, r], cm.sensed)
-            assert changed[b, r] == int((before[b, r] != cm.sensed).any())
+            ys, xs = np.nonzero(before[b, r] != cm.sensed)
+            y0, y1, x0, x1 = box[b, r]
+            assert ys.size and y0 <= ys.min() and ys.max() <= y1  # the box holds them
+            assert x0 <= xs.min() and xs.max() <= x1
     # the same scan again: the layer stays, though a mark cleared by another beam and
     # marked again is reported (update() then finds no cost change)
     again = sensed.copy()
     obstacle_layer.mark_and_clear(sensed.view(np.uint8), blind, ranges, sensor, angles,
-                                  changed, frame.resolution, 3.5, 3.0, 3.5)
+                                  obstacle_layer.empty_boxes(B, R, frame.shape),
+                                  frame.resolution, 3.5, 3.0, 3.5)
     np.testing.assert_array_equal(sensed, again)
     # nothing sensed, no returns: no change reported
     sensed[...] = False
-    changed[:] = 0
+    box = obstacle_layer.empty_boxes(B, R, frame.shape)
     obstacle_layer.mark_and_clear(sensed.view(np.uint8), blind, np.full_like(ranges, np.inf),
-                                  sensor, angles, changed, frame.resolution, 3.5, 3.0, 3.5)
-    assert not changed.any() and not sensed.any()
+                                  sensor, angles, box, frame.resolution, 3.5, 3.0, 3.5)
+    assert (box[..., 1] == -1).all() and not sensed.any()

@@ -11,6 +11,7 @@ import pytest
 from taiphero.config import load_scenario
 from taiphero.costmap import Costmap
 from taiphero.planner import DStarLite, plan_path
+from taiphero.planner_pool import PlannerPool
 from taiphero.world import scenario_map
 
 # --- an independent reference (shares no code with taiphero.planner) -----------------
@@ -79,6 +80,8 @@ def check_path(cost, path, start, goal) -> float:
 def assert_matches_reference(planner, cost, start, goal):
     ref = dijkstra_cost(cost, start, goal)
     path = planner.plan(start)
+    if isinstance(path, np.ndarray):  # the compiled planner's (L, 2) cells
+        path = [(int(y), int(x)) for y, x in path]
     assert planner.fallbacks == 0, "plan() had to recover from an inconsistent state"
     if ref == math.inf:
         assert path is None
@@ -88,7 +91,8 @@ def assert_matches_reference(planner, cost, start, goal):
     assert path is not None, "D* Lite found no path where Dijkstra did"
     got = check_path(cost, path, start, goal)
     assert got == pytest.approx(ref, rel=1e-9, abs=1e-12)
-    assert planner.path_cost(path) == pytest.approx(got, rel=1e-12, abs=1e-12)
+    if isinstance(planner, DStarLite):
+        assert planner.path_cost(path) == pytest.approx(got, rel=1e-12, abs=1e-12)
     assert planner.cost_to_goal() == pytest.approx(ref, rel=1e-9, abs=1e-12)
     assert planner.reachable
     return path
@@ -236,10 +240,13 @@ def random_cell(rng, shape, cost=None):
 
 
 def planners(cost, goal):
+    # the compiled planner in the second row of a pool: rows must not mix
+    pool = PlannerPool(3, cost.shape, pocket_cells=64)
     return {
         "seeded": DStarLite(cost, goal),
         "paper-init": DStarLite(cost, goal, seed=False, max_expansions=math.inf),
         "tiny-budget": DStarLite(cost, goal, max_expansions=40),
+        "compiled": pool.planner(1, cost, goal),
     }
 
 
@@ -389,3 +396,63 @@ def test_scenario_two_replan_after_sensed_obstacle(arena_two, where):
     assert (cy, cx) not in new_path
     # and once more from further on, without new changes
     assert_matches_reference(d, cost, new_path[10], goal)
+
+
+# --- the compiled planner (taiphero.planner_pool) ---------------------------------------
+
+
+@pytest.mark.parametrize("seq", range(6))
+def test_compiled_planner_is_the_python_planner_bit_for_bit(seq):
+    """Without the pocket test, the compiled D* Lite expands the same vertices as the
+    Python one with the paper's Initialize(), and ends with the same g and paths."""
+    rng = np.random.default_rng(2000 + seq)
+    shape = (20, 26)
+    cost = random_cost(rng, *shape, ties=seq % 2 == 0)
+    cost[0, 0] = 1.0  # the heuristic's scale from the start (no cost goes below it: a
+    # cost below it restarts the Python planner from a Dijkstra seed, this one afresh)
+    goal, start = random_cell(rng, shape, cost), random_cell(rng, shape, cost)
+    ref = DStarLite(cost, goal, seed=False, max_expansions=math.inf)
+    pool = PlannerPool(2, shape, pocket_cells=0)
+    other = pool.planner(0, random_cost(rng, *shape), random_cell(rng, shape))
+    ours = pool.planner(1, cost, goal)
+    for _ in range(15):
+        a, b = ref.plan(start), ours.plan(start)
+        other.plan(random_cell(rng, shape))  # the neighbouring row is left alone
+        assert (a is None) == (b is None)
+        if a is not None:
+            assert [tuple(c) for c in b.tolist()] == a
+        if np.isfinite(cost[start]) and np.isfinite(cost[goal]):  # else neither searched
+            assert ours.expanded == ref.expanded
+        g = np.array(ref.g).reshape(shape[0] + 2, shape[1] + 2)[1:-1, 1:-1]
+        np.testing.assert_array_equal(ours.g_array(), g)
+        if rng.random() < 0.5 and a is not None and len(a) > 2:
+            start = a[int(rng.integers(1, len(a)))]
+        else:
+            cells, cost = mutate(rng, cost, a, ties=False)
+            cost = np.maximum(cost, 1.0)
+            cells = np.unique(np.array(cells, dtype=np.int64).reshape(-1, 2), axis=0)
+            ref.update_cells(cells, cost)
+            ours.update_cells(cells, cost)
+
+
+def test_compiled_planner_answers_a_boxed_in_start_without_a_search():
+    """A start enclosed by blocked cells (a robot among others) has no path, found by
+    the pocket test with no expansion; once the box opens the path is optimal again."""
+    cost = np.ones((40, 60))
+    start, goal = (20, 10), (20, 50)
+    box = np.zeros_like(cost, dtype=bool)
+    box[17:24, 7:14] = True
+    box[18:23, 8:13] = False
+    pool = PlannerPool(1, cost.shape)
+    p = pool.planner(0, cost, goal)
+    assert_matches_reference(p, cost, start, goal)
+    boxed = np.where(box, math.inf, cost)
+    p.update_cells(np.flatnonzero(box), boxed)
+    assert p.plan(start) is None and p.expanded == 0 and not p.reachable
+    assert p.cost_to_goal() == math.inf
+    opened = boxed.copy()
+    opened[20, 7] = 1.0  # a way out on the far side: the path changes
+    p.update_cells([(20, 7)], opened)
+    assert p.expanded == 0
+    assert_matches_reference(p, opened, start, goal)
+    assert p.expanded > 0

@@ -10,6 +10,7 @@ from taiphero import physics
 from taiphero.cli import main
 from taiphero.config import load_scenario
 from taiphero.maps import load_ros_map
+from taiphero.planner import DStarLite
 from taiphero.sim import ForagingSim
 
 SMALL = """
@@ -120,21 +121,21 @@ def test_run_command_writes_the_run_folder(small, tmp_path, capsys):
 
 def test_skipped_work_leaves_the_run_unchanged(small, pheromone_run, monkeypatch):
     """Costmaps recompute their inflation only after a scan changed their obstacle
-    layer, and the planner searches no path to a blocked goal: doing that work anyway
-    gives the same run."""
+    layer, and only where it changed, and the planner searches no path to a blocked
+    goal: doing that work anyway gives the same run."""
     from taiphero import navigation
 
     take_scan = navigation.Navigator.take_scan
-    monkeypatch.setattr(navigation.Navigator, "take_scan",
-                        lambda self, front, rear, changed: take_scan(self, front, rear, True))
+    monkeypatch.setattr(navigation.Navigator, "take_scan",  # the whole layer, every scan
+                        lambda self, front, rear, changed, window=None:
+                        take_scan(self, front, rear, True))
     plan = navigation.Navigator._plan
 
     def plan_always(self, x, y, t):  # search even toward a blocked goal
-        goal = self._free_goal(self.costmap.traversal_cost())
+        goal = self._free_goal()
         if not np.isfinite(self.costmap.traversal_cost()[goal]):
-            self.dstar = navigation.DStarLite(self.costmap.traversal_cost(), goal)
-            assert self.dstar.plan(self._free_start(self.costmap.traversal_cost(), x, y)) \
-                is None
+            dstar = DStarLite(self.costmap.traversal_cost(), goal)
+            assert dstar.plan(self._free_start(x, y)) is None
         return plan(self, x, y, t)
 
     monkeypatch.setattr(navigation.Navigator, "_plan", plan_always)

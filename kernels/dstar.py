@@ -1,0 +1,377 @@
+"""D* Lite compiled: the planner of taiphero.planner, one search per launch, for many
+planners whose state lies side by side in arrays.
+
+The algorithm, the graph, the heuristic and every float expression are those of
+taiphero.planner.DStarLite with ``seed=False`` (the paper's Initialize(), an
+unbounded ComputeShortestPath), so a planner here expands the same vertices in the
+same order and ends with bit-identical g and rhs (tested). Compiled, an expansion
+costs well under a microsecond instead of ~10 us in Python, so neither the Dijkstra
+seeding nor the repair budget of the Python planner is needed: the first search is
+focused by the heuristic and a large repair is still cheap.
+
+State of planner p (row p of each array; padded flat grid of ``n = (H + 2)(W + 2)``
+vertices, border cells blocked; rows may be longer than n):
+- ``cost`` f64: cell cost per cell length, inf = blocked;
+- ``g``, ``rhs`` f64;
+- the priority queue U, an indexed binary heap: ``heap_key`` f64 (the first key
+  component; the second, min(g, rhs), is always current for a vertex in U, since
+  every change of g or rhs of such a vertex is followed by its UpdateVertex, so it
+  is read instead of stored), ``heap_node`` i32, ``heap_pos`` i32 (each vertex's
+  place in the heap, -1 when not in U). Ties break on the vertex index, as the
+  Python planner's (k1, k2, s) tuples do;
+- ``meta`` i32 (P, 5): s_start, s_last, s_goal, heap size, padded width;
+- ``metaf`` f64 (P, 2): km, heuristic weight per cell length.
+"""
+
+import math
+
+import taichi as ti
+
+START, LAST, GOAL, SIZE, WIDTH = range(5)
+KM, HW = range(2)
+SQRT2 = math.sqrt(2.0)
+R2 = SQRT2 - 1.0
+INF = math.inf
+# the Python planner's neighbour order: (dy, dx) row by row
+NEIGHBOURS = tuple((dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dx or dy)
+
+T = ti.template()  # a ti.func's array argument (a kernel's ndarray)
+f64_2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
+i32_2 = ti.types.ndarray(dtype=ti.i32, ndim=2)
+i32_1 = ti.types.ndarray(dtype=ti.i32, ndim=1)
+f64_1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
+
+
+@ti.func
+def _h(a: ti.i32, b: ti.i32, wp: ti.i32, hw: ti.f64) -> ti.f64:
+    ay, ax = a // wp, a % wp
+    by, bx = b // wp, b % wp
+    dx = ti.abs(ax - bx)
+    dy = ti.abs(ay - by)
+    out = ti.f64(0.0)
+    if dx > dy:
+        out = hw * (dx + ti.f64(R2) * dy)
+    else:
+        out = hw * (dy + ti.f64(R2) * dx)
+    return out
+
+
+@ti.func
+def _less(g: T, rhs: T, key: T, node: T, p: ti.i32, i: ti.i32, j: ti.i32) -> ti.i32:
+    """Heap entry i before entry j: by (k1, k2, vertex)."""
+    a, b = node[p, i], node[p, j]
+    ka, kb = key[p, i], key[p, j]
+    a2 = ti.min(g[p, a], rhs[p, a])
+    b2 = ti.min(g[p, b], rhs[p, b])
+    return ka < kb or (ka == kb and (a2 < b2 or (a2 == b2 and a < b)))
+
+
+@ti.func
+def _swap(key: T, node: T, pos: T, p: ti.i32, i: ti.i32, j: ti.i32):
+    a, b = node[p, i], node[p, j]
+    node[p, i], node[p, j] = b, a
+    key[p, i], key[p, j] = key[p, j], key[p, i]
+    pos[p, a], pos[p, b] = j, i
+
+
+@ti.func
+def _sift(g: T, rhs: T, key: T, node: T, pos: T, meta: T, p: ti.i32, i: ti.i32):
+    """Restore the heap order around entry i (up, then down)."""
+    k = i
+    while k > 0:
+        parent = (k - 1) // 2
+        if _less(g, rhs, key, node, p, k, parent):
+            _swap(key, node, pos, p, k, parent)
+            k = parent
+        else:
+            break
+    size = meta[p, SIZE]
+    while True:
+        left = 2 * k + 1
+        if left >= size:
+            break
+        m = left
+        if left + 1 < size and _less(g, rhs, key, node, p, left + 1, left):
+            m = left + 1
+        if _less(g, rhs, key, node, p, m, k):
+            _swap(key, node, pos, p, m, k)
+            k = m
+        else:
+            break
+
+
+@ti.func
+def _upsert(g: T, rhs: T, key: T, node: T, pos: T, meta: T, p: ti.i32, s: ti.i32, k1: ti.f64):
+    """U.Insert or U.Update of vertex s with first key k1."""
+    i = pos[p, s]
+    if i < 0:
+        i = meta[p, SIZE]
+        meta[p, SIZE] = i + 1
+        node[p, i] = s
+        pos[p, s] = i
+    key[p, i] = k1
+    _sift(g, rhs, key, node, pos, meta, p, i)
+
+
+@ti.func
+def _remove(g: T, rhs: T, key: T, node: T, pos: T, meta: T, p: ti.i32, s: ti.i32):
+    """U.Remove of vertex s (nothing if it is not in U)."""
+    i = pos[p, s]
+    if i >= 0:
+        pos[p, s] = -1
+        last = meta[p, SIZE] - 1
+        meta[p, SIZE] = last
+        if i != last:
+            moved = node[p, last]
+            node[p, i] = moved
+            key[p, i] = key[p, last]
+            pos[p, moved] = i
+            _sift(g, rhs, key, node, pos, meta, p, i)
+
+
+@ti.func
+def _edge_ok(cost: T, p: ti.i32, s: ti.i32, t: ti.i32, dy: T, dx: T,
+             wp: ti.i32) -> ti.i32:
+    """The edge s -> t = s + (dy, dx) exists: t unblocked and, for a diagonal, both
+    cells it passes between (no corner cutting). s itself is not checked."""
+    ok = cost[p, t] < INF
+    if ti.static(dx != 0 and dy != 0):
+        ok = ok and cost[p, s + dx] < INF and cost[p, s + dy * wp] < INF
+    return ok
+
+
+@ti.func
+def _min_succ(cost: T, g: T, p: ti.i32, s: ti.i32, wp: ti.i32) -> ti.f64:
+    """min over Succ(s) of c(s, s') + g(s')."""
+    best = ti.f64(INF)
+    cs = cost[p, s]
+    if cs < INF:
+        for k in ti.static(range(8)):
+            dy, dx = ti.static(NEIGHBOURS[k])
+            t = s + dy * wp + dx
+            if _edge_ok(cost, p, s, t, dy, dx, wp):
+                d = ti.f64(ti.static(SQRT2 if dx and dy else 1.0))
+                v = d * (cs + cost[p, t]) / 2 + g[p, t]
+                if v < best:
+                    best = v
+    return best
+
+
+@ti.func
+def _update_vertex(g: T, rhs: T, key: T, node: T, pos: T, meta: T, metaf: T, p: ti.i32, u: ti.i32):
+    if g[p, u] != rhs[p, u]:
+        k1 = ti.min(g[p, u], rhs[p, u]) + _h(meta[p, START], u, meta[p, WIDTH], metaf[p, HW]) \
+            + metaf[p, KM]
+        _upsert(g, rhs, key, node, pos, meta, p, u, k1)
+    else:
+        _remove(g, rhs, key, node, pos, meta, p, u)
+
+
+@ti.func
+def _compute_shortest_path(cost: T, g: T, rhs: T, key: T, node: T, pos: T, meta: T, metaf: T,
+                           p: ti.i32) -> ti.i32:
+    """The paper's ComputeShortestPath(); returns the number of expansions."""
+    start, goal, wp = meta[p, START], meta[p, GOAL], meta[p, WIDTH]
+    km, hw = metaf[p, KM], metaf[p, HW]
+    expanded = 0
+    while meta[p, SIZE] > 0:
+        u = node[p, 0]
+        k1 = key[p, 0]
+        gu, ru = g[p, u], rhs[p, u]
+        k2 = ti.min(gu, ru)
+        gs, rs = g[p, start], rhs[p, start]
+        ks2 = ti.min(gs, rs)
+        ks1 = ks2 + km
+        if not (k1 < ks1 or (k1 == ks1 and k2 < ks2) or rs > gs):
+            break
+        expanded += 1
+        kn2 = k2
+        kn1 = kn2 + _h(start, u, wp, hw) + km
+        if k1 < kn1 or (k1 == kn1 and k2 < kn2):
+            key[p, 0] = kn1
+            _sift(g, rhs, key, node, pos, meta, p, 0)
+        elif gu > ru:
+            _remove(g, rhs, key, node, pos, meta, p, u)
+            g[p, u] = ru
+            cu = cost[p, u]
+            for k in ti.static(range(8)):
+                dy, dx = ti.static(NEIGHBOURS[k])
+                s = u + dy * wp + dx
+                # edges are symmetric: s -> u exists iff u -> s does (u is unblocked)
+                if s != goal and _edge_ok(cost, p, u, s, dy, dx, wp):
+                    d = ti.f64(ti.static(SQRT2 if dx and dy else 1.0))
+                    v = d * (cost[p, s] + cu) / 2 + ru
+                    if v < rhs[p, s]:
+                        rhs[p, s] = v
+                        if g[p, s] != v:
+                            k1s = ti.min(g[p, s], v) + _h(start, s, wp, hw) + km
+                            _upsert(g, rhs, key, node, pos, meta, p, s, k1s)
+                        else:
+                            _remove(g, rhs, key, node, pos, meta, p, s)
+        elif gu < ru:
+            _remove(g, rhs, key, node, pos, meta, p, u)
+            g_old = gu
+            g[p, u] = INF
+            cu = cost[p, u]
+            if cu < INF:
+                for k in ti.static(range(8)):
+                    dy, dx = ti.static(NEIGHBOURS[k])
+                    s = u + dy * wp + dx
+                    if s != goal and _edge_ok(cost, p, u, s, dy, dx, wp):
+                        d = ti.f64(ti.static(SQRT2 if dx and dy else 1.0))
+                        if rhs[p, s] == d * (cost[p, s] + cu) / 2 + g_old:
+                            rhs[p, s] = _min_succ(cost, g, p, s, wp)
+                            _update_vertex(g, rhs, key, node, pos, meta, metaf, p, s)
+            if ru < INF:  # rhs(u) does not depend on g(u): UpdateVertex(u)
+                _upsert(g, rhs, key, node, pos, meta, p, u, ru + _h(start, u, wp, hw) + km)
+        else:
+            _remove(g, rhs, key, node, pos, meta, p, u)
+    return expanded
+
+
+@ti.kernel
+def initialize(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: i32_2,
+               meta: i32_2, metaf: f64_2, p: ti.i32, cell_cost: f64_2, goal: ti.i32,
+               hw: ti.f64):
+    """Planner p on a new graph (cell_cost (H, W), padded here) and goal (a padded
+    vertex): the paper's Initialize() with s_start = s_last = s_goal."""
+    h, w = cell_cost.shape[0], cell_cost.shape[1]
+    wp = w + 2
+    n = (h + 2) * wp
+    for i in range(n):  # parallel: the grid is large
+        y, x = i // wp - 1, i % wp - 1
+        c = ti.f64(INF)
+        if 0 <= y < h and 0 <= x < w:
+            c = cell_cost[y, x]
+        cost[p, i] = c
+        g[p, i] = INF
+        rhs[p, i] = INF
+        pos[p, i] = -1
+    ti.loop_config(serialize=True)
+    for _ in range(1):
+        meta[p, START] = goal
+        meta[p, LAST] = goal
+        meta[p, GOAL] = goal
+        meta[p, SIZE] = 0
+        meta[p, WIDTH] = wp
+        metaf[p, KM] = ti.f64(0.0)
+        metaf[p, HW] = hw
+        rhs[p, goal] = ti.f64(0.0)
+        _upsert(g, rhs, key, node, pos, meta, p, goal, ti.f64(0.0))
+
+
+@ti.kernel
+def update_cells(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: i32_2,
+                 meta: i32_2, metaf: f64_2, p: ti.i32, cells: i32_1, values: f64_1,
+                 count: ti.i32):
+    """New costs of `count` padded vertices, then rhs and U of every vertex whose
+    incident edges may have changed (each cell and its 8 neighbours)."""
+    ti.loop_config(serialize=True)
+    for k in range(count):
+        cost[p, cells[k]] = values[k]
+    ti.loop_config(serialize=True)
+    for k in range(count):
+        wp, goal = meta[p, WIDTH], meta[p, GOAL]
+        for dy, dx in ti.static(((0, 0),) + NEIGHBOURS):
+            s = cells[k] + dy * wp + dx
+            if s != goal:
+                rhs[p, s] = _min_succ(cost, g, p, s, wp)
+            _update_vertex(g, rhs, key, node, pos, meta, metaf, p, s)
+
+
+@ti.func
+def _cut_off(cost: T, p: ti.i32, start: ti.i32, goal: ti.i32, wp: ti.i32,
+             seen: T, queue: T, stamp: ti.i32, limit: ti.i32) -> ti.i32:
+    """Whether the start lies in a component of the graph of fewer than `limit` cells
+    that does not hold the goal (a flood fill from the start; `seen` holds `stamp` on
+    the cells it reached)."""
+    seen[start] = stamp
+    queue[0] = start
+    head, tail = 0, 1
+    found = start == goal
+    while head < tail and tail < limit and not found:
+        u = queue[head]
+        head += 1
+        for k in ti.static(range(8)):
+            dy, dx = ti.static(NEIGHBOURS[k])
+            t = u + dy * wp + dx
+            if seen[t] != stamp and _edge_ok(cost, p, u, t, dy, dx, wp):
+                seen[t] = stamp
+                queue[tail] = t
+                tail += 1
+                if t == goal:
+                    found = True
+    return not found and head == tail
+
+
+@ti.kernel
+def plan(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: i32_2,
+         meta: i32_2, metaf: f64_2, p: ti.i32, start: ti.i32, path: i32_1,
+         info: f64_1, seen: i32_1, queue: i32_1, stamp: ti.i32, pocket: ti.i32):
+    """Move the start (km += h(s_last, s_start)), ComputeShortestPath, and extract the
+    path greedily into `path`. info: [path length (0: no path, -1: extraction failed,
+    -2: longer than `path`), rhs(s_start) (inf without a path), expansions].
+
+    A start cut off from the goal in a pocket of fewer than `pocket` cells (a robot
+    boxed in by others) has no path, and ComputeShortestPath is skipped: with an
+    unreachable start it would process every vertex the changes affect, often most
+    of the grid, to prove it. The changes stay in U for the next search."""
+    ti.loop_config(serialize=True)
+    for _ in range(1):
+        wp, goal = meta[p, WIDTH], meta[p, GOAL]
+        if start != meta[p, LAST]:
+            metaf[p, KM] += _h(meta[p, LAST], start, wp, metaf[p, HW])
+            meta[p, LAST] = start
+        meta[p, START] = start
+        length = 0
+        expanded = 0
+        to_go = ti.f64(INF)
+        if cost[p, start] < INF and cost[p, goal] < INF and not _cut_off(
+                cost, p, start, goal, wp, seen, queue, stamp, pocket):
+            expanded = _compute_shortest_path(cost, g, rhs, key, node, pos, meta, metaf, p)
+            to_go = rhs[p, start]
+            if start == goal or rhs[p, start] < INF:
+                length = _extract(cost, g, rhs, p, start, goal, wp, path)
+        info[0] = length
+        info[1] = to_go
+        info[2] = expanded
+
+
+@ti.func
+def _extract(cost: T, g: T, rhs: T, p: ti.i32, s: ti.i32, goal: ti.i32, wp: ti.i32,
+             path: T) -> ti.i32:
+    """Greedy descent by c(s, s') + g(s') from s; its length, or -1 if it does not
+    cost rhs(s), -2 if it does not fit `path`."""
+    limit = path.shape[0]
+    path[0] = s
+    length = 1
+    total = ti.f64(0.0)
+    cur = s
+    while cur != goal and length > 0:
+        ccur = cost[p, cur]
+        best, step, nxt = ti.f64(INF), ti.f64(INF), -1
+        for k in ti.static(range(8)):
+            dy, dx = ti.static(NEIGHBOURS[k])
+            t = cur + dy * wp + dx
+            if _edge_ok(cost, p, cur, t, dy, dx, wp):
+                d = ti.f64(ti.static(SQRT2 if dx and dy else 1.0))
+                e = d * (ccur + cost[p, t]) / 2
+                v = e + g[p, t]
+                if v < best:
+                    best, step, nxt = v, e, t
+        if nxt < 0:
+            length = -1
+        elif length >= limit:
+            length = -2
+        else:
+            total += step
+            path[length] = nxt
+            length += 1
+            cur = nxt
+    if length > 0:
+        want = ti.f64(0.0)
+        if s != goal:
+            want = rhs[p, s]
+        if ti.abs(total - want) > ti.f64(1e-9) * ti.max(ti.f64(1.0), want):
+            length = -1
+    return length

@@ -1,0 +1,202 @@
+"""The robots' global planners: compiled D* Lite searches (taiphero.kernels.dstar) whose
+state lies in one set of arrays, a row per planner.
+
+`PlannerPool(size, shape)` holds `size` planners for grids of `shape` (H, W);
+`pool.planner(i, cell_cost, goal)` gives planner i a new graph and goal and returns
+a `PooledDStarLite` with the interface of taiphero.planner.DStarLite (plan,
+update_cells, reachable, cost_to_goal), and the same results as that planner with
+``seed=False``. A DriveSim makes one pool for all robots of all worlds; a lone
+Navigator makes its own pool of one.
+
+Memory: 40 bytes per padded cell and planner (cost, g, rhs and the heap key in f64;
+heap node and position in int32), allocated once; on the depot map (307 x 604
+cells) 7.5 MB per robot.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import taichi as ti
+
+from taiphero import backend
+from taiphero.kernels import dstar
+from taiphero.planner import _H_SHRINK, Cell, _as_cost
+
+INF = math.inf
+# a start cut off from the goal in a pocket smaller than this has no path without a
+# search (see taiphero.kernels.dstar.plan): a robot's inflated neighbours enclose a
+# few hundred cells at most
+POCKET_CELLS = 4096
+
+
+class PlannerPool:
+    """State of `size` D* Lite planners on (H, W) grids. pocket_cells: the size below
+    which a start cut off from the goal has no path without a search (0: always
+    search, as taiphero.planner.DStarLite does)."""
+
+    def __init__(self, size: int, shape: tuple[int, int], pocket_cells: int = POCKET_CELLS):
+        backend.init()
+        self.pocket_cells = int(pocket_cells)  # 0: always search
+        h, w = (int(v) for v in shape)
+        self.size = int(size)
+        self.shape = (h, w)
+        self.n = (h + 2) * (w + 2)
+        rows = (self.size, self.n)
+        self.cost = ti.ndarray(ti.f64, rows)
+        self.g = ti.ndarray(ti.f64, rows)
+        self.rhs = ti.ndarray(ti.f64, rows)
+        self.key = ti.ndarray(ti.f64, rows)
+        self.node = ti.ndarray(ti.i32, rows)
+        self.pos = ti.ndarray(ti.i32, rows)
+        self.meta = ti.ndarray(ti.i32, (self.size, 5))
+        self.metaf = ti.ndarray(ti.f64, (self.size, 2))
+        # shared by all planners (one search runs at a time): the extracted path, the
+        # search's figures, and the pocket test's flood fill
+        self._path = np.empty(self.n, np.int32)
+        self._info = np.zeros(3, np.float64)
+        self._seen = np.zeros(self.n, np.int32)
+        self._queue = np.empty(self.n, np.int32)
+        self._stamp = 0
+
+    def state(self) -> tuple:
+        return (self.cost, self.g, self.rhs, self.key, self.node, self.pos, self.meta,
+                self.metaf)
+
+    def planner(self, index: int, cell_cost, goal: Cell) -> PooledDStarLite:
+        """Planner `index` (0 <= index < size) reset to a new graph and goal."""
+        if not 0 <= index < self.size:
+            raise IndexError(f"planner {index} outside a pool of {self.size}")
+        return PooledDStarLite(self, index, cell_cost, goal)
+
+
+class PooledDStarLite:
+    """One planner of a PlannerPool; see taiphero.planner.DStarLite for the interface."""
+
+    def __init__(self, pool: PlannerPool, index: int, cell_cost, goal: Cell):
+        cost = _as_cost(cell_cost)
+        if cost.shape != pool.shape:
+            raise ValueError(f"cell_cost has shape {cost.shape}, the pool {pool.shape}")
+        self.pool, self.index = pool, index
+        self.shape = pool.shape
+        self._wp = self.shape[1] + 2
+        self.s_goal = self._index(goal)
+        self.s_start = self.s_goal
+        finite = cost[np.isfinite(cost)]
+        self._hmin = float(finite.min()) if finite.size else 1.0
+        self._reset(cost)
+        self.expanded = 0  # expansions of the last plan()
+        self.reseeds = 0  # restarts from scratch (a cost below the heuristic's scale)
+        self.fallbacks = 0  # none: an inconsistent state raises (never seen)
+        self._rhs_start = INF
+        self._found = False
+
+    def _reset(self, cost: np.ndarray) -> None:
+        dstar.initialize(*self.pool.state(), self.index, np.ascontiguousarray(cost),
+                         self.s_goal, self._hmin * _H_SHRINK)
+
+    def _index(self, cell: Cell) -> int:
+        iy, ix = (int(v) for v in cell)
+        h, w = self.shape
+        if not (0 <= iy < h and 0 <= ix < w):
+            raise ValueError(f"cell {cell!r} lies outside the {h} x {w} grid")
+        return (iy + 1) * self._wp + ix + 1
+
+    def plan(self, start: Cell) -> np.ndarray | None:
+        """Shortest path (L, 2) of (iy, ix) cells from start to the goal, or None."""
+        s = self._index(start)
+        self.s_start = s
+        pool = self.pool
+        pool._stamp += 1
+        dstar.plan(*pool.state(), self.index, s, pool._path, pool._info, pool._seen,
+                   pool._queue, pool._stamp, pool.pocket_cells)
+        length, self._rhs_start, self.expanded = pool._info
+        length = int(length)
+        self._found = length > 0
+        if length == -2:
+            raise RuntimeError("D* Lite path longer than the grid has cells")
+        if length == -1:
+            raise RuntimeError(f"D* Lite state inconsistent at start {start}")
+        if length == 0:
+            return None
+        iy, ix = np.divmod(pool._path[:length], self._wp)
+        return np.stack([iy - 1, ix - 1], axis=1)
+
+    @property
+    def reachable(self) -> bool:
+        return self._found
+
+    def cost_to_goal(self) -> float:
+        if not self.reachable:
+            return INF
+        return 0.0 if self.s_start == self.s_goal else self._rhs_start
+
+    def update_cells(self, cells, new_cell_cost) -> int:
+        """Apply cell-cost changes; the next plan() repairs the search.
+
+        ``cells``: flat indices ``iy * W + ix`` (1-D), an (n, 2) array of (iy, ix), or
+        None to compare ``new_cell_cost`` with the current costs (slow: it reads the
+        pool back). ``new_cell_cost``: the (H, W) costs, of which only the listed cells
+        are read, or, with flat cells, their new values as a 1-D array. Returns how
+        many cells were passed."""
+        h, w = self.shape
+        new = np.asarray(new_cell_cost, dtype=np.float64)
+        if cells is None:
+            if new.shape != self.shape:
+                raise ValueError(f"new_cell_cost has shape {new.shape}, expected {self.shape}")
+            idx = np.flatnonzero(new != self.cost_array())
+        else:
+            arr = np.asarray(cells, dtype=np.int64)
+            if arr.ndim == 2 and arr.shape[1] == 2:
+                if ((arr < 0) | (arr >= (h, w))).any():
+                    raise ValueError("cells lie outside the grid")
+                idx = arr[:, 0] * w + arr[:, 1]
+            elif arr.ndim <= 1:
+                idx = arr.ravel()
+            else:
+                raise ValueError("cells must be flat indices or an (n, 2) array of (iy, ix)")
+        if idx.size == 0:
+            return 0
+        if idx.min() < 0 or idx.max() >= h * w:
+            raise ValueError("cells lie outside the grid")
+        vals = new.ravel()[idx] if new.shape == self.shape else new.ravel()
+        if vals.shape != idx.shape:
+            raise ValueError(f"{idx.size} cells but values of shape {new.shape}")
+        if np.isnan(vals).any() or (vals <= 0).any():
+            raise ValueError("cell costs must be > 0 (inf = blocked)")
+        finite = vals[np.isfinite(vals)]
+        if finite.size and float(finite.min()) < self._hmin:
+            # the heuristic would overestimate: start afresh with a smaller scale
+            self._hmin = float(finite.min())
+            self.reseeds += 1
+            cost = self.cost_array()
+            cost.ravel()[idx] = vals
+            self._reset(cost)
+            return int(idx.size)
+        ys, xs = np.divmod(idx, w)
+        padded = ((ys + 1) * self._wp + xs + 1).astype(np.int32)
+        dstar.update_cells(*self.pool.state(), self.index, padded,
+                           np.ascontiguousarray(vals), int(idx.size))
+        return int(idx.size)
+
+    # --- for tests and inspection (copies the pool's arrays: slow) ----------------
+
+    def _row(self, arr) -> np.ndarray:
+        h, w = self.shape
+        return arr.to_numpy()[self.index, :self.pool.n].reshape(h + 2, w + 2)
+
+    def cost_array(self) -> np.ndarray:
+        """The planner's cell costs (H, W)."""
+        return self._row(self.pool.cost)[1:-1, 1:-1].copy()
+
+    @property
+    def cell_cost(self) -> np.ndarray:
+        return self.cost_array()
+
+    def g_array(self) -> np.ndarray:
+        """g of every cell (H, W)."""
+        return self._row(self.pool.g)[1:-1, 1:-1].copy()
+
+    def rhs_array(self) -> np.ndarray:
+        return self._row(self.pool.rhs)[1:-1, 1:-1].copy()
