@@ -32,8 +32,8 @@ KM, HW = range(2)
 SQRT2 = math.sqrt(2.0)
 R2 = SQRT2 - 1.0
 INF = math.inf
-# the Python planner's neighbour order: (dy, dx) row by row
-NEIGHBOURS = tuple((dy, dx) for dy in (-1, 0, 1) for dx in (-1, 0, 1) if dx or dy)
+# Neighbour loops run k = 0..8 over (dy, dx) = (k // 3 - 1, k % 3 - 1), row by row, the
+# Python planner's order; loops, not unrolled, keep the kernels quick to compile.
 
 T = ti.template()  # a ti.func's array argument (a kernel's ndarray)
 f64_2 = ti.types.ndarray(dtype=ti.f64, ndim=2)
@@ -130,12 +130,21 @@ def _remove(g: T, rhs: T, key: T, node: T, pos: T, meta: T, p: ti.i32, s: ti.i32
 
 
 @ti.func
-def _edge_ok(cost: T, p: ti.i32, s: ti.i32, t: ti.i32, dy: T, dx: T,
+def _length(dy: ti.i32, dx: ti.i32) -> ti.f64:
+    d = ti.f64(1.0)
+    if dx != 0 and dy != 0:
+        d = ti.f64(SQRT2)
+    return d
+
+
+@ti.func
+def _edge_ok(cost: T, p: ti.i32, s: ti.i32, t: ti.i32, dy: ti.i32, dx: ti.i32,
              wp: ti.i32) -> ti.i32:
     """The edge s -> t = s + (dy, dx) exists: t unblocked and, for a diagonal, both
-    cells it passes between (no corner cutting). s itself is not checked."""
-    ok = cost[p, t] < INF
-    if ti.static(dx != 0 and dy != 0):
+    cells it passes between (no corner cutting). s itself is not checked; (0, 0), the
+    centre of a neighbour loop, is no edge."""
+    ok = cost[p, t] < INF and (dx != 0 or dy != 0)
+    if dx != 0 and dy != 0:
         ok = ok and cost[p, s + dx] < INF and cost[p, s + dy * wp] < INF
     return ok
 
@@ -146,11 +155,11 @@ def _min_succ(cost: T, g: T, p: ti.i32, s: ti.i32, wp: ti.i32) -> ti.f64:
     best = ti.f64(INF)
     cs = cost[p, s]
     if cs < INF:
-        for k in ti.static(range(8)):
-            dy, dx = ti.static(NEIGHBOURS[k])
+        for k in range(9):
+            dy, dx = k // 3 - 1, k % 3 - 1
             t = s + dy * wp + dx
             if _edge_ok(cost, p, s, t, dy, dx, wp):
-                d = ti.f64(ti.static(SQRT2 if dx and dy else 1.0))
+                d = _length(dy, dx)
                 v = d * (cs + cost[p, t]) / 2 + g[p, t]
                 if v < best:
                     best = v
@@ -194,12 +203,12 @@ def _compute_shortest_path(cost: T, g: T, rhs: T, key: T, node: T, pos: T, meta:
             _remove(g, rhs, key, node, pos, meta, p, u)
             g[p, u] = ru
             cu = cost[p, u]
-            for k in ti.static(range(8)):
-                dy, dx = ti.static(NEIGHBOURS[k])
+            for k in range(9):
+                dy, dx = k // 3 - 1, k % 3 - 1
                 s = u + dy * wp + dx
                 # edges are symmetric: s -> u exists iff u -> s does (u is unblocked)
                 if s != goal and _edge_ok(cost, p, u, s, dy, dx, wp):
-                    d = ti.f64(ti.static(SQRT2 if dx and dy else 1.0))
+                    d = _length(dy, dx)
                     v = d * (cost[p, s] + cu) / 2 + ru
                     if v < rhs[p, s]:
                         rhs[p, s] = v
@@ -214,11 +223,11 @@ def _compute_shortest_path(cost: T, g: T, rhs: T, key: T, node: T, pos: T, meta:
             g[p, u] = INF
             cu = cost[p, u]
             if cu < INF:
-                for k in ti.static(range(8)):
-                    dy, dx = ti.static(NEIGHBOURS[k])
+                for k in range(9):
+                    dy, dx = k // 3 - 1, k % 3 - 1
                     s = u + dy * wp + dx
                     if s != goal and _edge_ok(cost, p, u, s, dy, dx, wp):
-                        d = ti.f64(ti.static(SQRT2 if dx and dy else 1.0))
+                        d = _length(dy, dx)
                         if rhs[p, s] == d * (cost[p, s] + cu) / 2 + g_old:
                             rhs[p, s] = _min_succ(cost, g, p, s, wp)
                             _update_vertex(g, rhs, key, node, pos, meta, metaf, p, s)
@@ -272,7 +281,8 @@ def update_cells(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos
     ti.loop_config(serialize=True)
     for k in range(count):
         wp, goal = meta[p, WIDTH], meta[p, GOAL]
-        for dy, dx in ti.static(((0, 0),) + NEIGHBOURS):
+        for j in range(9):
+            dy, dx = j // 3 - 1, j % 3 - 1
             s = cells[k] + dy * wp + dx
             if s != goal:
                 rhs[p, s] = _min_succ(cost, g, p, s, wp)
@@ -292,8 +302,8 @@ def _cut_off(cost: T, p: ti.i32, start: ti.i32, goal: ti.i32, wp: ti.i32,
     while head < tail and tail < limit and not found:
         u = queue[head]
         head += 1
-        for k in ti.static(range(8)):
-            dy, dx = ti.static(NEIGHBOURS[k])
+        for k in range(9):
+            dy, dx = k // 3 - 1, k % 3 - 1
             t = u + dy * wp + dx
             if seen[t] != stamp and _edge_ok(cost, p, u, t, dy, dx, wp):
                 seen[t] = stamp
@@ -350,11 +360,11 @@ def _extract(cost: T, g: T, rhs: T, p: ti.i32, s: ti.i32, goal: ti.i32, wp: ti.i
     while cur != goal and length > 0:
         ccur = cost[p, cur]
         best, step, nxt = ti.f64(INF), ti.f64(INF), -1
-        for k in ti.static(range(8)):
-            dy, dx = ti.static(NEIGHBOURS[k])
+        for k in range(9):
+            dy, dx = k // 3 - 1, k % 3 - 1
             t = cur + dy * wp + dx
             if _edge_ok(cost, p, cur, t, dy, dx, wp):
-                d = ti.f64(ti.static(SQRT2 if dx and dy else 1.0))
+                d = _length(dy, dx)
                 e = d * (ccur + cost[p, t]) / 2
                 v = e + g[p, t]
                 if v < best:

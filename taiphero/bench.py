@@ -214,45 +214,59 @@ def bench_sectors(robot_counts: Iterable[int], min_time: float, progress) -> lis
     return out
 
 
-def bench_planner(min_time: float, progress) -> list[dict]:
-    """D* Lite on scenario two's costmap, home to resource B: the first plan (search
-    seeded by a Dijkstra field, then path extraction) and the repair after 20 cells
-    next to the path turn lethal (an obstacle the laser saw) and clear again."""
+def _planner_cases(maps_dir: str | None):
+    """(name, costmap, start, goal): scenario two home to resource B, and, where the
+    shared maps are, the depot from the swarm's home to its resource."""
     from taiphero.costmap import Costmap
+
+    cases = []
+    two = load_scenario("two")
+    sources = [("scenario two", scenario_map(two), (two.home.x, two.home.y),
+                (two.resources[0].x, two.resources[0].y))]
+    yaml = os.path.join(maps_dir or shared_maps_dir(), "depot.yaml")
+    if os.path.isfile(yaml):
+        sources.append(("depot", load_ros_map(yaml), DEPOT_HOME, DEPOT_RESOURCE))
+    for name, occ, a, b in sources:
+        cm = Costmap(occ)
+        (sx, sy), (gx, gy) = cm.frame.cell_of(*a), cm.frame.cell_of(*b)
+        cases.append((name, cm, (int(sy), int(sx)), (int(gy), int(gx))))
+    return cases
+
+
+def bench_planner(min_time: float, progress, maps_dir: str | None = None) -> list[dict]:
+    """D* Lite from home to a resource: the first plan and the repair after 20 cells
+    next to the path turn lethal (an obstacle the laser saw) and clear again, for the
+    Python planner (first search seeded by a scipy Dijkstra field) and the compiled one
+    (taiphero.planner_pool, the paper's Initialize(), as the simulation uses it)."""
     from taiphero.planner import DStarLite
+    from taiphero.planner_pool import PlannerPool
 
-    scenario = load_scenario("two")
-    cm = Costmap(scenario_map(scenario))
-    frame = cm.frame
-    hx, hy = frame.cell_of(scenario.home.x, scenario.home.y)
-    r = scenario.resources[0]
-    gx, gy = frame.cell_of(r.x, r.y)
-    start, goal = (int(hy), int(hx)), (int(gy), int(gx))
-    cost = cm.traversal_cost()
-    progress("planner first plan")
+    out = []
+    for name, cm, start, goal in _planner_cases(maps_dir):
+        cost = cm.traversal_cost()
+        pool = PlannerPool(1, cost.shape)
+        makers = {"python": lambda: DStarLite(cost, goal),
+                  "taichi": lambda: pool.planner(0, cost, goal)}
+        path = DStarLite(cost, goal).plan(start)
+        iy, ix = path[len(path) // 2]
+        block = [(iy + dy, ix + dx) for dy in range(-2, 2) for dx in range(-2, 3)]
+        for impl, make in makers.items():
+            progress(f"planner {name} {impl}")
+            out.append(_record(f"D* Lite first plan, {name}", impl, 1e3 / best_rate(
+                lambda make=make: make().plan(start), 1.0, min_time), "ms"))
+            planner = make()
+            planner.plan(start)
+            state = [True]
 
-    def first():
-        DStarLite(cost, goal).plan(start)
+            def replan(planner=planner, state=state):
+                for y, x in block:
+                    cm.sensed[y, x] = state[0]
+                state[0] = not state[0]
+                planner.update_cells(cm.update(), cm.traversal_cost())
+                planner.plan(start)
 
-    out = [_record("D* Lite first plan, scenario two", "python", 1e3 / best_rate(
-        first, 1.0, min_time), "ms")]
-    path = DStarLite(cost, goal).plan(start)
-    iy, ix = path[len(path) // 2]
-    block = [(iy + dy, ix + dx) for dy in range(-2, 2) for dx in range(-2, 3)]
-    planner = DStarLite(cost, goal)
-    planner.plan(start)
-    state = [True]
-
-    def replan():
-        for y, x in block:
-            cm.sensed[y, x] = state[0]
-        state[0] = not state[0]
-        planner.update_cells(cm.update(), cm.traversal_cost())
-        planner.plan(start)
-
-    progress("planner replan")
-    out.append(_record("D* Lite replan after a local change, scenario two", "python",
-                       1e3 / best_rate(replan, 1.0, min_time), "ms"))
+            out.append(_record(f"D* Lite replan after a local change, {name}", impl,
+                               1e3 / best_rate(replan, 1.0, min_time), "ms"))
     return out
 
 
@@ -313,6 +327,7 @@ WARMUP_S = 6.0  # simulated before timing: every kernel compiled, the first evap
 PHASES = ("sense", "localize", "decide", "plan+control", "act", "stigmergy", "record")
 
 # the depot swarm: home in its widest free space, one resource (q 100) at the far end
+DEPOT_HOME, DEPOT_RESOURCE = (4.62, 7.73), (27.73, 8.68)
 DEPOT_SCENARIO = """
 name = "depot"
 description = "swarm scale on the depot map"
@@ -320,15 +335,15 @@ duration_s = 60
 [map]
 yaml = "{yaml}"
 [home]
-x = 4.62
-y = 7.73
+x = {home_x}
+y = {home_y}
 radius = 0.5
 [robots]
 count = {robots}
 [[resources]]
 name = "R"
-x = 27.73
-y = 8.68
+x = {resource_x}
+y = {resource_y}
 radius = 0.5
 quality = 100
 """
@@ -369,14 +384,28 @@ def bench_simulation(sim_s: float, worlds: Iterable[int], progress) -> list[dict
     return out
 
 
+def depot_swarm(yaml: str, robots: int, folder: str):
+    """A ForagingSim of `robots` Burgers on the depot map `yaml` (on a 0.35 m lattice
+    around home, one resource 23 m away); its scenario file is written to folder."""
+    from taiphero import physics
+    from taiphero.sim import ForagingSim
+
+    path = os.path.join(folder, f"depot{robots}.toml")
+    with open(path, "w") as f:
+        f.write(DEPOT_SCENARIO.format(yaml=yaml, robots=robots, home_x=DEPOT_HOME[0],
+                                      home_y=DEPOT_HOME[1], resource_x=DEPOT_RESOURCE[0],
+                                      resource_y=DEPOT_RESOURCE[1]))
+    scenario = load_scenario(path)
+    occ = scenario_map(scenario)
+    start = physics.grid_start_poses(occ, robots, (scenario.home.x, scenario.home.y))
+    return ForagingSim(scenario, start_poses=start)
+
+
 def bench_swarm(robot_counts: Iterable[int], sim_s: float, progress,
                 maps_dir: str | None = None) -> list[dict]:
     """The foraging simulation on ../shared/maps/depot.yaml with growing swarms (robots
     on a 0.35 m lattice around home); skipped without the map."""
     import tempfile
-
-    from taiphero import physics
-    from taiphero.sim import ForagingSim
 
     yaml = os.path.join(maps_dir or shared_maps_dir(), "depot.yaml")
     if not os.path.isfile(yaml):
@@ -386,13 +415,7 @@ def bench_swarm(robot_counts: Iterable[int], sim_s: float, progress,
     with tempfile.TemporaryDirectory() as tmp:
         for n in robot_counts:
             progress(f"swarm: depot, {n} robots")
-            path = os.path.join(tmp, f"depot{n}.toml")
-            with open(path, "w") as f:
-                f.write(DEPOT_SCENARIO.format(yaml=yaml, robots=n))
-            scenario = load_scenario(path)
-            occ = scenario_map(scenario)
-            start = physics.grid_start_poses(occ, n, (scenario.home.x, scenario.home.y))
-            sim = ForagingSim(scenario, start_poses=start)
+            sim = depot_swarm(yaml, n, tmp)
             sim.run(WARMUP_S)
             sim.drive.timing = {k: 0.0 for k in sim.drive.timing}
             t0 = time.perf_counter()

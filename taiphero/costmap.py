@@ -117,8 +117,26 @@ def step_cost(cost, neutral_cost: float = NEUTRAL_COST, cost_factor: float = COS
     return out
 
 
+def costmap_stack(costmaps: list[Costmap]) -> tuple[np.ndarray, np.ndarray]:
+    """(M, H, W) uint8 costs holding every costmap's, and each one's index in it: the
+    batch's stacked array itself where all costs are views of one (no copy), else a
+    stacked copy."""
+    first = costmaps[0].cost
+    base = first.base
+    if base is not None and base.flags.c_contiguous and base.dtype == np.uint8 \
+            and all(cm.cost.base is base for cm in costmaps):
+        size = first.shape[0] * first.shape[1]
+        start = base.ctypes.data
+        which = [(cm.cost.ctypes.data - start) // size for cm in costmaps]
+        return base.reshape(-1, *first.shape), np.array(which, np.int32)
+    return np.stack([cm.cost for cm in costmaps]), np.arange(len(costmaps), dtype=np.int32)
+
+
 class Costmap:
     """Static + sensed obstacle layers and their inflated cost, on an OccupancyMap's grid.
+
+    ``like``: a costmap of the same map and parameters whose static layers this one
+    shares instead of its own copies (the robots of a world, memory for large swarms).
 
     Attributes: ``static_lethal`` and ``sensed`` (bool (H, W)), ``cost`` (uint8 (H, W),
     as of the last update()), ``frame`` (the map's GridFrame). Cells with occupancy
@@ -136,17 +154,24 @@ class Costmap:
         unknown_is_lethal: bool = True,
         occupied_threshold: int = 65,
         sensed: np.ndarray | None = None,
+        cost_out: np.ndarray | None = None,
+        like: Costmap | None = None,
     ):
         self.frame = occupancy.frame
         self.resolution = self.frame.resolution
         self.inscribed_radius = float(inscribed_radius)
         self.inflation_radius = float(inflation_radius)
         self.cost_scaling = float(cost_scaling)
-        static = occupancy.occupied_mask(occupied_threshold)
-        unknown = occupancy.unknown_mask()
-        if unknown_is_lethal:
-            static = static | unknown
-            unknown = np.zeros_like(unknown)
+        if like is not None:  # share its static layers (read only): a world's robots do
+            static, unknown = like.static_lethal, like._unknown
+        else:
+            static = occupancy.occupied_mask(occupied_threshold)
+            unknown = occupancy.unknown_mask()
+            if unknown_is_lethal:
+                static = static | unknown
+                unknown = np.zeros_like(unknown)
+            # unknown cells that are not lethal show NO_INFORMATION
+            unknown = unknown & ~static
         self.static_lethal = static
         # the obstacle layer; a caller may hand in a view of a batch's shared array
         # (taiphero.drive: all robots marked and cleared by one kernel)
@@ -157,20 +182,29 @@ class Costmap:
                              f"{sensed.shape}")
         sensed[...] = False
         self.sensed = sensed
-        # unknown cells that are not lethal show NO_INFORMATION
-        self._unknown = unknown & ~static
+        self._unknown = unknown
         # cells a lethal cell can influence: ceil(radius / resolution), plus one for safety
         self._pad = int(math.ceil(self.inflation_radius / self.resolution)) + 1
         self._lethal = static.copy()  # the combined lethal mask the cost was computed from
-        self.cost = self._costs(self._lethal, self._unknown)
+        cost = self._costs(self._lethal, self._unknown)
+        # the inflated cost; like sensed, a view of a batch's stacked array where given
+        # (the arc kernel reads all robots' costs from it)
+        if cost_out is None:
+            cost_out = cost
+        elif cost_out.shape != cost.shape or cost_out.dtype != np.uint8:
+            raise ValueError(f"cost_out must be uint8 {cost.shape}, not {cost_out.dtype} "
+                             f"{cost_out.shape}")
+        cost_out[...] = cost
+        self.cost = cost_out
         # Returns off a wall land, with range noise, in the cells just before it; those
         # lie in the wall's inscribed zone, where no robot can go anyway, so they are
         # not marked: marking them would only churn the cost of every cell within the
         # inflation radius at each scan (a departure from ObstacleLayer).
-        self.static_blocked = self.cost >= INSCRIBED  # no robot centre can ever be there
+        # no robot centre can ever be there
+        self.static_blocked = like.static_blocked if like is not None else self.cost >= INSCRIBED
         self.mark_blind = self.static_blocked
         self.version = 0  # +1 at every update() that changed a cost
-        self._changed_at = np.zeros(self.frame.shape, dtype=np.int64)  # version per cell
+        self._changed_at = np.zeros(self.frame.shape, dtype=np.int32)  # version per cell
 
     # --- layers ----------------------------------------------------------------
 

@@ -29,7 +29,7 @@ from taiphero.kernels import costmap as obstacle_layer
 from taiphero.kernels.lidar import beam_directions
 from taiphero.localization import AMCL
 from taiphero.maps import OccupancyMap
-from taiphero.navigation import Navigator, NavParams, Status, beam_sectors
+from taiphero.navigation import ArcQuery, Navigator, NavParams, Status, beam_sectors, best_arcs
 from taiphero.odometry import Odometry
 from taiphero.planner_pool import PlannerPool
 
@@ -80,10 +80,18 @@ class DriveSim:
         self.robot_map = self.robot_maps[0]
         H, W = self.frame.shape
         self.sensed = np.zeros((B, n, H, W), dtype=bool)  # every costmap's obstacle layer
+        self.costs = np.zeros((B, n, H, W), dtype=np.uint8)  # ... and inflated cost
         self.planners = PlannerPool(B * n, (H, W))  # every robot's D* Lite, one pool
-        self.navs = [[Navigator(Costmap(self.robot_maps[b], sensed=self.sensed[b, i]), nav,
-                                planner=(self.planners, b * n + i))
-                      for i in range(n)] for b in range(B)]
+        self.navs = []
+        for b in range(B):
+            first = None
+            navs = []
+            for i in range(n):
+                cm = Costmap(self.robot_maps[b], sensed=self.sensed[b, i],
+                             cost_out=self.costs[b, i], like=first)
+                first = first or cm
+                navs.append(Navigator(cm, nav, planner=(self.planners, b * n + i)))
+            self.navs.append(navs)
         self._blind = np.ascontiguousarray(
             np.stack([nv[0].costmap.mark_blind for nv in self.navs]).astype(np.uint8))
         self.odometries = None
@@ -210,12 +218,23 @@ class DriveSim:
         td = time.perf_counter()
         direct = decide(poses, est) if decide is not None else [{}] * self.worlds
         t1 = time.perf_counter()
-        cmds = []
+        cmds = np.zeros((self.worlds, self.n, 2))
+        asked: list[tuple[int, int]] = []
+        queries: list[ArcQuery] = []
         for b, ph in enumerate(self.worlds_physics):
             vel = ph.velocities()
             d = direct[b]
-            cmds.append(np.array([d[i] if i in d else nav.control(est[b, i], vel[i], self.t)
-                                  for i, nav in enumerate(self.navs[b])]))
+            for i, nav in enumerate(self.navs[b]):
+                step = d[i] if i in d else nav.begin_control(est[b, i], vel[i], self.t)
+                if isinstance(step, ArcQuery):
+                    asked.append((b, i))
+                    queries.append(step)
+                else:
+                    cmds[b, i] = step
+        # every robot's arc scoring in one launch
+        best = best_arcs([self.navs[b][i] for b, i in asked], queries)
+        for (b, i), query, cmd in zip(asked, queries, best, strict=True):
+            cmds[b, i] = self.navs[b][i].end_control(query, cmd)
         t2 = time.perf_counter()
         for b, ph in enumerate(self.worlds_physics):
             ph.step(cmds[b])

@@ -34,8 +34,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from taiphero import physics
-from taiphero.costmap import INSCRIBED, Costmap, step_cost
+from taiphero import backend, physics
+from taiphero.costmap import INSCRIBED, Costmap, costmap_stack, step_cost
+from taiphero.kernels import arcs as arc_kernel
 from taiphero.planner_pool import PlannerPool, PooledDStarLite
 
 
@@ -82,6 +83,7 @@ class NavParams:
 # score weights of a rolled-out arc (distance to carrot in m, heading error in rad,
 # cost / 252, speed deficit / max_v); chosen on the built-in arenas' goal tests
 W_DIST, W_HEADING, W_COST, W_SPEED = 1.0, 0.25, 0.6, 0.15
+_WEIGHTS = np.array([W_DIST, W_HEADING, W_COST, W_SPEED])
 
 
 def wrap(a):
@@ -97,6 +99,39 @@ def arcs(v: np.ndarray, w: np.ndarray, times: np.ndarray):
     x = np.where(small, v * t, v / safe_w * np.sin(th))
     y = np.where(small, 0.0, v / safe_w * (1.0 - np.cos(th)))
     return x, y, th
+
+
+@dataclass(frozen=True)
+class ArcQuery:
+    """One control step's arc scoring: the pose and velocity it started from, and the
+    kernel's row (x, y, theta, v_lo, v_hi, w_lo, w_hi, carrot x, carrot y, limit)."""
+
+    x: float
+    y: float
+    th: float
+    v0: float
+    w0: float
+    t: float
+    row: tuple
+
+
+def best_arcs(navs: list[Navigator], queries: list[ArcQuery]
+              ) -> list[tuple[float, float] | None]:
+    """Each query's best valid arc (v, w), or None, on its navigator's costmap: one
+    kernel launch for all (taiphero.kernels.arcs). The navigators' costmaps must lie
+    in one stacked array (`Costmap.stack`), as a simulation's do, or be one."""
+    if not queries:
+        return []
+    backend.init()
+    nav = navs[0]
+    stack, which = costmap_stack([n.costmap for n in navs])
+    f = nav.frame
+    ox, oy, yaw = f.origin
+    frame = np.array([ox, oy, math.cos(yaw), math.sin(yaw), f.resolution, nav.p.max_v])
+    out = np.empty((len(queries), 3))
+    arc_kernel.best_arcs(stack, which, np.array([q.row for q in queries], np.float64),
+                         nav._vfrac, nav._wfrac, nav._times, frame, _WEIGHTS, out)
+    return [(float(v), float(w)) if ok else None for v, w, ok in out.tolist()]
 
 
 def beam_sectors(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -292,6 +327,15 @@ class Navigator:
 
     def control(self, pose, velocity, t: float) -> tuple[float, float]:
         """(v, w) for this control step from the (estimated) pose and current velocity."""
+        step = self.begin_control(pose, velocity, t)
+        if isinstance(step, ArcQuery):
+            return self.end_control(step, self._best_arc(step))
+        return step
+
+    def begin_control(self, pose, velocity, t: float) -> tuple[float, float] | ArcQuery:
+        """The control step up to the arc scoring: a command, or the ArcQuery to score
+        (a simulation scores all its robots' queries in one kernel launch) and pass
+        to end_control."""
         if self.status is not Status.ACTIVE:
             return 0.0, 0.0
         x, y, th = (float(v) for v in pose)
@@ -325,17 +369,21 @@ class Navigator:
             if wait is not None:
                 return wait
         self._no_path_since = None
-        carrot = self._carrot(x, y)
-        cmd = self._best_arc(x, y, th, float(velocity[0]), float(velocity[1]), carrot)
-        if cmd is None and self._invalid_since is None and self._plan(x, y, t):
+        return self._query(x, y, th, float(velocity[0]), float(velocity[1]), t)
+
+    def end_control(self, query: ArcQuery, cmd: tuple[float, float] | None
+                    ) -> tuple[float, float]:
+        """The control step after the scoring: cmd is the best valid arc's (v, w), or
+        None when no arc is valid."""
+        if cmd is None and self._invalid_since is None and self._plan(query.x, query.y, query.t):
             # the first time no arc is valid, try a fresh plan before waiting
-            carrot = self._carrot(x, y)
-            cmd = self._best_arc(x, y, th, float(velocity[0]), float(velocity[1]), carrot)
+            cmd = self._best_arc(self._query(query.x, query.y, query.th, query.v0, query.w0,
+                                             query.t))
         if cmd is None:
             self.stuck_time_s += self.p.dt
-            self._invalid_since = t if self._invalid_since is None else self._invalid_since
-            if t - self._invalid_since >= self.p.patience_s:
-                return self._start_recovery(t, "no valid trajectory")
+            self._invalid_since = query.t if self._invalid_since is None else self._invalid_since
+            if query.t - self._invalid_since >= self.p.patience_s:
+                return self._start_recovery(query.t, "no valid trajectory")
             return 0.0, 0.0
         self._invalid_since = None
         return cmd
@@ -359,7 +407,10 @@ class Navigator:
         self.stuck_time_s += self.p.dt
         return 0.0, 0.0
 
-    def _best_arc(self, x, y, th, v0, w0, carrot) -> tuple[float, float] | None:
+    def _query(self, x: float, y: float, th: float, v0: float, w0: float,
+               t: float) -> ArcQuery:
+        """The dynamic window at velocity (v0, w0), its top speed capped by the free
+        distance ahead and the distance to the goal, and the carrot to steer to."""
         p = self.p
         room = (self.front_clearance - p.stop_distance_m) / (p.slow_distance_m - p.stop_distance_m)
         v_top = p.max_v * min(max(room, 0.1), 1.0)
@@ -369,6 +420,22 @@ class Navigator:
         v_hi = max(min(v_top, v0 + p.acc_v * p.dt), v_lo)
         w_lo = max(-p.max_w, w0 - p.acc_w * p.dt)
         w_hi = min(p.max_w, w0 + p.acc_w * p.dt)
+        here = int(self.costmap.cost_at(x, y))
+        # an arc may not enter lethal, unknown or inscribed cells, except to escape
+        # when the robot already stands in an inscribed cell
+        limit = INSCRIBED + 1 if here >= INSCRIBED else INSCRIBED
+        cx, cy = self._carrot(x, y)
+        return ArcQuery(x, y, th, v0, w0, t, (x, y, th, v_lo, v_hi, w_lo, w_hi, float(cx),
+                                              float(cy), float(limit)))
+
+    def _best_arc(self, query: ArcQuery) -> tuple[float, float] | None:
+        """The best valid arc's (v, w), by the arc kernel on this robot alone."""
+        return best_arcs([self], [query])[0]
+
+    def _best_arc_numpy(self, query: ArcQuery) -> tuple[float, float] | None:
+        """The same scoring in numpy: the kernel's reference (tests)."""
+        p = self.p
+        x, y, th, v_lo, v_hi, w_lo, w_hi, cx, cy, limit = query.row
         # the (v, w) grid, v-major: linspace(v_lo, v_hi) x linspace(w_lo, w_hi)
         V = v_lo + (v_hi - v_lo) * self._vfrac
         Wm = w_lo + (w_hi - w_lo) * self._wfrac
@@ -376,16 +443,12 @@ class Navigator:
         c, s = math.cos(th), math.sin(th)
         wx, wy = x + c * ax - s * ay, y + s * ax + c * ay
         cost = self.costmap.cost_at(wx, wy)
-        here = int(self.costmap.cost_at(x, y))
-        # an arc may not enter lethal, unknown or inscribed cells, except to escape
-        # when the robot already stands in an inscribed cell
-        limit = INSCRIBED + 1 if here >= INSCRIBED else INSCRIBED
         ok = (cost < limit).all(axis=1)
         if not ok.any():
             return None
         ex, ey, eth = wx[:, -1], wy[:, -1], th + ath[:, -1]
-        dist = np.hypot(carrot[0] - ex, carrot[1] - ey)
-        heading = np.abs(wrap(np.arctan2(carrot[1] - ey, carrot[0] - ex) - eth))
+        dist = np.hypot(cx - ex, cy - ey)
+        heading = np.abs(wrap(np.arctan2(cy - ey, cx - ex) - eth))
         heading = np.where(dist < 0.05, 0.0, heading)
         score = (W_DIST * dist + W_HEADING * heading
                  + W_COST * np.minimum(cost, 252).max(axis=1) / 252.0

@@ -170,3 +170,40 @@ def test_levy_goal_leaves_an_inflated_zone():
     goals = [levy.levy_goal(gen, 3.0, 0.12, fits, 2.0, 0.2, 5.0, 0.05) for _ in range(20)]
     assert all(fits(np.array([g[0]]), np.array([g[1]]))[0] for g in goals)
     assert all(math.hypot(g[0] - 3.0, g[1] - 0.12) >= 0.2 - 1e-9 for g in goals)
+
+
+def test_arc_kernel_scores_as_numpy():
+    """kernels.arcs.best_arcs (all robots in one launch) picks the same (v, w) as the
+    numpy scoring for each robot, on its own costmap, with sensed obstacles, poses
+    near walls and in inscribed cells, carrots anywhere and windows at any speed."""
+    from taiphero.costmap import costmap_stack
+    from taiphero.navigation import best_arcs
+
+    occ = scenario_map(load_scenario("two"))
+    gen = np.random.default_rng(0)
+    stacked = np.zeros((3, *occ.frame.shape), np.uint8)
+    navs = []
+    for i in range(3):
+        cm = Costmap(occ, cost_out=stacked[i])
+        cm.sensed[gen.random(cm.shape) < 0.01] = True
+        cm.update()
+        nav = Navigator(cm)
+        nav.goal = (5.0, 5.0)
+        navs.append(nav)
+    stack, which = costmap_stack([navs[2].costmap, navs[0].costmap])
+    assert stack.base is stacked and which.tolist() == [2, 0]  # views: no copy
+    fy, fx = np.nonzero(stacked[0] <= 253)
+    queries, owners = [], []
+    for k in range(600):
+        nav = navs[k % 3]
+        j = gen.integers(len(fy))
+        x, y = occ.frame.cell_center(fx[j], fy[j]) + gen.uniform(-0.02, 0.02, 2)
+        nav.front_clearance = gen.uniform(0.0, 3.0)
+        nav.path = np.array([[x, y], [x + gen.uniform(-1, 1), y + gen.uniform(-1, 1)]])
+        queries.append(nav._query(float(x), float(y), gen.uniform(-4, 4), gen.uniform(0, 0.22),
+                                  gen.uniform(-2.8, 2.8), 0.0))
+        owners.append(nav)
+    got = best_arcs(owners, queries)
+    want = [nav._best_arc_numpy(q) for nav, q in zip(owners, queries, strict=True)]
+    assert got == want
+    assert any(w is None for w in want) and sum(w is not None for w in want) > 500

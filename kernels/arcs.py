@@ -1,0 +1,112 @@
+"""The local planner's trajectory scoring (taiphero.navigation's DWA-style controller)
+for many robots in one launch.
+
+Each query q is one robot's control step: its pose (x, y, theta) in the world, its
+dynamic window [v_lo, v_hi] x [w_lo, w_hi], the carrot (the path point it steers
+to) and the highest cost an arc may touch (``limit``, exclusive). The S velocity
+samples ``V = v_lo + (v_hi - v_lo) vfrac``, ``W = w_lo + (w_hi - w_lo) wfrac`` are
+rolled out as constant-velocity arcs to each of the T ``times``; an arc is valid when
+the costmap's cost at every rolled-out point is below the limit (off the grid reads
+NO_INFORMATION, 255). A valid arc's score is
+
+    W_DIST dist + W_HEADING heading + W_COST min(max cost, 252) / 252
+        + W_SPEED (max_v - V) / max_v
+
+with dist and heading from the arc's end pose to the carrot (heading 0 within
+5 cm); the best is the first sample of least score (numpy's argmin). The same
+expressions as taiphero.navigation.Navigator._best_arc_numpy, the reference.
+
+``cost`` (M, H, W) uint8 stacks every robot's costmap; ``which[q]`` picks query q's.
+``query`` (Q, 10) f64: x, y, theta, v_lo, v_hi, w_lo, w_hi, carrot x, carrot y, limit.
+``frame`` (6,) f64: origin x, origin y, cos(yaw), sin(yaw), resolution, max_v.
+``weights`` (4,) f64: W_DIST, W_HEADING, W_COST, W_SPEED. ``out`` (Q, 3) f64: v, w of
+the best arc and 1.0, or 0.0 in the last column when no arc is valid.
+"""
+
+import math
+
+import taichi as ti
+
+NO_INFORMATION = 255
+PI = math.pi
+
+
+@ti.func
+def _wrap(a: ti.f64) -> ti.f64:
+    """(a + pi) mod 2 pi - pi, the floored modulo of numpy."""
+    two_pi = ti.f64(2 * PI)
+    b = a + ti.f64(PI)
+    return b - two_pi * ti.floor(b / two_pi) - ti.f64(PI)
+
+
+@ti.func
+def _cost_at(cost: ti.template(), m: ti.i32, x: ti.f64, y: ti.f64, frame: ti.template(),
+             h: ti.i32, w: ti.i32) -> ti.i32:
+    dx, dy = x - frame[0], y - frame[1]
+    c, s = frame[2], frame[3]
+    rx, ry = c * dx + s * dy, -s * dx + c * dy
+    ix = ti.cast(ti.floor(rx / frame[4]), ti.i32)
+    iy = ti.cast(ti.floor(ry / frame[4]), ti.i32)
+    out = NO_INFORMATION
+    if 0 <= ix < w and 0 <= iy < h:
+        out = ti.cast(cost[m, iy, ix], ti.i32)
+    return out
+
+
+@ti.kernel
+def best_arcs(cost: ti.types.ndarray(dtype=ti.u8, ndim=3),
+              which: ti.types.ndarray(dtype=ti.i32, ndim=1),
+              query: ti.types.ndarray(dtype=ti.f64, ndim=2),
+              vfrac: ti.types.ndarray(dtype=ti.f64, ndim=1),
+              wfrac: ti.types.ndarray(dtype=ti.f64, ndim=1),
+              times: ti.types.ndarray(dtype=ti.f64, ndim=1),
+              frame: ti.types.ndarray(dtype=ti.f64, ndim=1),
+              weights: ti.types.ndarray(dtype=ti.f64, ndim=1),
+              out: ti.types.ndarray(dtype=ti.f64, ndim=2)):
+    h, w = cost.shape[1], cost.shape[2]
+    n_samples, n_times = vfrac.shape[0], times.shape[0]
+    for q in range(query.shape[0]):
+        m = which[q]
+        x, y, th = query[q, 0], query[q, 1], query[q, 2]
+        v_lo, v_hi, w_lo, w_hi = query[q, 3], query[q, 4], query[q, 5], query[q, 6]
+        gx, gy = query[q, 7], query[q, 8]
+        limit = ti.cast(query[q, 9], ti.i32)
+        c, s = ti.cos(th), ti.sin(th)
+        best = ti.f64(math.inf)
+        best_v, best_w = ti.f64(0.0), ti.f64(0.0)
+        for k in range(n_samples):
+            v = v_lo + (v_hi - v_lo) * vfrac[k]
+            om = w_lo + (w_hi - w_lo) * wfrac[k]
+            small = ti.abs(om) < ti.f64(1e-6)
+            safe = ti.f64(1.0)
+            if not small:
+                safe = om
+            ok = True
+            top = 0
+            ex, ey, eth = ti.f64(0.0), ti.f64(0.0), ti.f64(0.0)
+            for j in range(n_times):
+                t = times[j]
+                a = om * t
+                ax, ay = v * t, ti.f64(0.0)
+                if not small:
+                    ax = v / safe * ti.sin(a)
+                    ay = v / safe * (1.0 - ti.cos(a))
+                wx, wy = x + c * ax - s * ay, y + s * ax + c * ay
+                k_cost = _cost_at(cost, m, wx, wy, frame, h, w)
+                if k_cost >= limit:
+                    ok = False
+                top = ti.max(top, ti.min(k_cost, 252))
+                ex, ey, eth = wx, wy, th + a
+            if ok:
+                dist = ti.sqrt((gx - ex) ** 2 + (gy - ey) ** 2)
+                heading = ti.abs(_wrap(ti.atan2(gy - ey, gx - ex) - eth))
+                if dist < ti.f64(0.05):
+                    heading = 0.0
+                score = (weights[0] * dist + weights[1] * heading
+                         + weights[2] * ti.cast(top, ti.f64) / 252.0
+                         + weights[3] * (frame[5] - v) / frame[5])
+                if score < best:
+                    best, best_v, best_w = score, v, om
+        out[q, 0] = best_v
+        out[q, 1] = best_w
+        out[q, 2] = 1.0 if best < math.inf else 0.0
