@@ -119,7 +119,7 @@ def best_arcs(navs: list[Navigator], queries: list[ArcQuery]
               ) -> list[tuple[float, float] | None]:
     """Each query's best valid arc (v, w), or None, on its navigator's costmap: one
     kernel launch for all (taiphero.kernels.arcs). The navigators' costmaps must lie
-    in one stacked array (`Costmap.stack`), as a simulation's do, or be one."""
+    in one stacked array (see costmap_stack), as a simulation's do, or be one."""
     if not queries:
         return []
     backend.init()

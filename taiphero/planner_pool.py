@@ -31,6 +31,14 @@ INF = math.inf
 POCKET_CELLS = 4096
 
 
+BYTES_PER_CELL = 40  # cost, g, rhs, heap key (f64); heap node, heap position (int32)
+
+
+def pool_bytes(size: int, shape: tuple[int, int]) -> int:
+    """Memory of a pool of `size` planners on (H, W) grids."""
+    return int(size) * (shape[0] + 2) * (shape[1] + 2) * BYTES_PER_CELL
+
+
 class PlannerPool:
     """State of `size` D* Lite planners on (H, W) grids. pocket_cells: the size below
     which a start cut off from the goal has no path without a search (0: always
@@ -43,6 +51,9 @@ class PlannerPool:
         self.size = int(size)
         self.shape = (h, w)
         self.n = (h + 2) * (w + 2)
+        if self.size * self.n >= 2 ** 31:  # Taichi indexes an ndarray with int32
+            raise ValueError(f"{self.size} planners of {self.n} cells are more than one pool "
+                             f"can index (2^31 cells)")
         rows = (self.size, self.n)
         self.cost = ti.ndarray(ti.f64, rows)
         self.g = ti.ndarray(ti.f64, rows)

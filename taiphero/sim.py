@@ -12,11 +12,12 @@ recorder keeps events, a 1 Hz trajectory and pheromone snapshots.
 from __future__ import annotations
 
 import math
+import os
 import time
 
 import numpy as np
 
-from taiphero import follower, levy, physics
+from taiphero import follower, levy, physics, planner_pool
 from taiphero.config import Scenario
 from taiphero.controller import State, transition
 from taiphero.costmap import INSCRIBED
@@ -50,6 +51,44 @@ def start_at_home(scenario: Scenario, occ, n: int) -> np.ndarray:
                          f"map's free space ({e})") from None
 
 
+# per robot and map cell besides the planner: costmap (sensed, cost, combined lethal,
+# change versions) and its share of the batch's stacked arrays
+COSTMAP_BYTES_PER_CELL = 8
+
+
+def _available_memory() -> int | None:
+    """Bytes of memory available to a new process (Linux's MemAvailable, else the
+    physical memory), or None where neither is known."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def _check_memory(scenario: Scenario, shape: tuple[int, int], worlds: int, n: int) -> None:
+    """A swarm whose planners and costmaps cannot fit in this machine's memory is an
+    input error (robots.count), not a crash minutes later."""
+    where = f"{n} robots x {worlds} worlds on a {shape[1]} x {shape[0]} cell map"
+    if worlds * n * (shape[0] + 2) * (shape[1] + 2) >= 2 ** 31:
+        raise InputError(scenario.source, "robots.count",
+                         f"{where} are more planner cells than one process can index (2^31)")
+    need = planner_pool.pool_bytes(worlds * n, shape) \
+        + worlds * n * shape[0] * shape[1] * COSTMAP_BYTES_PER_CELL
+    have = _available_memory()
+    if have is not None and need > have:
+        raise InputError(scenario.source, "robots.count",
+                         f"{where} need about {need / 2 ** 30:.1f} GiB for their planners and "
+                         f"costmaps; {have / 2 ** 30:.1f} GiB are available (fewer robots, or "
+                         f"fewer --worlds)")
+
+
 class ForagingSim:
     """The foraging experiment in B worlds at once: one scenario and kind (pheromone
     or baseline), one seed per world (`seeds`, default [seed]). Each world has its
@@ -72,6 +111,7 @@ class ForagingSim:
             start = np.asarray(start_poses, np.float64).reshape(n, 3)
         else:
             start = start_at_home(scenario, self.map, n)
+        _check_memory(scenario, self.map.frame.shape, B, n)
         self.rngs = [np.random.default_rng(np.random.SeedSequence(s).spawn(2)[1])
                      for s in self.seeds]
         self.drive = DriveSim(self.map, np.tile(start, (B, 1, 1)), lidar=scenario.lidar,

@@ -178,3 +178,16 @@ def test_the_baseline_of_scenario_one_finds_the_resource_at_once():
     check_invariants(sim)
     first = sim.summary()["time_to_first_detection_s"]
     assert first is not None and first < 60  # thesis: median 36 s
+
+
+def test_a_swarm_too_large_for_memory_is_an_input_error(small, tmp_path, capsys,
+                                                         monkeypatch):
+    """Planners and costmaps that cannot fit are refused up front, naming robots.count."""
+    from taiphero import sim as sim_module
+
+    monkeypatch.setattr(sim_module, "_available_memory", lambda: 1024)
+    assert main(["run", small, "--seed", "1", "--no-progress", "--out",
+                 str(tmp_path / "r")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "robots.count" in err[0] and "GiB" in err[0], err
+    assert not (tmp_path / "r").exists()
