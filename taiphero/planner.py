@@ -103,6 +103,15 @@ _H_SHRINK = 1.0 - 1e-7
 Cell = tuple[int, int]
 
 
+def padded_index(cell: Cell, shape: tuple[int, int]) -> int:
+    """The vertex of cell (iy, ix) in the flat grid padded by one blocked cell on every side."""
+    iy, ix = (int(v) for v in cell)
+    h, w = shape
+    if not (0 <= iy < h and 0 <= ix < w):
+        raise ValueError(f"cell {cell!r} lies outside the {h} x {w} grid")
+    return (iy + 1) * (w + 2) + ix + 1
+
+
 def _as_cost(cell_cost) -> np.ndarray:
     cost = np.array(cell_cost, dtype=np.float64)
     if cost.ndim != 2 or cost.size == 0:
@@ -170,11 +179,7 @@ class DStarLite:
     # --- indices -----------------------------------------------------------------
 
     def _index(self, cell: Cell) -> int:
-        iy, ix = (int(v) for v in cell)
-        h, w = self.shape
-        if not (0 <= iy < h and 0 <= ix < w):
-            raise ValueError(f"cell {cell!r} lies outside the {h} x {w} grid")
-        return (iy + 1) * self._Wp + ix + 1
+        return padded_index(cell, self.shape)
 
     def _cell(self, s: int) -> Cell:
         iy, ix = divmod(s, self._Wp)

@@ -5,8 +5,10 @@ state lies in one set of arrays, a row per planner.
 `pool.planner(i, cell_cost, goal)` gives planner i a new graph and goal and returns
 a `PooledDStarLite` with the interface of taiphero.planner.DStarLite (plan,
 update_cells, reachable, cost_to_goal), and the same results as that planner with
-``seed=False``. A DriveSim makes one pool for all robots of all worlds; a lone
-Navigator makes its own pool of one.
+``seed=False``, bit for bit, except where a start boxed into a small pocket gets
+its answer (no path) without a search (`POCKET_CELLS`; later paths are still
+optimal, but may be another of several equally short ones). A DriveSim makes one
+pool for all robots of all worlds; a lone Navigator makes its own pool of one.
 
 Memory: 40 bytes per padded cell and planner (cost, g, rhs and the heap key in f64;
 heap node and position in int32), allocated once; on the depot map (307 x 604
@@ -22,15 +24,13 @@ import taichi as ti
 
 from taiphero import backend
 from taiphero.kernels import dstar
-from taiphero.planner import _H_SHRINK, Cell, _as_cost
+from taiphero.planner import _H_SHRINK, Cell, _as_cost, padded_index
 
 INF = math.inf
 # a start cut off from the goal in a pocket smaller than this has no path without a
 # search (see taiphero.kernels.dstar.plan): a robot's inflated neighbours enclose a
 # few hundred cells at most
 POCKET_CELLS = 4096
-
-
 BYTES_PER_CELL = 40  # cost, g, rhs, heap key (f64); heap node, heap position (int32)
 
 
@@ -108,11 +108,7 @@ class PooledDStarLite:
                          self.s_goal, self._hmin * _H_SHRINK)
 
     def _index(self, cell: Cell) -> int:
-        iy, ix = (int(v) for v in cell)
-        h, w = self.shape
-        if not (0 <= iy < h and 0 <= ix < w):
-            raise ValueError(f"cell {cell!r} lies outside the {h} x {w} grid")
-        return (iy + 1) * self._wp + ix + 1
+        return padded_index(cell, self.shape)
 
     def plan(self, start: Cell) -> np.ndarray | None:
         """Shortest path (L, 2) of (iy, ix) cells from start to the goal, or None."""
