@@ -84,6 +84,8 @@ class NavParams:
 # cost / 252, speed deficit / max_v); chosen on the built-in arenas' goal tests
 W_DIST, W_HEADING, W_COST, W_SPEED = 1.0, 0.25, 0.6, 0.15
 _WEIGHTS = np.array([W_DIST, W_HEADING, W_COST, W_SPEED])
+# due times are sums of control periods: a period's rounding must not skip a step
+TIME_EPS = 1e-6
 
 
 def wrap(a):
@@ -358,12 +360,13 @@ class Navigator:
             return self._start_recovery(t, "no progress")
 
         if self._no_path_since is not None:  # waiting to retry a failed plan
-            need = t >= self._next_plan
+            need = t >= self._next_plan - TIME_EPS
             if not need:
                 self.stuck_time_s += self.p.dt
                 return 0.0, 0.0
         else:
-            need = self.path is None or t >= self._next_plan or self._path_blocked(x, y)
+            need = (self.path is None or t >= self._next_plan - TIME_EPS
+                    or self._path_blocked(x, y))
         if need and not self._plan(x, y, t):
             wait = self._no_path(x, y, t)
             if wait is not None:

@@ -207,3 +207,23 @@ def test_arc_kernel_scores_as_numpy():
     want = [nav._best_arc_numpy(q) for nav, q in zip(owners, queries, strict=True)]
     assert got == want
     assert any(w is None for w in want) and sum(w is not None for w in want) > 500
+
+
+def test_a_failed_plan_is_retried_with_patience_then_the_costmap_cleared():
+    """move_base's planner patience: boxed in by sensed obstacles (other robots, say),
+    the robot stands and replans at 5 Hz for 5 s, then clears its costmap and drives."""
+    m = scenario_map(load_scenario("one"))
+    nav = Navigator(Costmap(m))
+    pose = np.array([2.0, 2.0, 0.0])
+    ang = np.linspace(0, 2 * math.pi, 360, endpoint=False)
+    nav.observe(pose, np.full(360, 1.0), ang, 3.5)  # a closed ring of marks 1 m around
+    nav.set_goal(5.0, 3.0, 0.0, timeout_s=1000)
+    tried = []
+    plan = nav._plan
+    nav._plan = lambda x, y, t: tried.append(t) or plan(x, y, t)
+    cmds = [nav.control(pose, (0.0, 0.0), k / 10) for k in range(51)]  # 0 .. 5 s
+    assert all(c == (0.0, 0.0) for c in cmds[:-1]) and nav.status is Status.ACTIVE
+    np.testing.assert_allclose(np.diff(tried[:-1]), 0.2)  # the retries, at 5 Hz
+    assert tried[-1] == tried[-2] == 5.0  # the last retry fails, the cleared map's plan works
+    assert cmds[-1] != (0.0, 0.0) and not nav.costmap.sensed.any()
+    assert nav.stuck_time_s == pytest.approx(5.0)
