@@ -73,13 +73,23 @@ def mark_and_clear(sensed: ti.types.ndarray(dtype=ti.u8, ndim=4),
             n = ti.max(ax, ay)
             nn = ti.max(n, 1)
             sx, sy = _sign(ex), _sign(ey)
-            for j in range(n + 1):
-                # bresenham2D's minor coordinate: round-half-up(j |e| / n)
-                x = ix0 + sx * ((2 * j * ax + nn) // (2 * nn))
-                y = iy0 + sy * ((2 * j * ay + nn) // (2 * nn))
+            # bresenham2D's minor coordinate after j steps, round-half-up(j |e| / n) =
+            # (2 j |e| + n) // 2n, kept as quotient and remainder (no division per cell)
+            two = 2 * nn
+            qx, rx, qy, ry = 0, nn, 0, nn
+            for _ in range(n + 1):
+                x, y = ix0 + sx * qx, iy0 + sy * qy
                 if 0 <= x < W and 0 <= y < H and sensed[b, r, y, x] != 0:
                     sensed[b, r, y, x] = 0
                     _touch(box, b, r, y, x)
+                rx += 2 * ax
+                if rx >= two:
+                    rx -= two
+                    qx += 1
+                ry += 2 * ay
+                if ry >= two:
+                    ry -= two
+                    qy += 1
     # marking wins over clearing within one scan: a second pass
     for b, r, k in ti.ndrange(B, R, ranges.shape[2]):
         z = ti.cast(ranges[b, r, k], ti.f64)
