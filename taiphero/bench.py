@@ -21,6 +21,7 @@ from tqdm import tqdm
 from taiphero import backend
 from taiphero import kernels as K
 from taiphero.config import load_scenario
+from taiphero.errors import InputError
 from taiphero.kernels import lidar
 from taiphero.kernels import reference as ref
 from taiphero.maps import load_ros_map
@@ -415,7 +416,11 @@ def bench_swarm(robot_counts: Iterable[int], sim_s: float, progress,
     with tempfile.TemporaryDirectory() as tmp:
         for n in robot_counts:
             progress(f"swarm: depot, {n} robots")
-            sim = depot_swarm(yaml, n, tmp)
+            try:
+                sim = depot_swarm(yaml, n, tmp)
+            except InputError as e:  # too large for this machine's memory
+                log.warning("swarm benchmark of %d robots skipped: %s", n, e.message)
+                continue
             sim.run(WARMUP_S)
             sim.drive.timing = {k: 0.0 for k in sim.drive.timing}
             t0 = time.perf_counter()
@@ -448,7 +453,7 @@ PARTS = ("kernels", "simulation", "swarm")
 
 
 def run(quick: bool = False, arch: str = "cpu", show_progress: bool = True,
-        swarm: Iterable[int] = (10, 30, 100, 300), parts: Iterable[str] = PARTS,
+        swarm: Iterable[int] = (10, 30, 100, 300, 1000), parts: Iterable[str] = PARTS,
         reproduce_dir: str | None = None) -> list[dict]:
     """The benchmarks of `parts`: kernels, whole simulations, the depot swarm (`swarm`:
     its sizes); `quick` runs small cases only (for tests and smoke runs). With

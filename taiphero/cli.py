@@ -507,8 +507,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--arch", choices=["cpu", "gpu"], default="cpu", help="Taichi backend")
     s.add_argument("--parts", type=_parts, default=list(PARTS), metavar="LIST",
                    help=f"comma-separated parts to run, of {','.join(PARTS)} (all)")
-    s.add_argument("--swarm", type=_counts, default=[10, 30, 100, 300], metavar="LIST",
-                   help="robot counts of the depot swarm part (10,30,100,300)")
+    s.add_argument("--swarm", type=_counts, default=[10, 30, 100, 300, 1000], metavar="LIST",
+                   help="robot counts of the depot swarm part (10,30,100,300,1000; a swarm "
+                   "that does not fit in memory is skipped)")
     s.add_argument("--reproduce", metavar="DIR", help="also report the wall time of the "
                    "finished `taiphero reproduce` in DIR")
     _add_progress(s)

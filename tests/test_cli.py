@@ -108,6 +108,18 @@ def test_bench_quick_writes_json_records(tmp_path, capsys):
     assert ("raycast 30 robots", "taichi") in names and ("sector sums 3 robots", "taichi") in names
     assert all(r["value"] > 0 for r in records)
     assert "| stencil 120x200" in capsys.readouterr().out
+    # the compiled planner is benchmarked beside the Python one
+    assert {("D* Lite first plan, scenario two", i) for i in ("python", "taichi")} <= names
+
+
+def test_bench_skips_a_swarm_too_large_for_memory(shared_maps_dir, monkeypatch, caplog):
+    from taiphero import bench
+    from taiphero import sim as sim_module
+
+    monkeypatch.setattr(sim_module, "_available_memory", lambda: 2 ** 30)  # 1 GiB
+    records = bench.bench_swarm([10, 1000], 0.5, lambda what: None, str(shared_maps_dir))
+    assert {r["robots"] for r in records if "robots" in r} == {10}
+    assert "1000 robots skipped" in caplog.text and "robots.count" not in caplog.text
 
 
 def test_drive_reports_every_goal(tmp_path, capsys):
