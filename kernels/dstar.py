@@ -29,6 +29,9 @@ import taichi as ti
 
 START, LAST, GOAL, SIZE, WIDTH = range(5)
 KM, HW = range(2)
+# the pocket test (plan): a flood fill of at most POCKET cells within RADIUS of the start
+POCKET = 4096
+RADIUS = 64
 SQRT2 = math.sqrt(2.0)
 R2 = SQRT2 - 1.0
 INF = math.inf
@@ -269,18 +272,15 @@ def initialize(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: 
         _upsert(g, rhs, key, node, pos, meta, p, goal, ti.f64(0.0))
 
 
-@ti.kernel
-def update_cells(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: i32_2,
-                 meta: i32_2, metaf: f64_2, p: ti.i32, cells: i32_1, values: f64_1,
-                 count: ti.i32):
-    """New costs of `count` padded vertices, then rhs and U of every vertex whose
-    incident edges may have changed (each cell and its 8 neighbours)."""
-    ti.loop_config(serialize=True)
-    for k in range(count):
+@ti.func
+def _apply_changes(cost: T, g: T, rhs: T, key: T, node: T, pos: T, meta: T, metaf: T,
+                   p: ti.i32, cells: T, values: T, lo: ti.i32, hi: ti.i32):
+    """New costs of the padded vertices cells[lo:hi], then rhs and U of every vertex
+    whose incident edges may have changed (each cell and its 8 neighbours)."""
+    for k in range(lo, hi):
         cost[p, cells[k]] = values[k]
-    ti.loop_config(serialize=True)
-    for k in range(count):
-        wp, goal = meta[p, WIDTH], meta[p, GOAL]
+    wp, goal = meta[p, WIDTH], meta[p, GOAL]
+    for k in range(lo, hi):
         for j in range(9):
             dy, dx = j // 3 - 1, j % 3 - 1
             s = cells[k] + dy * wp + dx
@@ -289,45 +289,69 @@ def update_cells(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos
             _update_vertex(g, rhs, key, node, pos, meta, metaf, p, s)
 
 
+@ti.kernel
+def update_cells(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: i32_2,
+                 meta: i32_2, metaf: f64_2, p: ti.i32, cells: i32_1, values: f64_1,
+                 count: ti.i32):
+    """Cost changes of `count` padded vertices of planner p (see _apply_changes)."""
+    ti.loop_config(serialize=True)
+    for _ in range(1):
+        _apply_changes(cost, g, rhs, key, node, pos, meta, metaf, p, cells, values, 0, count)
+
+
 @ti.func
-def _cut_off(cost: T, p: ti.i32, start: ti.i32, goal: ti.i32, wp: ti.i32,
-             seen: T, queue: T, stamp: ti.i32, limit: ti.i32) -> ti.i32:
-    """Whether the start lies in a component of the graph of fewer than `limit` cells
-    that does not hold the goal (a flood fill from the start; `seen` holds `stamp` on
-    the cells it reached)."""
-    seen[start] = stamp
-    queue[0] = start
+def _cut_off(cost: T, p: ti.i32, start: ti.i32, goal: ti.i32, wp: ti.i32, q: ti.i32,
+             seen: T, queue: T, stamp: ti.i32) -> ti.i32:
+    """Whether the start lies in a pocket of the graph that does not hold the goal: a
+    flood fill from the start that ends within POCKET cells, all within RADIUS cells
+    of it (`seen` row q is a window of (2 RADIUS + 1)^2 cells around the start that
+    holds `stamp` where the fill reached; `queue` row q has POCKET entries)."""
+    side = 2 * RADIUS + 1
+    sy, sx = start // wp, start % wp
+    seen[q, RADIUS * side + RADIUS] = stamp
+    queue[q, 0] = start
     head, tail = 0, 1
-    found = start == goal
-    while head < tail and tail < limit and not found:
-        u = queue[head]
+    escaped = start == goal
+    while head < tail and not escaped:
+        u = queue[q, head]
         head += 1
         for k in range(9):
             dy, dx = k // 3 - 1, k % 3 - 1
             t = u + dy * wp + dx
-            if seen[t] != stamp and _edge_ok(cost, p, u, t, dy, dx, wp):
-                seen[t] = stamp
-                queue[tail] = t
-                tail += 1
-                if t == goal:
-                    found = True
-    return not found and head == tail
+            if _edge_ok(cost, p, u, t, dy, dx, wp):
+                wy, wx = t // wp - sy + RADIUS, t % wp - sx + RADIUS
+                if t == goal or wy < 0 or wy >= side or wx < 0 or wx >= side:
+                    escaped = True  # the goal, or out of the window: not a small pocket
+                elif seen[q, wy * side + wx] != stamp:
+                    seen[q, wy * side + wx] = stamp
+                    if tail >= POCKET:
+                        escaped = True
+                    else:
+                        queue[q, tail] = t
+                        tail += 1
+    return not escaped
 
 
 @ti.kernel
 def plan(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: i32_2,
-         meta: i32_2, metaf: f64_2, p: ti.i32, start: ti.i32, path: i32_1,
-         info: f64_1, seen: i32_1, queue: i32_1, stamp: ti.i32, pocket: ti.i32):
-    """Move the start (km += h(s_last, s_start)), ComputeShortestPath, and extract the
-    path greedily into `path`. info: [path length (0: no path, -1: extraction failed,
-    -2: longer than `path`), rhs(s_start) (inf without a path), expansions].
+         meta: i32_2, metaf: f64_2, request: i32_2, offsets: i32_1, cells: i32_1,
+         values: f64_1, path: i32_2, info: f64_2, seen: i32_2, queue: i32_2,
+         stamp: ti.i32, pockets: ti.i32):
+    """One search for each request q, all in parallel: planner p = request[q, 0] takes
+    its cost changes cells/values[offsets[q]:offsets[q + 1]], moves its start to
+    request[q, 1] (km += h(s_last, s_start)), runs ComputeShortestPath and extracts
+    the path greedily into path row q. info row q: [path length (0: no path, -1:
+    extraction failed, -2: longer than a path row), rhs(s_start) (inf without a
+    path), expansions]. A planner appears at most once per launch.
 
-    A start cut off from the goal in a pocket of fewer than `pocket` cells (a robot
-    boxed in by others) has no path, and ComputeShortestPath is skipped: with an
+    With `pockets`, a start cut off from the goal in a small pocket (a robot boxed in
+    by others, see _cut_off) has no path, and ComputeShortestPath is skipped: with an
     unreachable start it would process every vertex the changes affect, often most
     of the grid, to prove it. The changes stay in U for the next search."""
-    ti.loop_config(serialize=True)
-    for _ in range(1):
+    for q in range(request.shape[0]):
+        p, start = request[q, 0], request[q, 1]
+        _apply_changes(cost, g, rhs, key, node, pos, meta, metaf, p, cells, values,
+                       offsets[q], offsets[q + 1])
         wp, goal = meta[p, WIDTH], meta[p, GOAL]
         if start != meta[p, LAST]:
             metaf[p, KM] += _h(meta[p, LAST], start, wp, metaf[p, HW])
@@ -336,24 +360,24 @@ def plan(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: i32_2,
         length = 0
         expanded = 0
         to_go = ti.f64(INF)
-        if cost[p, start] < INF and cost[p, goal] < INF and not _cut_off(
-                cost, p, start, goal, wp, seen, queue, stamp, pocket):
-            expanded = _compute_shortest_path(cost, g, rhs, key, node, pos, meta, metaf, p)
-            to_go = rhs[p, start]
-            if start == goal or rhs[p, start] < INF:
-                length = _extract(cost, g, rhs, p, start, goal, wp, path)
-        info[0] = length
-        info[1] = to_go
-        info[2] = expanded
+        if cost[p, start] < INF and cost[p, goal] < INF:
+            if pockets == 0 or not _cut_off(cost, p, start, goal, wp, q, seen, queue, stamp):
+                expanded = _compute_shortest_path(cost, g, rhs, key, node, pos, meta, metaf, p)
+                to_go = rhs[p, start]
+                if start == goal or rhs[p, start] < INF:
+                    length = _extract(cost, g, rhs, p, start, goal, wp, path, q)
+        info[q, 0] = length
+        info[q, 1] = to_go
+        info[q, 2] = expanded
 
 
 @ti.func
 def _extract(cost: T, g: T, rhs: T, p: ti.i32, s: ti.i32, goal: ti.i32, wp: ti.i32,
-             path: T) -> ti.i32:
-    """Greedy descent by c(s, s') + g(s') from s; its length, or -1 if it does not
-    cost rhs(s), -2 if it does not fit `path`."""
-    limit = path.shape[0]
-    path[0] = s
+             path: T, q: ti.i32) -> ti.i32:
+    """Greedy descent by c(s, s') + g(s') from s into path row q; its length, or -1 if
+    it does not cost rhs(s), -2 if it does not fit the row."""
+    limit = path.shape[1]
+    path[q, 0] = s
     length = 1
     total = ti.f64(0.0)
     cur = s
@@ -375,7 +399,7 @@ def _extract(cost: T, g: T, rhs: T, p: ti.i32, s: ti.i32, goal: ti.i32, wp: ti.i
             length = -2
         else:
             total += step
-            path[length] = nxt
+            path[q, length] = nxt
             length += 1
             cur = nxt
     if length > 0:

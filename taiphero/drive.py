@@ -29,7 +29,16 @@ from taiphero.kernels import costmap as obstacle_layer
 from taiphero.kernels.lidar import beam_directions
 from taiphero.localization import AMCL
 from taiphero.maps import OccupancyMap
-from taiphero.navigation import ArcQuery, Navigator, NavParams, Status, beam_sectors, best_arcs
+from taiphero.navigation import (
+    ArcQuery,
+    Navigator,
+    NavParams,
+    PlanRequest,
+    Status,
+    beam_sectors,
+    best_arcs,
+    plan_searches,
+)
 from taiphero.odometry import Odometry
 from taiphero.planner_pool import PlannerPool
 
@@ -221,17 +230,26 @@ class DriveSim:
         cmds = np.zeros((self.worlds, self.n, 2))
         asked: list[tuple[int, int]] = []
         queries: list[ArcQuery] = []
+        waiting: list[tuple[int, int, PlanRequest]] = []
+
+        def take(b: int, i: int, step) -> None:
+            if isinstance(step, ArcQuery):
+                asked.append((b, i))
+                queries.append(step)
+            elif isinstance(step, PlanRequest):
+                waiting.append((b, i, step))
+            else:
+                cmds[b, i] = step
+
         for b, ph in enumerate(self.worlds_physics):
             vel = ph.velocities()
             d = direct[b]
             for i, nav in enumerate(self.navs[b]):
-                step = d[i] if i in d else nav.begin_control(est[b, i], vel[i], self.t)
-                if isinstance(step, ArcQuery):
-                    asked.append((b, i))
-                    queries.append(step)
-                else:
-                    cmds[b, i] = step
-        # every robot's arc scoring in one launch
+                take(b, i, d[i] if i in d else nav.begin_control(est[b, i], vel[i], self.t))
+        # every robot's global search in one launch, then every arc scoring in one
+        paths = plan_searches([request.search for _, _, request in waiting])
+        for (b, i, request), path in zip(waiting, paths, strict=True):
+            take(b, i, self.navs[b][i].resume_control(request, path))
         best = best_arcs([self.navs[b][i] for b, i in asked], queries)
         for (b, i), query, cmd in zip(asked, queries, best, strict=True):
             cmds[b, i] = self.navs[b][i].end_control(query, cmd)

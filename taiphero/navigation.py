@@ -31,6 +31,7 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -101,6 +102,43 @@ def arcs(v: np.ndarray, w: np.ndarray, times: np.ndarray):
     x = np.where(small, v * t, v / safe_w * np.sin(th))
     y = np.where(small, 0.0, v / safe_w * (1.0 - np.cos(th)))
     return x, y, th
+
+
+class PlanSearch(NamedTuple):
+    """A global search to run: the planner, the start cell, the flat cells whose cost
+    changed since its last search and their new costs, the goal cell."""
+
+    planner: PooledDStarLite
+    start: tuple[int, int]
+    cells: np.ndarray
+    values: np.ndarray
+    goal: tuple[int, int]
+
+
+class PlanRequest(NamedTuple):
+    """A control step waiting for its global search (None: no search can succeed)."""
+
+    x: float
+    y: float
+    th: float
+    v0: float
+    w0: float
+    t: float
+    search: PlanSearch | None
+
+
+def plan_searches(searches: list[PlanSearch]) -> list[np.ndarray | None]:
+    """Every search's path (or None), one launch per planner pool."""
+    by_pool: dict[int, list[int]] = {}
+    for k, s in enumerate(searches):
+        by_pool.setdefault(id(s.planner.pool), []).append(k)
+    out: list[np.ndarray | None] = [None] * len(searches)
+    for ks in by_pool.values():
+        pool = searches[ks[0]].planner.pool
+        paths = pool.plan_many([searches[k][:4] for k in ks])
+        for k, path in zip(ks, paths, strict=True):
+            out[k] = path
+    return out
 
 
 @dataclass(frozen=True)
@@ -235,6 +273,13 @@ class Navigator:
     # --- planning -----------------------------------------------------------------------
 
     def _plan(self, x: float, y: float, t: float) -> bool:
+        """Plan now (a simulation batches the searches of begin_control instead)."""
+        search = self._prepare_plan(x, y, t)
+        return search is not None and self._take_plan(search, search[0].plan_one(search))
+
+    def _prepare_plan(self, x: float, y: float, t: float) -> PlanSearch | None:
+        """The search a plan needs (planner, start, changed cells and their costs), or
+        None when none can succeed (the goal is blocked: no path)."""
         changed = self.costmap.changed_since(self._planned_version)
         self._planned_version = self.costmap.version
         cost = self.costmap.cost
@@ -243,22 +288,24 @@ class Navigator:
         self._next_plan = t + self.p.planner_period_s if self.p.planner_period_s > 0 else math.inf
         if cost[goal] >= INSCRIBED:  # no path can end there: skip the search
             self.path = None
-            return False
+            return None
         if self.dstar is None or self.dstar.s_goal != self.dstar._index(goal):
             if self._planner is None:
                 self._planner = (PlannerPool(1, cost.shape), 0)
             pool, index = self._planner
             self.dstar = pool.planner(index, self.costmap.traversal_cost(), goal)
-        elif changed.size:
-            self.dstar.update_cells(changed, step_cost(cost.ravel()[changed]))
-        cells = self.dstar.plan(start)
+            changed = changed[:0]
+        return PlanSearch(self.dstar, start, changed, step_cost(cost.ravel()[changed]), goal)
+
+    def _take_plan(self, search: PlanSearch, cells: np.ndarray | None) -> bool:
+        """The search's path as this navigator's (world points); False if there is none."""
         if cells is None:
             self.path = None
             return False
         iy, ix = np.asarray(cells, dtype=np.int64).T
         pts = np.stack(self.frame.cell_center(ix, iy), axis=1)
         gx, gy = self.frame.cell_of(*self.goal)
-        if (int(gy), int(gx)) == goal:
+        if (int(gy), int(gx)) == search.goal:
             pts[-1] = self.goal  # end exactly at the goal, not its cell centre
         self.path = pts
         return True
@@ -330,14 +377,18 @@ class Navigator:
     def control(self, pose, velocity, t: float) -> tuple[float, float]:
         """(v, w) for this control step from the (estimated) pose and current velocity."""
         step = self.begin_control(pose, velocity, t)
+        if isinstance(step, PlanRequest):
+            step = self.resume_control(step, step.search[0].plan_one(step.search))
         if isinstance(step, ArcQuery):
             return self.end_control(step, self._best_arc(step))
         return step
 
-    def begin_control(self, pose, velocity, t: float) -> tuple[float, float] | ArcQuery:
-        """The control step up to the arc scoring: a command, or the ArcQuery to score
-        (a simulation scores all its robots' queries in one kernel launch) and pass
-        to end_control."""
+    def begin_control(self, pose, velocity, t: float
+                      ) -> tuple[float, float] | PlanRequest | ArcQuery:
+        """The control step up to the global plan and the arc scoring: a command, a
+        PlanRequest to search and pass to resume_control, or the ArcQuery to score and
+        pass to end_control. A simulation runs all its robots' searches in one launch,
+        then all their arc scorings in another."""
         if self.status is not Status.ACTIVE:
             return 0.0, 0.0
         x, y, th = (float(v) for v in pose)
@@ -367,12 +418,25 @@ class Navigator:
         else:
             need = (self.path is None or t >= self._next_plan - TIME_EPS
                     or self._path_blocked(x, y))
-        if need and not self._plan(x, y, t):
+        request = PlanRequest(x, y, th, float(velocity[0]), float(velocity[1]), t, None)
+        if need:
+            search = self._prepare_plan(x, y, t)
+            if search is not None:
+                return PlanRequest(*request[:-1], search)
+            return self.resume_control(request, None)
+        self._no_path_since = None
+        return self._query(x, y, th, request.v0, request.w0, t)
+
+    def resume_control(self, request: PlanRequest, cells: np.ndarray | None
+                       ) -> tuple[float, float] | ArcQuery:
+        """The control step after the global search: cells is its path, or None."""
+        x, y, t = request.x, request.y, request.t
+        if request.search is None or not self._take_plan(request.search, cells):
             wait = self._no_path(x, y, t)
             if wait is not None:
                 return wait
         self._no_path_since = None
-        return self._query(x, y, th, float(velocity[0]), float(velocity[1]), t)
+        return self._query(x, y, request.th, request.v0, request.w0, t)
 
     def end_control(self, query: ArcQuery, cmd: tuple[float, float] | None
                     ) -> tuple[float, float]:

@@ -6,8 +6,9 @@ state lies in one set of arrays, a row per planner.
 a `PooledDStarLite` with the interface of taiphero.planner.DStarLite (plan,
 update_cells, reachable, cost_to_goal), and the same results as that planner with
 ``seed=False``, bit for bit, except where a start boxed into a small pocket gets
-its answer (no path) without a search (`POCKET_CELLS`; later paths are still
-optimal, but may be another of several equally short ones). A DriveSim makes one
+its answer (no path) without a search (see taiphero.kernels.dstar.plan; later paths
+are still optimal, but may be another of several equally short ones).
+`pool.plan_many` runs many planners' searches in one launch, in parallel. A DriveSim makes one
 pool for all robots of all worlds; a lone Navigator makes its own pool of one.
 
 Memory: 40 bytes per padded cell and planner (cost, g, rhs and the heap key in f64;
@@ -27,10 +28,8 @@ from taiphero.kernels import dstar
 from taiphero.planner import _H_SHRINK, Cell, _as_cost, padded_index
 
 INF = math.inf
-# a start cut off from the goal in a pocket smaller than this has no path without a
-# search (see taiphero.kernels.dstar.plan): a robot's inflated neighbours enclose a
-# few hundred cells at most
-POCKET_CELLS = 4096
+_NO_CELLS = np.zeros(0, np.int32)
+_NO_VALUES = np.zeros(0, np.float64)
 BYTES_PER_CELL = 40  # cost, g, rhs, heap key (f64); heap node, heap position (int32)
 
 
@@ -40,13 +39,13 @@ def pool_bytes(size: int, shape: tuple[int, int]) -> int:
 
 
 class PlannerPool:
-    """State of `size` D* Lite planners on (H, W) grids. pocket_cells: the size below
-    which a start cut off from the goal has no path without a search (0: always
-    search, as taiphero.planner.DStarLite does)."""
+    """State of `size` D* Lite planners on (H, W) grids. pockets: answer a start cut
+    off from the goal in a small pocket without a search (False: always search, as
+    taiphero.planner.DStarLite does)."""
 
-    def __init__(self, size: int, shape: tuple[int, int], pocket_cells: int = POCKET_CELLS):
+    def __init__(self, size: int, shape: tuple[int, int], pockets: bool = True):
         backend.init()
-        self.pocket_cells = int(pocket_cells)  # 0: always search
+        self.pockets = bool(pockets)
         h, w = (int(v) for v in shape)
         self.size = int(size)
         self.shape = (h, w)
@@ -63,12 +62,12 @@ class PlannerPool:
         self.pos = ti.ndarray(ti.i32, rows)
         self.meta = ti.ndarray(ti.i32, (self.size, 5))
         self.metaf = ti.ndarray(ti.f64, (self.size, 2))
-        # shared by all planners (one search runs at a time): the extracted path, the
-        # search's figures, and the pocket test's flood fill
-        self._path = np.empty(self.n, np.int32)
-        self._info = np.zeros(3, np.float64)
-        self._seen = np.zeros(self.n, np.int32)
-        self._queue = np.empty(self.n, np.int32)
+        # a row per concurrent search: the extracted path (a long path is extracted
+        # again into a row of the grid's size), its figures, the pocket test's scratch
+        self._path = np.empty((self.size, min(self.n, 4 * (h + w + 2))), np.int32)
+        self._info = np.zeros((self.size, 3), np.float64)
+        self._seen = np.zeros((self.size, (2 * dstar.RADIUS + 1) ** 2), np.int32)
+        self._queue = np.empty((self.size, dstar.POCKET), np.int32)
         self._stamp = 0
 
     def state(self) -> tuple:
@@ -80,6 +79,41 @@ class PlannerPool:
         if not 0 <= index < self.size:
             raise IndexError(f"planner {index} outside a pool of {self.size}")
         return PooledDStarLite(self, index, cell_cost, goal)
+
+    def plan_many(self, searches: list[tuple[PooledDStarLite, Cell, np.ndarray, np.ndarray]]
+                  ) -> list[np.ndarray | None]:
+        """Each (planner, start, cells, values) search: its cost changes (flat cells
+        ``iy * W + ix`` and their new costs), then plan(start); all in one launch, in
+        parallel. A planner may appear once. Returns each search's path or None."""
+        if not searches:
+            return []
+        req = np.empty((len(searches), 2), np.int32)
+        offsets = np.zeros(len(searches) + 1, np.int32)
+        cells, values = [], []
+        for q, (planner, start, idx, vals) in enumerate(searches):
+            planner.s_start = planner._index(start)
+            req[q] = planner.index, planner.s_start
+            idx, vals = planner._changes(idx, vals)
+            cells.append(idx)
+            values.append(vals)
+            offsets[q + 1] = offsets[q] + idx.size
+        self._stamp += 1
+        dstar.plan(*self.state(), req, offsets, np.concatenate(cells).astype(np.int32),
+                   np.concatenate(values), self._path, self._info, self._seen, self._queue,
+                   self._stamp, int(self.pockets))
+        out = []
+        for q, (planner, start, _, _) in enumerate(searches):
+            length = int(self._info[q, 0])
+            path = self._path[q]
+            if length == -2:  # longer than a row: extract again (nothing left to search)
+                path = np.empty((1, self.n), np.int32)
+                self._stamp += 1
+                dstar.plan(*self.state(), req[q:q + 1], np.zeros(2, np.int32),
+                           np.zeros(0, np.int32), np.zeros(0), path, self._info[q:q + 1],
+                           self._seen, self._queue, self._stamp, int(self.pockets))
+                length, path = int(self._info[q, 0]), path[0]
+            out.append(planner._result(start, length, self._info[q], path))
+        return out
 
 
 class PooledDStarLite:
@@ -112,23 +146,39 @@ class PooledDStarLite:
 
     def plan(self, start: Cell) -> np.ndarray | None:
         """Shortest path (L, 2) of (iy, ix) cells from start to the goal, or None."""
-        s = self._index(start)
-        self.s_start = s
-        pool = self.pool
-        pool._stamp += 1
-        dstar.plan(*pool.state(), self.index, s, pool._path, pool._info, pool._seen,
-                   pool._queue, pool._stamp, pool.pocket_cells)
-        length, self._rhs_start, self.expanded = pool._info
-        length = int(length)
+        return self.pool.plan_many([(self, start, _NO_CELLS, _NO_VALUES)])[0]
+
+    def plan_one(self, search) -> np.ndarray | None:
+        """One (planner, start, cells, values, ...) search of plan_many, alone."""
+        return self.pool.plan_many([tuple(search[:4])])[0]
+
+    def _result(self, start: Cell, length: int, info: np.ndarray, path: np.ndarray
+                ) -> np.ndarray | None:
+        self._rhs_start, self.expanded = float(info[1]), int(info[2])
         self._found = length > 0
-        if length == -2:
-            raise RuntimeError("D* Lite path longer than the grid has cells")
         if length == -1:
             raise RuntimeError(f"D* Lite state inconsistent at start {start}")
-        if length == 0:
+        if length <= 0:
             return None
-        iy, ix = np.divmod(pool._path[:length], self._wp)
+        iy, ix = np.divmod(path[:length], self._wp)
         return np.stack([iy - 1, ix - 1], axis=1)
+
+    def _changes(self, idx: np.ndarray, vals: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Flat cell changes as padded vertices and values for the plan kernel; a cost
+        below the heuristic's scale restarts the planner here instead (then none)."""
+        if idx.size == 0:
+            return _NO_CELLS, _NO_VALUES
+        finite = vals[np.isfinite(vals)]
+        if finite.size and float(finite.min()) < self._hmin:
+            # the heuristic would overestimate: start afresh with a smaller scale
+            self._hmin = float(finite.min())
+            self.reseeds += 1
+            cost = self.cost_array()
+            cost.ravel()[idx] = vals
+            self._reset(cost)
+            return _NO_CELLS, _NO_VALUES
+        ys, xs = np.divmod(idx, self.shape[1])
+        return ((ys + 1) * self._wp + xs + 1).astype(np.int32), np.ascontiguousarray(vals)
 
     @property
     def reachable(self) -> bool:
@@ -172,19 +222,9 @@ class PooledDStarLite:
             raise ValueError(f"{idx.size} cells but values of shape {new.shape}")
         if np.isnan(vals).any() or (vals <= 0).any():
             raise ValueError("cell costs must be > 0 (inf = blocked)")
-        finite = vals[np.isfinite(vals)]
-        if finite.size and float(finite.min()) < self._hmin:
-            # the heuristic would overestimate: start afresh with a smaller scale
-            self._hmin = float(finite.min())
-            self.reseeds += 1
-            cost = self.cost_array()
-            cost.ravel()[idx] = vals
-            self._reset(cost)
-            return int(idx.size)
-        ys, xs = np.divmod(idx, w)
-        padded = ((ys + 1) * self._wp + xs + 1).astype(np.int32)
-        dstar.update_cells(*self.pool.state(), self.index, padded,
-                           np.ascontiguousarray(vals), int(idx.size))
+        padded, vals = self._changes(idx, vals)
+        if padded.size:
+            dstar.update_cells(*self.pool.state(), self.index, padded, vals, int(padded.size))
         return int(idx.size)
 
     # --- for tests and inspection (copies the pool's arrays: slow) ----------------

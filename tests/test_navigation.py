@@ -219,8 +219,8 @@ def test_a_failed_plan_is_retried_with_patience_then_the_costmap_cleared():
     nav.observe(pose, np.full(360, 1.0), ang, 3.5)  # a closed ring of marks 1 m around
     nav.set_goal(5.0, 3.0, 0.0, timeout_s=1000)
     tried = []
-    plan = nav._plan
-    nav._plan = lambda x, y, t: tried.append(t) or plan(x, y, t)
+    prepare = nav._prepare_plan  # every plan, batched or not, begins here
+    nav._prepare_plan = lambda x, y, t: tried.append(t) or prepare(x, y, t)
     cmds = [nav.control(pose, (0.0, 0.0), k / 10) for k in range(51)]  # 0 .. 5 s
     assert all(c == (0.0, 0.0) for c in cmds[:-1]) and nav.status is Status.ACTIVE
     np.testing.assert_allclose(np.diff(tried[:-1]), 0.2)  # the retries, at 5 Hz

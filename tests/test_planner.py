@@ -241,7 +241,7 @@ def random_cell(rng, shape, cost=None):
 
 def planners(cost, goal):
     # the compiled planner in the second row of a pool: rows must not mix
-    pool = PlannerPool(3, cost.shape, pocket_cells=64)
+    pool = PlannerPool(3, cost.shape)
     return {
         "seeded": DStarLite(cost, goal),
         "paper-init": DStarLite(cost, goal, seed=False, max_expansions=math.inf),
@@ -412,7 +412,7 @@ def test_compiled_planner_is_the_python_planner_bit_for_bit(seq):
     # cost below it restarts the Python planner from a Dijkstra seed, this one afresh)
     goal, start = random_cell(rng, shape, cost), random_cell(rng, shape, cost)
     ref = DStarLite(cost, goal, seed=False, max_expansions=math.inf)
-    pool = PlannerPool(2, shape, pocket_cells=0)
+    pool = PlannerPool(2, shape, pockets=False)
     other = pool.planner(0, random_cost(rng, *shape), random_cell(rng, shape))
     ours = pool.planner(1, cost, goal)
     for _ in range(15):
@@ -456,3 +456,39 @@ def test_compiled_planner_answers_a_boxed_in_start_without_a_search():
     assert p.expanded == 0
     assert_matches_reference(p, opened, start, goal)
     assert p.expanded > 0
+
+
+def test_many_searches_in_one_launch_equal_one_at_a_time():
+    """plan_many (all robots' searches in one parallel launch, with their cost
+    changes) gives each planner what update_cells + plan give it alone, including a
+    path longer than a row of the batch's path buffer (a serpentine)."""
+    rng = np.random.default_rng(7)
+    shape = (21, 21)
+    snake = np.ones(shape)
+    for k, row in enumerate(range(1, 20, 2)):
+        snake[row, :] = math.inf
+        snake[row, 0 if k % 2 else 20] = 1.0  # a gap at alternating ends
+    grids = [random_cost(rng, *shape) for _ in range(3)] + [snake]
+    goals = [random_cell(rng, shape, c) for c in grids[:3]] + [(20, 20)]
+    starts = [random_cell(rng, shape, c) for c in grids[:3]] + [(0, 0)]
+    batch, alone = PlannerPool(4, shape), PlannerPool(4, shape)
+    ps = [batch.planner(i, c, g) for i, (c, g) in enumerate(zip(grids, goals, strict=True))]
+    qs = [alone.planner(i, c, g) for i, (c, g) in enumerate(zip(grids, goals, strict=True))]
+    for _ in range(6):
+        jobs = []
+        for i, q in enumerate(qs):
+            cells, new = mutate(rng, grids[i], None, ties=False) if i < 3 else ([], grids[i])
+            flat = np.unique([y * shape[1] + x for y, x in cells]).astype(np.int64)
+            grids[i] = np.maximum(new, 1.0) if i < 3 else new
+            vals = grids[i].ravel()[flat]
+            q.update_cells(flat, vals)
+            jobs.append((ps[i], starts[i], flat, vals))
+        got = batch.plan_many(jobs[::-1])[::-1]  # any order
+        for i, q in enumerate(qs):
+            want = q.plan(starts[i])
+            assert (got[i] is None) == (want is None)
+            if want is not None:
+                np.testing.assert_array_equal(got[i], want)
+                assert_matches_reference(qs[i], grids[i], starts[i], goals[i])
+            np.testing.assert_array_equal(ps[i].g_array(), q.g_array())
+    assert len(got[3]) > batch._path.shape[1]  # the serpentine needed the long extraction
