@@ -1,5 +1,6 @@
-"""D* Lite compiled: the planner of taiphero.planner, one search per launch, for many
-planners whose state lies side by side in arrays.
+"""D* Lite compiled: the planner of taiphero.planner for many planners whose state
+lies side by side in arrays; `plan` runs the searches of many planners in one
+parallel launch (each search itself is serial).
 
 The algorithm, the graph, the heuristic and every float expression are those of
 taiphero.planner.DStarLite with ``seed=False`` (the paper's Initialize(), an
@@ -13,12 +14,12 @@ State of planner p (row p of each array; padded flat grid of ``n = (H + 2)(W + 2
 vertices, border cells blocked; rows may be longer than n):
 - ``cost`` f64: cell cost per cell length, inf = blocked;
 - ``g``, ``rhs`` f64;
-- the priority queue U, an indexed binary heap: ``heap_key`` f64 (the first key
+- the priority queue U, an indexed binary heap: ``key`` f64 (the first key
   component; the second, min(g, rhs), is always current for a vertex in U, since
   every change of g or rhs of such a vertex is followed by its UpdateVertex, so it
-  is read instead of stored), ``heap_node`` i32, ``heap_pos`` i32 (each vertex's
-  place in the heap, -1 when not in U). Ties break on the vertex index, as the
-  Python planner's (k1, k2, s) tuples do;
+  is read instead of stored), ``node`` i32, ``pos`` i32 (each vertex's place in the
+  heap, -1 when not in U). Ties break on the vertex index, as the Python planner's
+  (k1, k2, s) tuples do;
 - ``meta`` i32 (P, 5): s_start, s_last, s_goal, heap size, padded width;
 - ``metaf`` f64 (P, 2): km, heuristic weight per cell length.
 """

@@ -8,12 +8,12 @@ update_cells, reachable, cost_to_goal), and the same results as that planner wit
 ``seed=False``, bit for bit, except where a start boxed into a small pocket gets
 its answer (no path) without a search (see taiphero.kernels.dstar.plan; later paths
 are still optimal, but may be another of several equally short ones).
-`pool.plan_many` runs many planners' searches in one launch, in parallel. A DriveSim makes one
-pool for all robots of all worlds; a lone Navigator makes its own pool of one.
+`pool.plan_many` runs many planners' searches in one launch, in parallel. A DriveSim
+makes one pool for all robots of all worlds; a lone Navigator makes its own of one.
 
 Memory: 40 bytes per padded cell and planner (cost, g, rhs and the heap key in f64;
-heap node and position in int32), allocated once; on the depot map (307 x 604
-cells) 7.5 MB per robot.
+heap node and position in int32), allocated once, plus about 100 kB of scratch per
+planner; on the depot map (307 x 604 cells) 7.5 MB per robot.
 """
 
 from __future__ import annotations
