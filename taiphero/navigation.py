@@ -115,8 +115,8 @@ class PlanSearch(NamedTuple):
     goal: tuple[int, int]
 
 
-class PlanRequest(NamedTuple):
-    """A control step waiting for its global search (None: no search can succeed)."""
+class Step(NamedTuple):
+    """Where a control step began: the (estimated) pose, the velocity, the time."""
 
     x: float
     y: float
@@ -124,6 +124,12 @@ class PlanRequest(NamedTuple):
     v0: float
     w0: float
     t: float
+
+
+class PlanRequest(NamedTuple):
+    """A control step waiting for its global search (None: no search can succeed)."""
+
+    step: Step
     search: PlanSearch | None
 
 
@@ -141,17 +147,11 @@ def plan_searches(searches: list[PlanSearch]) -> list[np.ndarray | None]:
     return out
 
 
-@dataclass(frozen=True)
-class ArcQuery:
-    """One control step's arc scoring: the pose and velocity it started from, and the
-    kernel's row (x, y, theta, v_lo, v_hi, w_lo, w_hi, carrot x, carrot y, limit)."""
+class ArcQuery(NamedTuple):
+    """A control step waiting for its arc scoring: the kernel's row (x, y, theta, v_lo,
+    v_hi, w_lo, w_hi, carrot x, carrot y, limit)."""
 
-    x: float
-    y: float
-    th: float
-    v0: float
-    w0: float
-    t: float
+    step: Step
     row: tuple
 
 
@@ -418,39 +418,39 @@ class Navigator:
         else:
             need = (self.path is None or t >= self._next_plan - TIME_EPS
                     or self._path_blocked(x, y))
-        request = PlanRequest(x, y, th, float(velocity[0]), float(velocity[1]), t, None)
+        step = Step(x, y, th, float(velocity[0]), float(velocity[1]), t)
         if need:
             search = self._prepare_plan(x, y, t)
             if search is not None:
-                return PlanRequest(*request[:-1], search)
-            return self.resume_control(request, None)
+                return PlanRequest(step, search)
+            return self.resume_control(PlanRequest(step, None), None)
         self._no_path_since = None
-        return self._query(x, y, th, request.v0, request.w0, t)
+        return self._query(step)
 
     def resume_control(self, request: PlanRequest, cells: np.ndarray | None
                        ) -> tuple[float, float] | ArcQuery:
         """The control step after the global search: cells is its path, or None."""
-        x, y, t = request.x, request.y, request.t
+        step = request.step
         if request.search is None or not self._take_plan(request.search, cells):
-            wait = self._no_path(x, y, t)
+            wait = self._no_path(step.x, step.y, step.t)
             if wait is not None:
                 return wait
         self._no_path_since = None
-        return self._query(x, y, request.th, request.v0, request.w0, t)
+        return self._query(step)
 
     def end_control(self, query: ArcQuery, cmd: tuple[float, float] | None
                     ) -> tuple[float, float]:
         """The control step after the scoring: cmd is the best valid arc's (v, w), or
         None when no arc is valid."""
-        if cmd is None and self._invalid_since is None and self._plan(query.x, query.y, query.t):
+        step = query.step
+        if cmd is None and self._invalid_since is None and self._plan(step.x, step.y, step.t):
             # the first time no arc is valid, try a fresh plan before waiting
-            cmd = self._best_arc(self._query(query.x, query.y, query.th, query.v0, query.w0,
-                                             query.t))
+            cmd = self._best_arc(self._query(step))
         if cmd is None:
             self.stuck_time_s += self.p.dt
-            self._invalid_since = query.t if self._invalid_since is None else self._invalid_since
-            if query.t - self._invalid_since >= self.p.patience_s:
-                return self._start_recovery(query.t, "no valid trajectory")
+            self._invalid_since = step.t if self._invalid_since is None else self._invalid_since
+            if step.t - self._invalid_since >= self.p.patience_s:
+                return self._start_recovery(step.t, "no valid trajectory")
             return 0.0, 0.0
         self._invalid_since = None
         return cmd
@@ -474,10 +474,10 @@ class Navigator:
         self.stuck_time_s += self.p.dt
         return 0.0, 0.0
 
-    def _query(self, x: float, y: float, th: float, v0: float, w0: float,
-               t: float) -> ArcQuery:
-        """The dynamic window at velocity (v0, w0), its top speed capped by the free
+    def _query(self, step: Step) -> ArcQuery:
+        """The dynamic window at the step's velocity, its top speed capped by the free
         distance ahead and the distance to the goal, and the carrot to steer to."""
+        x, y, _, v0, w0, _ = step
         p = self.p
         room = (self.front_clearance - p.stop_distance_m) / (p.slow_distance_m - p.stop_distance_m)
         v_top = p.max_v * min(max(room, 0.1), 1.0)
@@ -492,8 +492,8 @@ class Navigator:
         # when the robot already stands in an inscribed cell
         limit = INSCRIBED + 1 if here >= INSCRIBED else INSCRIBED
         cx, cy = self._carrot(x, y)
-        return ArcQuery(x, y, th, v0, w0, t, (x, y, th, v_lo, v_hi, w_lo, w_hi, float(cx),
-                                              float(cy), float(limit)))
+        return ArcQuery(step, (x, y, step.th, v_lo, v_hi, w_lo, w_hi, float(cx), float(cy),
+                               float(limit)))
 
     def _best_arc(self, query: ArcQuery) -> tuple[float, float] | None:
         """The best valid arc's (v, w), by the arc kernel on this robot alone."""

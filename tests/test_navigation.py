@@ -177,7 +177,7 @@ def test_arc_kernel_scores_as_numpy():
     numpy scoring for each robot, on its own costmap, with sensed obstacles, poses
     near walls and in inscribed cells, carrots anywhere and windows at any speed."""
     from taiphero.costmap import costmap_stack
-    from taiphero.navigation import best_arcs
+    from taiphero.navigation import Step, best_arcs
 
     occ = scenario_map(load_scenario("two"))
     gen = np.random.default_rng(0)
@@ -200,8 +200,8 @@ def test_arc_kernel_scores_as_numpy():
         x, y = occ.frame.cell_center(fx[j], fy[j]) + gen.uniform(-0.02, 0.02, 2)
         nav.front_clearance = gen.uniform(0.0, 3.0)
         nav.path = np.array([[x, y], [x + gen.uniform(-1, 1), y + gen.uniform(-1, 1)]])
-        queries.append(nav._query(float(x), float(y), gen.uniform(-4, 4), gen.uniform(0, 0.22),
-                                  gen.uniform(-2.8, 2.8), 0.0))
+        queries.append(nav._query(Step(float(x), float(y), gen.uniform(-4, 4),
+                                       gen.uniform(0, 0.22), gen.uniform(-2.8, 2.8), 0.0)))
         owners.append(nav)
     got = best_arcs(owners, queries)
     want = [nav._best_arc_numpy(q) for nav, q in zip(owners, queries, strict=True)]
