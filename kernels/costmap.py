@@ -12,6 +12,7 @@ entry (H, -1, W, -1), grows to hold every cell whose layer value changed, so tha
 only those robots recompute their inflation, and only there.
 """
 
+import numpy as np
 import taichi as ti
 
 
@@ -30,8 +31,6 @@ def _touch(box: ti.template(), b: ti.i32, r: ti.i32, y: ti.i32, x: ti.i32):
 
 def empty_boxes(worlds: int, robots: int, shape: tuple[int, int]):
     """(B, R, 4) int32 boxes that hold no cell, for mark_and_clear."""
-    import numpy as np
-
     box = np.empty((worlds, robots, 4), np.int32)
     box[...] = (shape[0], -1, shape[1], -1)
     return box

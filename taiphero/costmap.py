@@ -196,13 +196,12 @@ class Costmap:
                              f"{cost_out.shape}")
         cost_out[...] = cost
         self.cost = cost_out
-        # Returns off a wall land, with range noise, in the cells just before it; those
-        # lie in the wall's inscribed zone, where no robot can go anyway, so they are
-        # not marked: marking them would only churn the cost of every cell within the
-        # inflation radius at each scan (a departure from ObstacleLayer).
-        # no robot centre can ever be there
+        # Where no robot centre can ever be (the static map's inscribed zones). Returns
+        # off a wall land, with range noise, in the cells just before it; those lie in
+        # this zone, where no robot can go anyway, so they are not marked: marking them
+        # would only churn the cost of every cell within the inflation radius at each
+        # scan (a departure from ObstacleLayer).
         self.static_blocked = like.static_blocked if like is not None else self.cost >= INSCRIBED
-        self.mark_blind = self.static_blocked
         self.version = 0  # +1 at every update() that changed a cost
         self._changed_at = np.zeros(self.frame.shape, dtype=np.int32)  # version per cell
 
@@ -283,7 +282,7 @@ class Costmap:
             my = np.floor(cy0 + uy[mark] * r[mark]).astype(np.int64)
             ok = (mx >= 0) & (mx < w) & (my >= 0) & (my < h)
             mx, my = mx[ok], my[ok]
-            keep = ~self.mark_blind[my, mx]
+            keep = ~self.static_blocked[my, mx]
             self.sensed[my[keep], mx[keep]] = True
 
     def _clear_rays(self, cx0, cy0, ix0, iy0, ux, uy, r, noreturn, raytrace_range) -> None:

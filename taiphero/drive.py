@@ -102,7 +102,7 @@ class DriveSim:
                 navs.append(Navigator(cm, nav, planner=(self.planners, b * n + i)))
             self.navs.append(navs)
         self._blind = np.ascontiguousarray(
-            np.stack([nv[0].costmap.mark_blind for nv in self.navs]).astype(np.uint8))
+            np.stack([nv[0].costmap.static_blocked for nv in self.navs]).astype(np.uint8))
         self.odometries = None
         self.amcl = None
         if localization != "ground_truth":
@@ -206,11 +206,11 @@ class DriveSim:
         r = np.where(np.isneginf(self.ranges), 0.0, self.ranges)
         front = r[..., self._front].min(axis=-1)
         rear = r[..., self._rear].min(axis=-1)
+        boxes, front, rear = box.tolist(), front.tolist(), rear.tolist()
         for b, navs in enumerate(self.navs):
             for i, nav in enumerate(navs):
-                y0, y1, x0, x1 = box[b, i].tolist()
-                nav.take_scan(float(front[b, i]), float(rear[b, i]), y1 >= 0,
-                              (y0, y1, x0, x1))
+                window = boxes[b][i]  # (y0, y1, x0, x1); y1 = -1: nothing changed
+                nav.take_scan(front[b][i], rear[b][i], window[1] >= 0, tuple(window))
 
     def step(self, decide=None) -> None:
         """One control step: laser (every scan_every steps), decide, navigators, physics.

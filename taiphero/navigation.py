@@ -141,7 +141,8 @@ def plan_searches(searches: list[PlanSearch]) -> list[np.ndarray | None]:
     out: list[np.ndarray | None] = [None] * len(searches)
     for ks in by_pool.values():
         pool = searches[ks[0]].planner.pool
-        paths = pool.plan_many([searches[k][:4] for k in ks])
+        paths = pool.plan_many([(s.planner, s.start, s.cells, s.values)
+                                for s in (searches[k] for k in ks)])
         for k, path in zip(ks, paths, strict=True):
             out[k] = path
     return out
@@ -158,8 +159,8 @@ class ArcQuery(NamedTuple):
 def best_arcs(navs: list[Navigator], queries: list[ArcQuery]
               ) -> list[tuple[float, float] | None]:
     """Each query's best valid arc (v, w), or None, on its navigator's costmap: one
-    kernel launch for all (taiphero.kernels.arcs). The navigators' costmaps must lie
-    in one stacked array (see costmap_stack), as a simulation's do, or be one."""
+    kernel launch for all (taiphero.kernels.arcs). Costs are read in place where the
+    costmaps are views of one stacked array, as a simulation's are (see costmap_stack)."""
     if not queries:
         return []
     backend.init()
@@ -275,7 +276,7 @@ class Navigator:
     def _plan(self, x: float, y: float, t: float) -> bool:
         """Plan now (a simulation batches the searches of begin_control instead)."""
         search = self._prepare_plan(x, y, t)
-        return search is not None and self._take_plan(search, search[0].plan_one(search))
+        return search is not None and self._take_plan(search, plan_searches([search])[0])
 
     def _prepare_plan(self, x: float, y: float, t: float) -> PlanSearch | None:
         """The search a plan needs (planner, start, changed cells and their costs), or
@@ -378,7 +379,7 @@ class Navigator:
         """(v, w) for this control step from the (estimated) pose and current velocity."""
         step = self.begin_control(pose, velocity, t)
         if isinstance(step, PlanRequest):
-            step = self.resume_control(step, step.search[0].plan_one(step.search))
+            step = self.resume_control(step, plan_searches([step.search])[0])
         if isinstance(step, ArcQuery):
             return self.end_control(step, self._best_arc(step))
         return step

@@ -31,6 +31,7 @@ INF = math.inf
 _NO_CELLS = np.zeros(0, np.int32)
 _NO_VALUES = np.zeros(0, np.float64)
 BYTES_PER_CELL = 40  # cost, g, rhs, heap key (f64); heap node, heap position (int32)
+MAX_CELLS = 2 ** 31  # planners x padded cells: Taichi indexes an ndarray with int32
 
 
 def pool_bytes(size: int, shape: tuple[int, int]) -> int:
@@ -50,7 +51,7 @@ class PlannerPool:
         self.size = int(size)
         self.shape = (h, w)
         self.n = (h + 2) * (w + 2)
-        if self.size * self.n >= 2 ** 31:  # Taichi indexes an ndarray with int32
+        if self.size * self.n >= MAX_CELLS:
             raise ValueError(f"{self.size} planners of {self.n} cells are more than one pool "
                              f"can index (2^31 cells)")
         rows = (self.size, self.n)
@@ -98,7 +99,7 @@ class PlannerPool:
             values.append(vals)
             offsets[q + 1] = offsets[q] + idx.size
         self._stamp += 1
-        dstar.plan(*self.state(), req, offsets, np.concatenate(cells).astype(np.int32),
+        dstar.plan(*self.state(), req, offsets, np.concatenate(cells),
                    np.concatenate(values), self._path, self._info, self._seen, self._queue,
                    self._stamp, int(self.pockets))
         out = []
@@ -147,10 +148,6 @@ class PooledDStarLite:
     def plan(self, start: Cell) -> np.ndarray | None:
         """Shortest path (L, 2) of (iy, ix) cells from start to the goal, or None."""
         return self.pool.plan_many([(self, start, _NO_CELLS, _NO_VALUES)])[0]
-
-    def plan_one(self, search) -> np.ndarray | None:
-        """One (planner, start, cells, values, ...) search of plan_many, alone."""
-        return self.pool.plan_many([tuple(search[:4])])[0]
 
     def _result(self, start: Cell, length: int, info: np.ndarray, path: np.ndarray
                 ) -> np.ndarray | None:

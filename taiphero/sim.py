@@ -76,7 +76,7 @@ def _check_memory(scenario: Scenario, shape: tuple[int, int], worlds: int, n: in
     """A swarm whose planners and costmaps cannot fit in this machine's memory is an
     input error (robots.count), not a crash minutes later."""
     where = f"{n} robots x {worlds} worlds on a {shape[1]} x {shape[0]} cell map"
-    if worlds * n * (shape[0] + 2) * (shape[1] + 2) >= 2 ** 31:
+    if worlds * n * (shape[0] + 2) * (shape[1] + 2) >= planner_pool.MAX_CELLS:
         raise InputError(scenario.source, "robots.count",
                          f"{where} are more planner cells than one process can index (2^31)")
     need = planner_pool.pool_bytes(worlds * n, shape) \

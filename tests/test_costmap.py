@@ -371,7 +371,7 @@ def test_obstacle_layer_kernel_marks_and_clears_as_the_numpy_costmap():
         for r in range(R):
             ref[b][r].sensed[...] = sensed[b, r]
     before = sensed.copy()
-    blind = np.stack([ref[b][0].mark_blind for b in range(B)]).astype(np.uint8)
+    blind = np.stack([ref[b][0].static_blocked for b in range(B)]).astype(np.uint8)
     cx, cy = frame.world_to_cell(poses[..., 0], poses[..., 1])
     sensor = np.stack([cx, cy, frame.heading_to_grid(poses[..., 2])], axis=-1)
     box = obstacle_layer.empty_boxes(B, R, frame.shape)
