@@ -11,6 +11,7 @@ is left out. Distances and angles are float64 so that the numpy reference agrees
 exactly, boundaries included.
 """
 
+import functools
 import math
 
 import numpy as np
@@ -23,8 +24,9 @@ ANGLE_EPS = 1e-9
 
 @ti.kernel
 def _sector_sums(maps: ti.template(), pose: ti.types.ndarray(ndim=3),
-                 out: ti.types.ndarray(ndim=3), reach: ti.i32, reach2: ti.f64,
-                 view: ti.f64, per_robot: ti.template(), serial: ti.template()):
+                 out: ti.types.ndarray(ndim=3), bearing: ti.types.ndarray(dtype=ti.f64, ndim=2),
+                 reach: ti.i32, reach2: ti.f64, view: ti.f64, per_robot: ti.template(),
+                 serial: ti.template()):
     H, W = maps.shape[2], maps.shape[3]
     n = out.shape[2]
     width = view / n
@@ -44,13 +46,23 @@ def _sector_sums(maps: ti.template(), pose: ti.types.ndarray(ndim=3),
             x = ix + dx
             d2 = ti.cast(dx * dx + dy * dy, ti.f64)
             if (dx != 0 or dy != 0) and d2 <= reach2 and 0 <= y < H and 0 <= x < W:
-                rel = ti.atan2(ti.cast(dy, ti.f64), ti.cast(dx, ti.f64)) - heading
+                rel = bearing[dy + reach, dx + reach] - heading
                 rel = rel - two_pi * ti.floor((rel + 0.5 * two_pi) / two_pi)
                 p = maps[b, m, y, x]
                 for l in range(n):
                     lo = -0.5 * view + l * width
                     if lo - ANGLE_EPS <= rel <= lo + width + ANGLE_EPS:
                         out[b, r, l] += p
+
+
+@functools.lru_cache(maxsize=8)
+def _bearings(reach: int) -> np.ndarray:
+    """atan2(dy, dx) of every cell offset within reach, float64 (2 reach + 1)^2: one
+    table instead of an atan2 per cell and robot, and numpy's values, as the reference."""
+    d = np.arange(-reach, reach + 1, dtype=np.float64)
+    table = np.arctan2(d[:, None], d[None, :])
+    table.flags.writeable = False
+    return table
 
 
 def sector_params(radius_m: float, resolution: float, angle_deg: float):
@@ -73,7 +85,8 @@ def sector_sums(maps, pose, out, radius_m: float, resolution: float,
     reach, reach2, view = sector_params(radius_m, resolution, angle_deg)
     B, R = out.shape[0], out.shape[1]
     serial = B * R * (2 * reach + 1) ** 2 < 200_000
-    _sector_sums(maps, pose, out, reach, reach2, view, bool(per_robot), serial)
+    _sector_sums(maps, pose, out, _bearings(reach), reach, reach2, view, bool(per_robot),
+                 serial)
 
 
 def sector_bounds(n: int, angle_deg: float) -> np.ndarray:

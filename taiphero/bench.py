@@ -324,7 +324,10 @@ def bench_drive(sim_s: float, progress) -> list[dict]:
     return out
 
 
-WARMUP_S = 6.0  # simulated before timing: every kernel compiled, the first evaporation done
+# simulated before timing: every kernel compiled. The local pheromone maps ping-pong
+# between two fields at each evaporation (5 s, 10 s, ...), and a kernel compiles once
+# per order of its fields, so the warm-up runs past the second one.
+WARMUP_S = 11.0
 PHASES = ("sense", "localize", "decide", "plan+control", "act", "stigmergy", "record")
 
 # the depot swarm: home in its widest free space, one resource (q 100) at the far end
@@ -376,7 +379,7 @@ def bench_simulation(sim_s: float, worlds: Iterable[int], progress) -> list[dict
     for w in worlds:
         progress(f"simulation: scenario one, {w} worlds")
         sim = ForagingSim(scenario, seeds=list(range(w)))
-        sim.run(WARMUP_S)  # compile every kernel (the first evaporation is at 5 s)
+        sim.run(WARMUP_S)
         sim.drive.timing = {k: 0.0 for k in sim.drive.timing}
         t0 = time.perf_counter()
         sim.run(WARMUP_S + sim_s)

@@ -132,11 +132,81 @@ def costmap_stack(costmaps: list[Costmap]) -> tuple[np.ndarray, np.ndarray]:
     return np.stack([cm.cost for cm in costmaps]), np.arange(len(costmaps), dtype=np.int32)
 
 
+class CostmapStack:
+    """The layers of B worlds x R robots' costmaps as stacked arrays, so that one kernel
+    launch marks, clears (taiphero.kernels.costmap) and inflates (`update_stack`) them
+    all: sensed, lethal (the mask each cost was computed from) and cost (B, R, H, W),
+    changed_at (int32, the costmap version that last changed each cell), and each
+    world's static layers, static and unknown (B, H, W). A Costmap given the stack and
+    its place `at` = (world, robot) works on views of these. All costmaps of a stack
+    share one set of inflation parameters."""
+
+    def __init__(self, worlds: int, robots: int, shape: tuple[int, int]):
+        self.shape = tuple(shape)
+        full = (worlds, robots, *self.shape)
+        self.sensed = np.zeros(full, bool)
+        self.lethal = np.zeros(full, bool)
+        self.cost = np.zeros(full, np.uint8)
+        self.changed_at = np.zeros(full, np.int32)
+        self.static = np.zeros((worlds, *self.shape), bool)
+        self.unknown = np.zeros((worlds, *self.shape), bool)
+        self._params = None
+        self._scratch = None
+
+    def params(self, cm: Costmap) -> tuple[float, float, float, int]:
+        """The inflation parameters of the stack's costmaps (checked equal for each)."""
+        p = (cm.resolution, cm.inscribed_radius, cm.inflation_radius, cm.cost_scaling)
+        if self._params is None:
+            self._params = p
+        elif p != self._params:
+            raise ValueError(f"costmaps of one stack need the same inflation parameters: "
+                             f"{p} differs from {self._params}")
+        return p
+
+
+def update_stack(stack: CostmapStack, costmaps: list[Costmap], box: np.ndarray,
+                 slots: int = 64) -> np.ndarray:
+    """Every costmap's update(window) in one kernel launch (taiphero.kernels.inflation).
+
+    costmaps: the stack's costmaps in (world, robot) order; box: (B, R, 4) int32
+    windows of changed sensed cells (y_max -1: unchanged), as mark_and_clear returns
+    them; slots: robots inflated in parallel (each has a scratch plane). Returns the
+    count (B * R) in the same order of cells whose cost changed; each costmap with
+    changes moves to its next version, as update() does."""
+    from taiphero.kernels import inflation
+
+    B, R = box.shape[:2]
+    versions = np.array([cm.version for cm in costmaps], np.int32)
+    res, inscribed, radius, scaling = stack._params
+    lut = _cost_table(res, inscribed, radius, scaling)
+    slots = min(B * R, slots)
+    H, W = stack.shape
+    if stack._scratch is None or stack._scratch[0].size != slots * H * W:
+        stack._scratch = (np.zeros(slots * H * W, np.uint8),
+                          np.zeros(slots * (W + 1), np.int32),
+                          np.zeros(slots * (W + 1), np.int64),
+                          np.zeros(slots * (W + 1), np.int64))
+    changes = np.zeros(B * R, np.int32)
+
+    def flat(a):
+        return a.reshape(-1).view(np.uint8) if a.dtype == np.bool_ else a.reshape(-1)
+
+    inflation.inflate_boxes(flat(stack.sensed), flat(stack.lethal), flat(stack.static),
+                            flat(stack.unknown), flat(stack.cost), flat(stack.changed_at),
+                            versions, box.reshape(B * R, 4), lut, costmaps[0]._pad, R, H, W,
+                            *stack._scratch, changes)
+    for k in np.flatnonzero(changes):
+        costmaps[k].version += 1
+    return changes
+
+
 class Costmap:
     """Static + sensed obstacle layers and their inflated cost, on an OccupancyMap's grid.
 
     ``like``: a costmap of the same map and parameters whose static layers this one
-    shares instead of its own copies (the robots of a world, memory for large swarms).
+    shares instead of computing its own (the robots of a world). ``stack``, ``at``:
+    the CostmapStack whose arrays (at world, robot) hold this costmap's layers; by
+    default a stack of its own.
 
     Attributes: ``static_lethal`` and ``sensed`` (bool (H, W)), ``cost`` (uint8 (H, W),
     as of the last update()), ``frame`` (the map's GridFrame). Cells with occupancy
@@ -153,8 +223,8 @@ class Costmap:
         cost_scaling: float = COST_SCALING_FACTOR,
         unknown_is_lethal: bool = True,
         occupied_threshold: int = 65,
-        sensed: np.ndarray | None = None,
-        cost_out: np.ndarray | None = None,
+        stack: CostmapStack | None = None,
+        at: tuple[int, int] = (0, 0),
         like: Costmap | None = None,
     ):
         self.frame = occupancy.frame
@@ -162,6 +232,13 @@ class Costmap:
         self.inscribed_radius = float(inscribed_radius)
         self.inflation_radius = float(inflation_radius)
         self.cost_scaling = float(cost_scaling)
+        shape = self.frame.shape
+        if stack is None:
+            stack = CostmapStack(1, 1, shape)
+            at = (0, 0)
+        elif stack.shape != shape:
+            raise ValueError(f"the stack holds {stack.shape} grids, not {shape}")
+        b, i = at
         if like is not None:  # share its static layers (read only): a world's robots do
             static, unknown = like.static_lethal, like._unknown
         else:
@@ -172,30 +249,20 @@ class Costmap:
                 unknown = np.zeros_like(unknown)
             # unknown cells that are not lethal show NO_INFORMATION
             unknown = unknown & ~static
+        stack.static[b], stack.unknown[b] = static, unknown
+        static, unknown = stack.static[b], stack.unknown[b]
         self.static_lethal = static
-        # the obstacle layer; a caller may hand in a view of a batch's shared array
-        # (taiphero.drive: all robots marked and cleared by one kernel)
-        if sensed is None:
-            sensed = np.zeros_like(static)
-        elif sensed.shape != static.shape or sensed.dtype != np.bool_:
-            raise ValueError(f"sensed must be bool {static.shape}, not {sensed.dtype} "
-                             f"{sensed.shape}")
-        sensed[...] = False
-        self.sensed = sensed
         self._unknown = unknown
+        # the layers are views of the stack's arrays (a simulation's robots all share
+        # one stack: its kernels mark, clear and inflate every robot's at once)
+        self.sensed = stack.sensed[b, i]
+        self.sensed[...] = False
         # cells a lethal cell can influence: ceil(radius / resolution), plus one for safety
         self._pad = int(math.ceil(self.inflation_radius / self.resolution)) + 1
-        self._lethal = static.copy()  # the combined lethal mask the cost was computed from
-        cost = self._costs(self._lethal, self._unknown)
-        # the inflated cost; like sensed, a view of a batch's stacked array where given
-        # (the arc kernel reads all robots' costs from it)
-        if cost_out is None:
-            cost_out = cost
-        elif cost_out.shape != cost.shape or cost_out.dtype != np.uint8:
-            raise ValueError(f"cost_out must be uint8 {cost.shape}, not {cost_out.dtype} "
-                             f"{cost_out.shape}")
-        cost_out[...] = cost
-        self.cost = cost_out
+        self._lethal = stack.lethal[b, i]  # the combined lethal mask the cost was computed from
+        self._lethal[...] = static
+        self.cost = stack.cost[b, i]  # the inflated cost
+        self.cost[...] = self._costs(self._lethal, self._unknown)
         # Where no robot centre can ever be (the static map's inscribed zones). Returns
         # off a wall land, with range noise, in the cells just before it; those lie in
         # this zone, where no robot can go anyway, so they are not marked: marking them
@@ -203,7 +270,9 @@ class Costmap:
         # scan (a departure from ObstacleLayer).
         self.static_blocked = like.static_blocked if like is not None else self.cost >= INSCRIBED
         self.version = 0  # +1 at every update() that changed a cost
-        self._changed_at = np.zeros(self.frame.shape, dtype=np.int32)  # version per cell
+        self._changed_at = stack.changed_at[b, i]  # version per cell
+        self._changed_at[...] = 0
+        stack.params(self)
 
     # --- layers ----------------------------------------------------------------
 
@@ -376,6 +445,19 @@ class Costmap:
         ok = (ix >= 0) & (ix < w) & (iy >= 0) & (iy < h)
         v = self.cost.ravel()[np.where(ok, iy * w + ix, 0)]
         return np.where(ok, v, NO_INFORMATION)
+
+    def cost_at_point(self, x: float, y: float) -> int:
+        """cost_at for one point, in plain Python (the controller asks once a step)."""
+        f = self.frame
+        ox, oy, yaw = f.origin
+        dx, dy = float(x) - ox, float(y) - oy
+        if yaw != 0.0:
+            c, s = math.cos(yaw), math.sin(yaw)
+            dx, dy = c * dx + s * dy, -s * dx + c * dy
+        ix, iy = math.floor(dx / f.resolution), math.floor(dy / f.resolution)
+        if 0 <= ix < f.width and 0 <= iy < f.height:
+            return int(self.cost[iy, ix])
+        return NO_INFORMATION
 
     def is_lethal_at(self, x, y):
         """True where world (x, y) lies in a static or sensed obstacle cell, or off the grid.

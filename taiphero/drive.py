@@ -23,7 +23,7 @@ import taichi as ti
 
 from taiphero import backend, physics
 from taiphero.config import LidarConfig, LocalizationConfig
-from taiphero.costmap import Costmap
+from taiphero.costmap import Costmap, CostmapStack, update_stack
 from taiphero.kernels import RobotLayer, scan
 from taiphero.kernels import costmap as obstacle_layer
 from taiphero.kernels.lidar import beam_directions
@@ -39,7 +39,7 @@ from taiphero.navigation import (
     best_arcs,
     plan_searches,
 )
-from taiphero.odometry import Odometry
+from taiphero.odometry import Odometry, update_worlds
 from taiphero.planner_pool import PlannerPool
 
 LOCALIZATION = ("ground_truth", "odometry", "amcl")
@@ -88,19 +88,18 @@ class DriveSim:
             else [robot_map or occ_map] * B
         self.robot_map = self.robot_maps[0]
         H, W = self.frame.shape
-        self.sensed = np.zeros((B, n, H, W), dtype=bool)  # every costmap's obstacle layer
-        self.costs = np.zeros((B, n, H, W), dtype=np.uint8)  # ... and inflated cost
+        self.layers = CostmapStack(B, n, (H, W))  # every robot's costmap layers
         self.planners = PlannerPool(B * n, (H, W))  # every robot's D* Lite, one pool
         self.navs = []
         for b in range(B):
             first = None
             navs = []
             for i in range(n):
-                cm = Costmap(self.robot_maps[b], sensed=self.sensed[b, i],
-                             cost_out=self.costs[b, i], like=first)
+                cm = Costmap(self.robot_maps[b], stack=self.layers, at=(b, i), like=first)
                 first = first or cm
                 navs.append(Navigator(cm, nav, planner=(self.planners, b * n + i)))
             self.navs.append(navs)
+        self._costmaps = [nav.costmap for navs in self.navs for nav in navs]
         self._blind = np.ascontiguousarray(
             np.stack([nv[0].costmap.static_blocked for nv in self.navs]).astype(np.uint8))
         self.odometries = None
@@ -200,17 +199,17 @@ class DriveSim:
             np.stack([cx, cy, self.frame.heading_to_grid(est[..., 2])], axis=-1))
         box = obstacle_layer.empty_boxes(self.worlds, self.n, self.frame.shape)
         p = self.navs[0][0].p
-        obstacle_layer.mark_and_clear(self.sensed.view(np.uint8), self._blind, self.ranges,
-                                      sensor, self.angles, box, self.frame.resolution,
-                                      lc.range_max, p.obstacle_range_m, p.raytrace_range_m)
+        obstacle_layer.mark_and_clear(self.layers.sensed.view(np.uint8), self._blind,
+                                      self.ranges, sensor, self.angles, box,
+                                      self.frame.resolution, lc.range_max,
+                                      p.obstacle_range_m, p.raytrace_range_m)
+        update_stack(self.layers, self._costmaps, box)
         r = np.where(np.isneginf(self.ranges), 0.0, self.ranges)
-        front = r[..., self._front].min(axis=-1)
-        rear = r[..., self._rear].min(axis=-1)
-        boxes, front, rear = box.tolist(), front.tolist(), rear.tolist()
+        front = r[..., self._front].min(axis=-1).tolist()
+        rear = r[..., self._rear].min(axis=-1).tolist()
         for b, navs in enumerate(self.navs):
             for i, nav in enumerate(navs):
-                window = boxes[b][i]  # (y0, y1, x0, x1); y1 = -1: nothing changed
-                nav.take_scan(front[b][i], rear[b][i], window[1] >= 0, tuple(window))
+                nav.take_scan(front[b][i], rear[b][i])
 
     def step(self, decide=None) -> None:
         """One control step: laser (every scan_every steps), decide, navigators, physics.
@@ -256,8 +255,8 @@ class DriveSim:
         t2 = time.perf_counter()
         for b, ph in enumerate(self.worlds_physics):
             ph.step(cmds[b])
-            if self.odometries is not None:
-                self.odometries[b].update(ph.poses())
+        if self.odometries is not None:
+            update_worlds(self.odometries, self.poses())
         self.steps += 1
         self.t = self.steps * self.dt  # no drift from summing dt
         t3 = time.perf_counter()

@@ -199,6 +199,8 @@ class Navigator:
         self.goal: tuple[float, float] | None = None
         self.dstar: PooledDStarLite | None = None
         self.path: np.ndarray | None = None  # (N, 2) world points
+        self._path_cells: np.ndarray | None = None  # their flat cell indices
+        self._nearest_at = None
         self._times = np.linspace(self.p.sim_time_s / self.p.rollout_points, self.p.sim_time_s,
                                   self.p.rollout_points)
         self.front_clearance = math.inf
@@ -243,8 +245,8 @@ class Navigator:
     def observe(self, pose, ranges: np.ndarray, angles: np.ndarray, range_max: float) -> None:
         """One laser scan from the (estimated) pose: marks and clears the sensed layer.
 
-        (taiphero.drive does the marking of all robots in one kernel and calls
-        take_scan; this is the same for a lone navigator.)"""
+        (taiphero.drive marks, clears and inflates all robots' costmaps in one kernel
+        launch each and calls take_scan; this is the same for a lone navigator.)"""
         x, y, th = (float(v) for v in pose)
         self.costmap.mark_and_clear(x, y, th, ranges, angles, range_max,
                                     self.p.obstacle_range_m, self.p.raytrace_range_m)
@@ -252,19 +254,14 @@ class Navigator:
         if self._sectors is None or self._sectors[0] is not angles:
             self._sectors = (angles, *beam_sectors(angles))
         _, front, rear = self._sectors
+        self.costmap.update()
         self.take_scan(float(r[front].min()) if front.any() else math.inf,
-                       float(r[rear].min()) if rear.any() else math.inf, True)
+                       float(r[rear].min()) if rear.any() else math.inf)
 
-    def take_scan(self, front_clearance: float, rear_clearance: float, changed: bool,
-                  window: tuple[int, int, int, int] | None = None) -> None:
-        """A scan's effect: the free distance ahead and behind (within 30 deg), and, if
-        the sensed layer changed (within `window`, where known), the costmap's update
-        (the controller sees new obstacles at once; an unchanged layer leaves the cost
-        as it is). The sensed layer changes only through scans and _clear_costmap, so
-        the costmap is always up to date after them."""
+    def take_scan(self, front_clearance: float, rear_clearance: float) -> None:
+        """A scan's effect on the controller, after the costmap took it: the free
+        distance ahead and behind (within 30 deg)."""
         self.front_clearance, self.rear_clearance = front_clearance, rear_clearance
-        if changed:
-            self.costmap.update(window)
 
     def _clear_costmap(self) -> None:
         """move_base's clear-costmaps recovery: forget the sensed obstacles."""
@@ -309,7 +306,19 @@ class Navigator:
         if (int(gy), int(gx)) == search.goal:
             pts[-1] = self.goal  # end exactly at the goal, not its cell centre
         self.path = pts
+        self._path_cells = iy * self.costmap.shape[1] + ix  # the cell of each point
+        self._nearest_at = None
         return True
+
+    def _nearest(self, x: float, y: float) -> tuple[int, float]:
+        """Index of the path point nearest to (x, y) and its distance; the controller
+        asks twice a step (blocked? carrot?) for one position."""
+        c = self._nearest_at
+        if c is None or c[0] is not self.path or c[1] != x or c[2] != y:
+            d = np.hypot(self.path[:, 0] - x, self.path[:, 1] - y)
+            i = int(np.argmin(d))
+            self._nearest_at = (self.path, x, y, i, float(d[i]))
+        return self._nearest_at[3], self._nearest_at[4]
 
     def _free_start(self, x: float, y: float) -> tuple[int, int]:
         """The robot's cell, or where it stands in an inflated zone (pushed against a
@@ -356,19 +365,19 @@ class Navigator:
 
     def _path_blocked(self, x: float, y: float) -> bool:
         """Strayed from the path, or an obstacle on it within the next metre."""
-        d = np.hypot(self.path[:, 0] - x, self.path[:, 1] - y)
-        i = int(np.argmin(d))
-        if d[i] > self.p.stray_distance_m:
+        i, d = self._nearest(x, y)
+        if d > self.p.stray_distance_m:
             return True
-        ahead = self.path[i + 1:i + 1 + int(1.0 / self.frame.resolution)]
-        return bool(ahead.size) and bool((self.costmap.cost_at(ahead[:, 0], ahead[:, 1])
-                                          >= INSCRIBED).any())
+        ahead = self._path_cells[i + 1:i + 1 + int(1.0 / self.frame.resolution)]
+        return bool((self.costmap.cost.ravel()[ahead] >= INSCRIBED).any())
 
     def _carrot(self, x: float, y: float) -> np.ndarray:
         """The path point lookahead_m beyond the one closest to the robot."""
-        d = np.hypot(self.path[:, 0] - x, self.path[:, 1] - y)
-        i = int(np.argmin(d))
-        seg = np.hypot(*np.diff(self.path[i:], axis=0).T)
+        i, _ = self._nearest(x, y)
+        # path points are 8-neighbour cells, at least a cell apart except the last:
+        # this many points reach past the lookahead (or the path's end)
+        reach = int(math.ceil(self.p.lookahead_m / self.frame.resolution)) + 3
+        seg = np.hypot(*np.diff(self.path[i:i + reach], axis=0).T)
         along = np.concatenate([[0.0], np.cumsum(seg)])
         j = i + int(np.searchsorted(along, self.p.lookahead_m))
         return self.path[min(j, len(self.path) - 1)]
@@ -488,7 +497,7 @@ class Navigator:
         v_hi = max(min(v_top, v0 + p.acc_v * p.dt), v_lo)
         w_lo = max(-p.max_w, w0 - p.acc_w * p.dt)
         w_hi = min(p.max_w, w0 + p.acc_w * p.dt)
-        here = int(self.costmap.cost_at(x, y))
+        here = self.costmap.cost_at_point(x, y)
         # an arc may not enter lethal, unknown or inscribed cells, except to escape
         # when the robot already stands in an inscribed cell
         limit = INSCRIBED + 1 if here >= INSCRIBED else INSCRIBED

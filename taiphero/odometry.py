@@ -120,40 +120,71 @@ class Odometry:
         if self._true is None:
             self.reset(new)
             return self._odom.copy()
-        old = self._true
-        dx = new[:, 0] - old[:, 0]
-        dy = new[:, 1] - old[:, 1]
-        trans = np.hypot(dx, dy)
-        rot1 = np.where(trans > 0.0, angle_diff(np.arctan2(dy, dx), old[:, 2]), 0.0)
-        rot2 = angle_diff(angle_diff(new[:, 2], old[:, 2]), rot1)
-
-        a1, a2, a3, a4 = self.alphas
-        if a1 == a2 == a3 == a4 == 0.0:
-            rot1_hat, trans_hat, rot2_hat = rot1, trans, rot2
-        else:
-            # AMCL: moves under min_trans count as pure rotation for the noise
-            r1_eff = np.where(trans < self.min_trans, 0.0, rot1)
-            r2_eff = angle_diff(angle_diff(new[:, 2], old[:, 2]), r1_eff)
-            r1n = np.minimum(np.abs(angle_diff(r1_eff, 0.0)), np.abs(angle_diff(r1_eff, math.pi)))
-            r2n = np.minimum(np.abs(angle_diff(r2_eff, 0.0)), np.abs(angle_diff(r2_eff, math.pi)))
-            t2 = trans * trans
-            sd_r1 = np.sqrt(a1 * r1n * r1n + a2 * t2)
-            sd_t = np.sqrt(a3 * t2 + a4 * r1n * r1n + a4 * r2n * r2n)
-            sd_r2 = np.sqrt(a1 * r2n * r2n + a2 * t2)
-            z = self.rng.standard_normal((self.n, 3))
-            rot1_hat = angle_diff(rot1, sd_r1 * z[:, 0])
-            trans_hat = trans - sd_t * z[:, 1]
-            rot2_hat = angle_diff(rot2, sd_r2 * z[:, 2])
-
-        odom = self._odom
-        heading = odom[:, 2] + rot1_hat
-        out = np.empty_like(odom)
-        out[:, 0] = odom[:, 0] + trans_hat * np.cos(heading)
-        out[:, 1] = odom[:, 1] + trans_hat * np.sin(heading)
-        theta = odom[:, 2] + rot1_hat + rot2_hat
-        # wrap only where needed: a robot at rest keeps its heading bit for bit
-        out[:, 2] = np.where((theta >= -math.pi) & (theta < math.pi), theta,
-                             angle_diff(theta, 0.0))
-        self._odom = out
+        z = None if self._noiseless() else self.rng.standard_normal((self.n, 3))
+        self._odom = _advance(self._true, new, self._odom, z, self.alphas, self.min_trans)
         self._true = new.copy()
-        return out.copy()
+        return self._odom.copy()
+
+    def _noiseless(self) -> bool:
+        return all(a == 0.0 for a in self.alphas)
+
+
+def update_worlds(odometries: list[Odometry], true_poses: np.ndarray) -> None:
+    """Every world's Odometry.update at once, from (B, n, 3) true poses: one vectorized
+    pass, each world still drawing its noise from its own generator, so a world's
+    odometry is the same as when it updates alone."""
+    first = odometries[0]
+    same = all(od.alphas == first.alphas and od.min_trans == first.min_trans
+               and od._true is not None and od.n == first.n for od in odometries)
+    if not same:
+        for od, p in zip(odometries, true_poses, strict=True):
+            od.update(p)
+        return
+    new = np.asarray(true_poses, dtype=np.float64)
+    if new.shape != (len(odometries), first.n, 3) or not np.isfinite(new).all():
+        raise ValueError(f"poses must be finite ({len(odometries)}, {first.n}, 3), got "
+                         f"shape {new.shape}")
+    z = None if first._noiseless() else \
+        np.stack([od.rng.standard_normal((od.n, 3)) for od in odometries])
+    old = np.stack([od._true for od in odometries])
+    odom = np.stack([od._odom for od in odometries])
+    out = _advance(old, new, odom, z, first.alphas, first.min_trans)
+    for b, od in enumerate(odometries):
+        od._odom, od._true = out[b], new[b].copy()
+
+
+def _advance(old, new, odom, z, alphas, min_trans) -> np.ndarray:
+    """The odometry poses (..., 3) after the true motion old -> new, with noise z
+    (standard normal, (..., 3); None when all alphas are 0)."""
+    dx = new[..., 0] - old[..., 0]
+    dy = new[..., 1] - old[..., 1]
+    trans = np.hypot(dx, dy)
+    rot1 = np.where(trans > 0.0, angle_diff(np.arctan2(dy, dx), old[..., 2]), 0.0)
+    rot2 = angle_diff(angle_diff(new[..., 2], old[..., 2]), rot1)
+
+    a1, a2, a3, a4 = alphas
+    if z is None:
+        rot1_hat, trans_hat, rot2_hat = rot1, trans, rot2
+    else:
+        # AMCL: moves under min_trans count as pure rotation for the noise
+        r1_eff = np.where(trans < min_trans, 0.0, rot1)
+        r2_eff = angle_diff(angle_diff(new[..., 2], old[..., 2]), r1_eff)
+        r1n = np.minimum(np.abs(angle_diff(r1_eff, 0.0)), np.abs(angle_diff(r1_eff, math.pi)))
+        r2n = np.minimum(np.abs(angle_diff(r2_eff, 0.0)), np.abs(angle_diff(r2_eff, math.pi)))
+        t2 = trans * trans
+        sd_r1 = np.sqrt(a1 * r1n * r1n + a2 * t2)
+        sd_t = np.sqrt(a3 * t2 + a4 * r1n * r1n + a4 * r2n * r2n)
+        sd_r2 = np.sqrt(a1 * r2n * r2n + a2 * t2)
+        rot1_hat = angle_diff(rot1, sd_r1 * z[..., 0])
+        trans_hat = trans - sd_t * z[..., 1]
+        rot2_hat = angle_diff(rot2, sd_r2 * z[..., 2])
+
+    heading = odom[..., 2] + rot1_hat
+    out = np.empty_like(odom)
+    out[..., 0] = odom[..., 0] + trans_hat * np.cos(heading)
+    out[..., 1] = odom[..., 1] + trans_hat * np.sin(heading)
+    theta = odom[..., 2] + rot1_hat + rot2_hat
+    # wrap only where needed: a robot at rest keeps its heading bit for bit
+    out[..., 2] = np.where((theta >= -math.pi) & (theta < math.pi), theta,
+                           angle_diff(theta, 0.0))
+    return out

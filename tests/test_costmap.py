@@ -399,3 +399,64 @@ def test_obstacle_layer_kernel_marks_and_clears_as_the_numpy_costmap():
     obstacle_layer.mark_and_clear(sensed.view(np.uint8), blind, np.full_like(ranges, np.inf),
                                   sensor, angles, box, frame.resolution, 3.5, 3.0, 3.5)
     assert (box[..., 1] == -1).all() and not sensed.any()
+
+
+@pytest.mark.parametrize("unknown_is_lethal", [True, False])
+def test_inflation_kernel_updates_every_costmap_as_update_does(unknown_is_lethal):
+    """update_stack (kernels.inflation, all robots at once) = Costmap.update per robot:
+    the same costs, changed cells and versions, for exact and loose boxes."""
+    from taiphero import backend
+    from taiphero.costmap import CostmapStack, update_stack
+
+    backend.init()
+    occ = scenario_map(load_scenario("one"))
+    h, w = occ.frame.shape
+    B, R = 2, 3
+    stack = CostmapStack(B, R, (h, w))
+    ours = []
+    for b in range(B):
+        first = None
+        for r in range(R):
+            cm = Costmap(occ, unknown_is_lethal=unknown_is_lethal, stack=stack, at=(b, r),
+                         like=first)
+            first = first or cm
+            ours.append(cm)
+    ref = [Costmap(occ, unknown_is_lethal=unknown_is_lethal) for _ in range(B * R)]
+    gen = np.random.default_rng(11)
+    changed_total = 0
+    for _ in range(12):
+        box = np.empty((B, R, 4), np.int32)
+        box[...] = (h, -1, w, -1)
+        for k, (cm, rc) in enumerate(zip(ours, ref, strict=True)):
+            before = cm.sensed.copy()
+            op = gen.integers(4)
+            if op == 0:  # a blob (another robot)
+                iy, ix = gen.integers(h), gen.integers(w)
+                cm.sensed[max(iy - 3, 0):iy + 3, max(ix - 2, 0):ix + 4] = True
+            elif op == 1:  # forget some
+                ys, xs = np.nonzero(cm.sensed)
+                if ys.size:
+                    pick = gen.choice(ys.size, size=min(7, ys.size), replace=False)
+                    cm.sensed[ys[pick], xs[pick]] = False
+            elif op == 2:  # scattered marks
+                cm.sensed[gen.integers(h, size=5), gen.integers(w, size=5)] = True
+            rc.sensed[...] = cm.sensed
+            ys, xs = np.nonzero(before != cm.sensed)
+            if ys.size:
+                loose = int(gen.integers(0, 4))  # a box may hold unchanged cells too
+                window = (ys.min() - loose, ys.max() + loose, xs.min() - loose,
+                          xs.max() + loose)
+                box[k // R, k % R] = window
+                rc.update(window)
+        versions = [cm.version for cm in ours]
+        changes = update_stack(stack, ours, box, slots=4)  # slots 0, 1 take two robots
+        for k, (cm, rc) in enumerate(zip(ours, ref, strict=True)):
+            np.testing.assert_array_equal(cm.cost, rc.cost)
+            assert cm.version == rc.version
+            np.testing.assert_array_equal(cm.changed_since(versions[k]),
+                                          rc.changed_since(versions[k]))
+            assert changes.flat[k] == cm.changed_since(versions[k]).size
+        changed_total += int(changes.sum())
+    assert changed_total > 1000
+    for cm in ours:  # and the full recomputation agrees
+        np.testing.assert_array_equal(cm.cost, full_cost(cm, occ, unknown_is_lethal))

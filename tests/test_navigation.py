@@ -176,22 +176,23 @@ def test_arc_kernel_scores_as_numpy():
     """kernels.arcs.best_arcs (all robots in one launch) picks the same (v, w) as the
     numpy scoring for each robot, on its own costmap, with sensed obstacles, poses
     near walls and in inscribed cells, carrots anywhere and windows at any speed."""
-    from taiphero.costmap import costmap_stack
+    from taiphero.costmap import CostmapStack, costmap_stack
     from taiphero.navigation import Step, best_arcs
 
     occ = scenario_map(load_scenario("two"))
     gen = np.random.default_rng(0)
-    stacked = np.zeros((3, *occ.frame.shape), np.uint8)
+    layers = CostmapStack(1, 3, occ.frame.shape)
+    stacked = layers.cost[0]
     navs = []
     for i in range(3):
-        cm = Costmap(occ, cost_out=stacked[i])
+        cm = Costmap(occ, stack=layers, at=(0, i))
         cm.sensed[gen.random(cm.shape) < 0.01] = True
         cm.update()
         nav = Navigator(cm)
         nav.goal = (5.0, 5.0)
         navs.append(nav)
     stack, which = costmap_stack([navs[2].costmap, navs[0].costmap])
-    assert stack.base is stacked and which.tolist() == [2, 0]  # views: no copy
+    assert stack.base is layers.cost and which.tolist() == [2, 0]  # views: no copy
     fy, fx = np.nonzero(stacked[0] <= 253)
     queries, owners = [], []
     for k in range(600):

@@ -120,15 +120,17 @@ def test_run_command_writes_the_run_folder(small, tmp_path, capsys):
 
 
 def test_skipped_work_leaves_the_run_unchanged(small, pheromone_run, monkeypatch):
-    """Costmaps recompute their inflation only after a scan changed their obstacle
-    layer, and only where it changed, and the planner searches no path to a blocked
-    goal: doing that work anyway gives the same run."""
-    from taiphero import navigation
+    """Costmaps recompute their inflation (one kernel for all robots) only after a scan
+    changed their obstacle layer, and only where it changed, and the planner searches
+    no path to a blocked goal: doing that work anyway (each costmap's whole grid in
+    numpy at every scan) gives the same run."""
+    from taiphero import drive, navigation
 
-    take_scan = navigation.Navigator.take_scan
-    monkeypatch.setattr(navigation.Navigator, "take_scan",  # the whole layer, every scan
-                        lambda self, front, rear, changed, window=None:
-                        take_scan(self, front, rear, True))
+    def update_everything(stack, costmaps, box):
+        for cm in costmaps:
+            cm.update()
+
+    monkeypatch.setattr(drive, "update_stack", update_everything)
     plan = navigation.Navigator._plan
 
     def plan_always(self, x, y, t):  # search even toward a blocked goal

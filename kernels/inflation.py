@@ -1,0 +1,137 @@
+"""The costmaps' inflation layer: every robot's inflated cost, recomputed in one launch
+where its obstacle layer changed.
+
+The same costs as taiphero.costmap.Costmap.update (costmap_2d's InflationLayer on
+the exact Euclidean distance between cell centres), for all robots of all worlds at
+once instead of one OpenCV distance transform per robot. Inputs are the stacked
+layers of taiphero.costmap.CostmapStack: `sensed`, `lethal` (the mask the cost was
+last computed from), `cost` and `changed_at` are (B, R, H, W), `static` and
+`unknown` (B, H, W); `box` (B, R, 4) the (y_min, y_max, x_min, x_max) of each
+robot's changed sensed cells from taiphero.kernels.costmap.mark_and_clear (y_max
+-1: nothing changed). `lut` is the cost of each squared cell distance (its last
+entry, past the inflation radius, is 0) and `pad` the cells one lethal cell can
+influence plus one.
+
+Within a box padded by `pad` the distance to the nearest lethal cell is exact over
+the lethal cells within 2 `pad` (the same window as Costmap.update): a column pass
+gives each cell's vertical distance to the nearest lethal cell of its column, a row
+pass the least dx^2 + dy^2 over the columns within `pad`. Each robot runs serially
+in one of `scratch.shape[0]` slots (robots slot, slot + S, ...), whose scratch
+plane holds the column distances; slots run in parallel. The arrays come in flat
+(ndim 1, indexed by hand): LLVM then keeps the loops free of stride arithmetic,
+about 2x faster here than through 4-D ndarrays.
+"""
+
+import taichi as ti
+
+INSCRIBED = 253
+NO_INFORMATION = 255
+
+
+@ti.func
+def _vertical_pass(lethal: ti.template(), scratch: ti.template(), run: ti.template(), P, Z,
+                   E, W, y0, y1, oy0, oy1, ox0, ox1, far, down: ti.template()):
+    """Each cell's distance (capped at far) to the nearest lethal cell above it
+    (down=True: scanning down the rows) or below it, kept as the least of both."""
+    for x in range(ox0, ox1):
+        run[E + x] = far
+    for j in range(oy1 - oy0):
+        y = oy0 + j if ti.static(down) else oy1 - 1 - j
+        row, srow = P + y * W, Z + y * W
+        for x in range(ox0, ox1):
+            v = 0 if lethal[row + x] != 0 else ti.min(run[E + x] + 1, far)
+            run[E + x] = v
+            if y0 <= y < y1:
+                if ti.static(down):
+                    scratch[srow + x] = ti.cast(v, ti.u8)
+                elif v < ti.cast(scratch[srow + x], ti.i32):
+                    scratch[srow + x] = ti.cast(v, ti.u8)
+
+
+@ti.kernel
+def inflate_boxes(sensed: ti.types.ndarray(dtype=ti.u8, ndim=1),
+                  lethal: ti.types.ndarray(dtype=ti.u8, ndim=1),
+                  static: ti.types.ndarray(dtype=ti.u8, ndim=1),
+                  unknown: ti.types.ndarray(dtype=ti.u8, ndim=1),
+                  cost: ti.types.ndarray(dtype=ti.u8, ndim=1),
+                  changed_at: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                  version: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                  box: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                  lut: ti.types.ndarray(dtype=ti.u8, ndim=1), pad: ti.i32,
+                  robots: ti.i32, H: ti.i32, W: ti.i32,
+                  scratch: ti.types.ndarray(dtype=ti.u8, ndim=1),
+                  env: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                  zn: ti.types.ndarray(dtype=ti.i64, ndim=1),
+                  zd: ti.types.ndarray(dtype=ti.i64, ndim=1),
+                  changes: ti.types.ndarray(dtype=ti.i32, ndim=1)):
+    M = box.shape[0]  # robots of all worlds, m = world * robots + robot
+    S = env.shape[0] // (W + 1)
+    far = pad + 1  # a vertical distance of `far`: no lethal cell within reach
+    last = lut.shape[0] - 1
+    ti.loop_config(block_dim=1)  # one slot per grab: boxes differ widely in size
+    for s in range(S):
+        Z, E = s * H * W, s * (W + 1)  # this slot's scratch plane and rows
+        m = s
+        while m < M:
+            changes[m] = 0
+            if box[m, 1] >= 0:
+                P, Q = m * H * W, (m // robots) * H * W  # the robot's and world's planes
+                by0, by1 = ti.max(box[m, 0], 0), ti.min(box[m, 1], H - 1)
+                bx0, bx1 = ti.max(box[m, 2], 0), ti.min(box[m, 3], W - 1)
+                for y, x in ti.ndrange((by0, by1 + 1), (bx0, bx1 + 1)):
+                    lethal[P + y * W + x] = static[Q + y * W + x] | sensed[P + y * W + x]
+                # the cells whose cost can change, and the lethal cells that reach them
+                y0, y1 = ti.max(by0 - pad, 0), ti.min(by1 + pad + 1, H)
+                x0, x1 = ti.max(bx0 - pad, 0), ti.min(bx1 + pad + 1, W)
+                oy0, oy1 = ti.max(y0 - pad, 0), ti.min(y1 + pad, H)
+                ox0, ox1 = ti.max(x0 - pad, 0), ti.min(x1 + pad, W)
+                _vertical_pass(lethal, scratch, env, P, Z, E, W, y0, y1, oy0, oy1, ox0, ox1,
+                               far, True)
+                _vertical_pass(lethal, scratch, env, P, Z, E, W, y0, y1, oy0, oy1, ox0, ox1,
+                               far, False)
+                stamp = version[m] + 1
+                n = 0
+                for y in range(y0, y1):
+                    srow = Z + y * W
+                    # the lower envelope of the parabolas (x - q)^2 + g(q)^2 over the
+                    # row's columns q with a lethal cell in reach (Felzenszwalb and
+                    # Huttenlocher); env[k] its k-th parabola's column, zn / zd (exact
+                    # fractions) where it begins
+                    k = -1
+                    for q in range(ox0, ox1):
+                        g = ti.cast(scratch[srow + q], ti.i64)
+                        if g < far:
+                            fq = g * g + q * q
+                            while k >= 0:
+                                vk = env[E + k]
+                                gv = ti.cast(scratch[srow + vk], ti.i64)
+                                num = fq - (gv * gv + ti.cast(vk, ti.i64) * vk)
+                                den = ti.cast(2 * (q - vk), ti.i64)
+                                if k > 0 and num * zd[E + k] <= zn[E + k] * den:
+                                    k -= 1  # the new parabola hides the k-th entirely
+                                else:
+                                    k += 1
+                                    zn[E + k], zd[E + k] = num, den
+                                    break
+                            if k < 0:
+                                k = 0
+                            env[E + k] = q
+                    j = 0
+                    row = P + y * W
+                    for x in range(x0, x1):
+                        best = far * far
+                        if k >= 0:
+                            while j < k and zn[E + j + 1] < x * zd[E + j + 1]:
+                                j += 1
+                            dx = x - env[E + j]
+                            g = ti.cast(scratch[srow + env[E + j]], ti.i32)
+                            best = dx * dx + g * g
+                        c = lut[ti.min(best, last)]
+                        if unknown[Q + y * W + x] != 0 and c < INSCRIBED:
+                            c = ti.u8(NO_INFORMATION)
+                        if c != cost[row + x]:
+                            cost[row + x] = c
+                            changed_at[row + x] = stamp
+                            n += 1
+                changes[m] = n
+            m += S
