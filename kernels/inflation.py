@@ -30,13 +30,14 @@ NO_INFORMATION = 255
 
 @ti.func
 def _vertical_pass(lethal: ti.template(), scratch: ti.template(), run: ti.template(), P, Z,
-                   E, W, y0, y1, oy0, oy1, ox0, ox1, far, down: ti.template()):
-    """Each cell's distance (capped at far) to the nearest lethal cell above it
-    (down=True: scanning down the rows) or below it, kept as the least of both."""
+                   E, W, y0, y1, lo, hi, ox0, ox1, far, down: ti.template()):
+    """Each output cell's (rows y0..y1-1) distance, capped at far, to the nearest lethal
+    cell of rows lo..hi-1 above it (down=True: scanning down) or below it, kept as the
+    least of both."""
     for x in range(ox0, ox1):
         run[E + x] = far
-    for j in range(oy1 - oy0):
-        y = oy0 + j if ti.static(down) else oy1 - 1 - j
+    for j in range(hi - lo):
+        y = lo + j if ti.static(down) else hi - 1 - j
         row, srow = P + y * W, Z + y * W
         for x in range(ox0, ox1):
             v = 0 if lethal[row + x] != 0 else ti.min(run[E + x] + 1, far)
@@ -85,9 +86,11 @@ def inflate_boxes(sensed: ti.types.ndarray(dtype=ti.u8, ndim=1),
                 x0, x1 = ti.max(bx0 - pad, 0), ti.min(bx1 + pad + 1, W)
                 oy0, oy1 = ti.max(y0 - pad, 0), ti.min(y1 + pad, H)
                 ox0, ox1 = ti.max(x0 - pad, 0), ti.min(x1 + pad, W)
-                _vertical_pass(lethal, scratch, env, P, Z, E, W, y0, y1, oy0, oy1, ox0, ox1,
+                # down from the top of the window to the last output row, then up from
+                # its bottom to the first
+                _vertical_pass(lethal, scratch, env, P, Z, E, W, y0, y1, oy0, y1, ox0, ox1,
                                far, True)
-                _vertical_pass(lethal, scratch, env, P, Z, E, W, y0, y1, oy0, oy1, ox0, ox1,
+                _vertical_pass(lethal, scratch, env, P, Z, E, W, y0, y1, y0, oy1, ox0, ox1,
                                far, False)
                 stamp = version[m] + 1
                 n = 0

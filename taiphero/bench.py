@@ -300,6 +300,52 @@ def bench_amcl(robot_counts: Iterable[int], min_time: float, progress) -> list[d
     return out
 
 
+def bench_inflation(worlds: int, min_time: float, progress) -> list[dict]:
+    """Every costmap's inflation after a scan changed its obstacle layer, as the
+    simulation does it (kernels.inflation, one launch for all robots) and per robot
+    (Costmap.update on the changed window, OpenCV's EDT): scenario one, 3 robots per
+    world, each seeing another robot's footprint appear 0.5-2 m away and vanish again."""
+    from taiphero.costmap import Costmap, CostmapStack, update_stack
+
+    occ = scenario_map(load_scenario("one"))
+    h, w = occ.frame.shape
+    R = 3
+    stack = CostmapStack(worlds, R, (h, w))
+    mine = [Costmap(occ, stack=stack, at=(b, r)) for b in range(worlds) for r in range(R)]
+    alone = [Costmap(occ) for _ in mine]
+    gen = np.random.default_rng(4)
+    iy, ix = np.nonzero(occ.free_mask())
+    pick = gen.choice(len(iy), len(mine))
+    boxes = np.empty((worlds, R, 4), np.int32)
+    for k, (y, x) in enumerate(zip(iy[pick], ix[pick], strict=True)):
+        boxes.flat[4 * k:4 * k + 4] = (y, min(y + 5, h - 1), x, min(x + 4, w - 1))
+
+    def toggle(costmaps, on: bool):
+        for k, cm in enumerate(costmaps):
+            y0, y1, x0, x1 = boxes.reshape(-1, 4)[k]
+            cm.sensed[y0:y1 + 1, x0:x1 + 1] = on
+
+    def kernel():
+        for on in (True, False):
+            toggle(mine, on)
+            update_stack(stack, mine, boxes)
+
+    def opencv():
+        for on in (True, False):
+            toggle(alone, on)
+            for k, cm in enumerate(alone):
+                cm.update(tuple(boxes.reshape(-1, 4)[k]))
+
+    n = worlds * R
+    out = []
+    for impl, fn in (("taichi", kernel), ("opencv", opencv)):
+        progress(f"inflation {n} robots {impl}")
+        rate = best_rate(fn, 2 * n / 1e3, min_time)
+        out.append(_record(f"inflation of {n} changed costmaps", impl, rate,
+                           "k updates/s", robots=n))
+    return out
+
+
 def bench_drive(sim_s: float, progress) -> list[dict]:
     """Real-time factor of a drive-only run (physics, laser, costmaps, D* Lite, local
     control) of 3 robots shuttling between random goals in scenario one."""
@@ -482,6 +528,7 @@ def run(quick: bool = False, arch: str = "cpu", show_progress: bool = True,
         records += bench_sectors((3, 300) if quick else (3, 3000), min_time, progress)
         records += bench_planner(min_time, progress)
         records += bench_amcl((3, 300), min_time, progress)
+        records += bench_inflation(1 if quick else 31, min_time, progress)
         records += bench_drive(10.0 if quick else 120.0, progress)
     if "simulation" in parts:
         records += bench_simulation(5.0 if quick else 60.0, (1, 2) if quick else (1, 31),

@@ -460,3 +460,19 @@ def test_inflation_kernel_updates_every_costmap_as_update_does(unknown_is_lethal
     assert changed_total > 1000
     for cm in ours:  # and the full recomputation agrees
         np.testing.assert_array_equal(cm.cost, full_cost(cm, occ, unknown_is_lethal))
+
+
+@pytest.mark.parametrize("yaw", [0.0, 0.3])
+def test_cost_at_point_is_cost_at(yaw):
+    """The controller's scalar lookup = the vectorized one, on and off the grid."""
+    frame = GridFrame(90, 70, 0.05, (-1.0, -0.5, yaw))
+    data = np.zeros(frame.shape, np.int8)
+    data[20:30, 40:50] = 100
+    data[50:52, :] = -1
+    cm = Costmap(OccupancyMap(data, frame), unknown_is_lethal=False)
+    gen = np.random.default_rng(2)
+    xs, ys = gen.uniform(-2.5, 4.5, 3000), gen.uniform(-2.0, 4.5, 3000)
+    want = cm.cost_at(xs, ys)
+    got = [cm.cost_at_point(x, y) for x, y in zip(xs, ys, strict=True)]
+    assert got == want.tolist()
+    assert {LETHAL, NO_INFORMATION, 0} <= set(got)

@@ -354,3 +354,25 @@ def test_odometry_rest_adds_no_noise_and_checks_inputs():
         o.update(p[:2])
     with pytest.raises(ValueError, match="rng"):
         Odometry(2)
+
+
+def test_odometry_of_all_worlds_at_once_equals_each_world_alone():
+    """update_worlds (one vectorized pass, each world's own generator) gives every
+    world bit for bit the odometry of its own updates."""
+    from taiphero.odometry import update_worlds
+
+    B, n = 4, 3
+    walks = [list(_random_walk(n, 60, seed)) for seed in range(B)]
+    alone = [Odometry(n, rng=np.random.default_rng(100 + b)) for b in range(B)]
+    together = [Odometry(n, rng=np.random.default_rng(100 + b)) for b in range(B)]
+    for b in range(B):
+        alone[b].reset(walks[b][0])
+        together[b].reset(walks[b][0])
+    for k in range(1, 60):
+        for b in range(B):
+            alone[b].update(walks[b][k])
+        update_worlds(together, np.stack([walks[b][k] for b in range(B)]))
+    for a, t in zip(alone, together, strict=True):
+        np.testing.assert_array_equal(a.poses, t.poses)
+    with pytest.raises(ValueError):
+        update_worlds(together, np.zeros((B, n + 1, 3)))
