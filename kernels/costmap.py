@@ -79,7 +79,7 @@ def mark_and_clear(sensed: ti.types.ndarray(dtype=ti.u8, ndim=4),
             for _ in range(n + 1):
                 x, y = ix0 + sx * qx, iy0 + sy * qy
                 if 0 <= x < W and 0 <= y < H and sensed[b, r, y, x] != 0:
-                    sensed[b, r, y, x] = 0
+                    sensed[b, r, y, x] = ti.u8(0)
                     _touch(box, b, r, y, x)
                 rx += 2 * ax
                 if rx >= two:
@@ -98,5 +98,5 @@ def mark_and_clear(sensed: ti.types.ndarray(dtype=ti.u8, ndim=4),
             x = ti.cast(ti.floor(sensor[b, r, 0] + ti.cos(phi) / resolution * z), ti.i32)
             y = ti.cast(ti.floor(sensor[b, r, 1] + ti.sin(phi) / resolution * z), ti.i32)
             if 0 <= x < W and 0 <= y < H and blind[b, y, x] == 0 and sensed[b, r, y, x] == 0:
-                sensed[b, r, y, x] = 1
+                sensed[b, r, y, x] = ti.u8(1)
                 _touch(box, b, r, y, x)
