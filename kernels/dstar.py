@@ -14,10 +14,11 @@ State of planner p (row p of each array; padded flat grid of ``n = (H + 2)(W + 2
 vertices, border cells blocked; rows may be longer than n):
 - ``cost`` f64: cell cost per cell length, inf = blocked;
 - ``g``, ``rhs`` f64;
-- the priority queue U, an indexed binary heap: ``key`` f64 (the first key
-  component; the second, min(g, rhs), is always current for a vertex in U, since
-  every change of g or rhs of such a vertex is followed by its UpdateVertex, so it
-  is read instead of stored), ``node`` i32, ``pos`` i32 (each vertex's place in the
+- the priority queue U, an indexed binary heap: ``key`` f64, two entries per heap
+  place (k1 at 2 i, k2 at 2 i + 1; k2 = min(g, rhs) is current for a vertex in U,
+  since every change of g or rhs of such a vertex is followed by its UpdateVertex,
+  which stores it: heap comparisons then read only the heap's own arrays, not g and
+  rhs at scattered vertices), ``node`` i32, ``pos`` i32 (each vertex's place in the
   heap, -1 when not in U). Ties break on the vertex index, as the Python planner's
   (k1, k2, s) tuples do;
 - ``meta`` i32 (P, 5): s_start, s_last, s_goal, heap size, padded width;
@@ -63,18 +64,20 @@ def _h(a: ti.i32, b: ti.i32, wp: ti.i32, hw: ti.f64) -> ti.f64:
 @ti.func
 def _less(g: T, rhs: T, key: T, node: T, p: ti.i32, i: ti.i32, j: ti.i32) -> ti.i32:
     """Heap entry i before entry j: by (k1, k2, vertex)."""
-    a, b = node[p, i], node[p, j]
-    ka, kb = key[p, i], key[p, j]
-    a2 = ti.min(g[p, a], rhs[p, a])
-    b2 = ti.min(g[p, b], rhs[p, b])
-    return ka < kb or (ka == kb and (a2 < b2 or (a2 == b2 and a < b)))
+    ka, kb = key[p, 2 * i], key[p, 2 * j]
+    out = ka < kb
+    if ka == kb:
+        a2, b2 = key[p, 2 * i + 1], key[p, 2 * j + 1]
+        out = a2 < b2 or (a2 == b2 and node[p, i] < node[p, j])
+    return out
 
 
 @ti.func
 def _swap(key: T, node: T, pos: T, p: ti.i32, i: ti.i32, j: ti.i32):
     a, b = node[p, i], node[p, j]
     node[p, i], node[p, j] = b, a
-    key[p, i], key[p, j] = key[p, j], key[p, i]
+    key[p, 2 * i], key[p, 2 * j] = key[p, 2 * j], key[p, 2 * i]
+    key[p, 2 * i + 1], key[p, 2 * j + 1] = key[p, 2 * j + 1], key[p, 2 * i + 1]
     pos[p, a], pos[p, b] = j, i
 
 
@@ -106,14 +109,15 @@ def _sift(g: T, rhs: T, key: T, node: T, pos: T, meta: T, p: ti.i32, i: ti.i32):
 
 @ti.func
 def _upsert(g: T, rhs: T, key: T, node: T, pos: T, meta: T, p: ti.i32, s: ti.i32, k1: ti.f64):
-    """U.Insert or U.Update of vertex s with first key k1."""
+    """U.Insert or U.Update of vertex s with first key k1 (and k2 = min(g, rhs) now)."""
     i = pos[p, s]
     if i < 0:
         i = meta[p, SIZE]
         meta[p, SIZE] = i + 1
         node[p, i] = s
         pos[p, s] = i
-    key[p, i] = k1
+    key[p, 2 * i] = k1
+    key[p, 2 * i + 1] = ti.min(g[p, s], rhs[p, s])
     _sift(g, rhs, key, node, pos, meta, p, i)
 
 
@@ -128,7 +132,8 @@ def _remove(g: T, rhs: T, key: T, node: T, pos: T, meta: T, p: ti.i32, s: ti.i32
         if i != last:
             moved = node[p, last]
             node[p, i] = moved
-            key[p, i] = key[p, last]
+            key[p, 2 * i] = key[p, 2 * last]
+            key[p, 2 * i + 1] = key[p, 2 * last + 1]
             pos[p, moved] = i
             _sift(g, rhs, key, node, pos, meta, p, i)
 
@@ -189,7 +194,7 @@ def _compute_shortest_path(cost: T, g: T, rhs: T, key: T, node: T, pos: T, meta:
     expanded = 0
     while meta[p, SIZE] > 0:
         u = node[p, 0]
-        k1 = key[p, 0]
+        k1 = key[p, 0]  # heap place 0: k1 at 0, k2 at 1
         gu, ru = g[p, u], rhs[p, u]
         k2 = ti.min(gu, ru)
         gs, rs = g[p, start], rhs[p, start]
@@ -275,29 +280,32 @@ def initialize(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: 
 
 @ti.func
 def _apply_changes(cost: T, g: T, rhs: T, key: T, node: T, pos: T, meta: T, metaf: T,
-                   p: ti.i32, cells: T, values: T, lo: ti.i32, hi: ti.i32):
+                   p: ti.i32, cells: T, values: T, lo: ti.i32, hi: ti.i32, near: T,
+                   nlo: ti.i32, nhi: ti.i32):
     """New costs of the padded vertices cells[lo:hi], then rhs and U of every vertex
-    whose incident edges may have changed (each cell and its 8 neighbours)."""
+    whose incident edges may have changed: near[nlo:nhi], the cells and their 8
+    neighbours, each once (adjacent changed cells share most neighbours; g does not
+    change here, so one recomputation gives what repeated ones would, and U ends
+    with the same entries, hence pops them in the same order)."""
     for k in range(lo, hi):
         cost[p, cells[k]] = values[k]
     wp, goal = meta[p, WIDTH], meta[p, GOAL]
-    for k in range(lo, hi):
-        for j in range(9):
-            dy, dx = j // 3 - 1, j % 3 - 1
-            s = cells[k] + dy * wp + dx
-            if s != goal:
-                rhs[p, s] = _min_succ(cost, g, p, s, wp)
-            _update_vertex(g, rhs, key, node, pos, meta, metaf, p, s)
+    for k in range(nlo, nhi):
+        s = near[k]
+        if s != goal:
+            rhs[p, s] = _min_succ(cost, g, p, s, wp)
+        _update_vertex(g, rhs, key, node, pos, meta, metaf, p, s)
 
 
 @ti.kernel
 def update_cells(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: i32_2,
                  meta: i32_2, metaf: f64_2, p: ti.i32, cells: i32_1, values: f64_1,
-                 count: ti.i32):
-    """Cost changes of `count` padded vertices of planner p (see _apply_changes)."""
+                 near: i32_1):
+    """Cost changes of padded vertices of planner p (see _apply_changes)."""
     ti.loop_config(serialize=True)
     for _ in range(1):
-        _apply_changes(cost, g, rhs, key, node, pos, meta, metaf, p, cells, values, 0, count)
+        _apply_changes(cost, g, rhs, key, node, pos, meta, metaf, p, cells, values, 0,
+                       cells.shape[0], near, 0, near.shape[0])
 
 
 @ti.func
@@ -336,10 +344,11 @@ def _cut_off(cost: T, p: ti.i32, start: ti.i32, goal: ti.i32, wp: ti.i32, q: ti.
 @ti.kernel
 def plan(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: i32_2,
          meta: i32_2, metaf: f64_2, request: i32_2, offsets: i32_1, cells: i32_1,
-         values: f64_1, path: i32_2, info: f64_2, seen: i32_2, queue: i32_2,
-         stamp: ti.i32, pockets: ti.i32):
+         values: f64_1, near_offsets: i32_1, near: i32_1, path: i32_2, info: f64_2,
+         seen: i32_2, queue: i32_2, stamp: ti.i32, pockets: ti.i32):
     """One search for each request q, all in parallel: planner p = request[q, 0] takes
-    its cost changes cells/values[offsets[q]:offsets[q + 1]], moves its start to
+    its cost changes cells/values[offsets[q]:offsets[q + 1]] (and the vertices they
+    affect, near[near_offsets[q]:near_offsets[q + 1]]), moves its start to
     request[q, 1] (km += h(s_last, s_start)), runs ComputeShortestPath and extracts
     the path greedily into path row q. info row q: [path length (0: no path, -1:
     extraction failed, -2: longer than a path row), rhs(s_start) (inf without a
@@ -352,7 +361,8 @@ def plan(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: i32_2,
     for q in range(request.shape[0]):
         p, start = request[q, 0], request[q, 1]
         _apply_changes(cost, g, rhs, key, node, pos, meta, metaf, p, cells, values,
-                       offsets[q], offsets[q + 1])
+                       offsets[q], offsets[q + 1], near, near_offsets[q],
+                       near_offsets[q + 1])
         wp, goal = meta[p, WIDTH], meta[p, GOAL]
         if start != meta[p, LAST]:
             metaf[p, KM] += _h(meta[p, LAST], start, wp, metaf[p, HW])

@@ -11,9 +11,9 @@ are still optimal, but may be another of several equally short ones).
 `pool.plan_many` runs many planners' searches in one launch, in parallel. A DriveSim
 makes one pool for all robots of all worlds; a lone Navigator makes its own of one.
 
-Memory: 40 bytes per padded cell and planner (cost, g, rhs and the heap key in f64;
-heap node and position in int32), allocated once, plus about 100 kB of scratch per
-planner; on the depot map (307 x 604 cells) 7.5 MB per robot.
+Memory: 48 bytes per padded cell and planner (cost, g, rhs and the heap's two keys in
+f64; heap node and position in int32), allocated once, plus about 100 kB of scratch
+per planner; on the depot map (307 x 604 cells) 9 MB per robot.
 """
 
 from __future__ import annotations
@@ -30,8 +30,10 @@ from taiphero.planner import _H_SHRINK, Cell, _as_cost, padded_index
 INF = math.inf
 _NO_CELLS = np.zeros(0, np.int32)
 _NO_VALUES = np.zeros(0, np.float64)
-BYTES_PER_CELL = 40  # cost, g, rhs, heap key (f64); heap node, heap position (int32)
-MAX_CELLS = 2 ** 31  # planners x padded cells: Taichi indexes an ndarray with int32
+BYTES_PER_CELL = 48  # cost, g, rhs, two heap keys (f64); heap node, heap position (int32)
+# planners x padded cells: Taichi indexes an ndarray with int32, and the heap keys
+# hold two entries per cell
+MAX_CELLS = 2 ** 30
 
 
 def pool_bytes(size: int, shape: tuple[int, int]) -> int:
@@ -53,12 +55,12 @@ class PlannerPool:
         self.n = (h + 2) * (w + 2)
         if self.size * self.n >= MAX_CELLS:
             raise ValueError(f"{self.size} planners of {self.n} cells are more than one pool "
-                             f"can index (2^31 cells)")
+                             f"can index (2^30 cells)")
         rows = (self.size, self.n)
         self.cost = ti.ndarray(ti.f64, rows)
         self.g = ti.ndarray(ti.f64, rows)
         self.rhs = ti.ndarray(ti.f64, rows)
-        self.key = ti.ndarray(ti.f64, rows)
+        self.key = ti.ndarray(ti.f64, (self.size, 2 * self.n))
         self.node = ti.ndarray(ti.i32, rows)
         self.pos = ti.ndarray(ti.i32, rows)
         self.meta = ti.ndarray(ti.i32, (self.size, 5))
@@ -70,6 +72,21 @@ class PlannerPool:
         self._seen = np.zeros((self.size, (2 * dstar.RADIUS + 1) ** 2), np.int32)
         self._queue = np.empty((self.size, dstar.POCKET), np.int32)
         self._stamp = 0
+        wp = w + 2
+        self._around = np.array([dy * wp + dx for dy in (-1, 0, 1) for dx in (-1, 0, 1)],
+                                np.int32)
+        self._mark = np.zeros(self.n, bool)  # scratch of _near
+
+    def _near(self, padded: np.ndarray) -> np.ndarray:
+        """The padded vertices whose incident edges change with the cells `padded`
+        (each cell and its 8 neighbours), each once, ascending."""
+        if padded.size == 0:
+            return _NO_CELLS
+        around = (padded[:, None] + self._around[None, :]).ravel()
+        self._mark[around] = True
+        near = np.flatnonzero(self._mark).astype(np.int32)
+        self._mark[near] = False
+        return near
 
     def state(self) -> tuple:
         return (self.cost, self.g, self.rhs, self.key, self.node, self.pos, self.meta,
@@ -90,18 +107,22 @@ class PlannerPool:
             return []
         req = np.empty((len(searches), 2), np.int32)
         offsets = np.zeros(len(searches) + 1, np.int32)
-        cells, values = [], []
+        near_offsets = np.zeros(len(searches) + 1, np.int32)
+        cells, values, nears = [], [], []
         for q, (planner, start, idx, vals) in enumerate(searches):
             planner.s_start = planner._index(start)
             req[q] = planner.index, planner.s_start
             idx, vals = planner._changes(idx, vals)
+            near = self._near(idx)
             cells.append(idx)
             values.append(vals)
+            nears.append(near)
             offsets[q + 1] = offsets[q] + idx.size
+            near_offsets[q + 1] = near_offsets[q] + near.size
         self._stamp += 1
         dstar.plan(*self.state(), req, offsets, np.concatenate(cells),
-                   np.concatenate(values), self._path, self._info, self._seen, self._queue,
-                   self._stamp, int(self.pockets))
+                   np.concatenate(values), near_offsets, np.concatenate(nears), self._path,
+                   self._info, self._seen, self._queue, self._stamp, int(self.pockets))
         out = []
         for q, (planner, start, _, _) in enumerate(searches):
             length = int(self._info[q, 0])
@@ -110,8 +131,9 @@ class PlannerPool:
                 path = np.empty((1, self.n), np.int32)
                 self._stamp += 1
                 dstar.plan(*self.state(), req[q:q + 1], np.zeros(2, np.int32),
-                           np.zeros(0, np.int32), np.zeros(0), path, self._info[q:q + 1],
-                           self._seen, self._queue, self._stamp, int(self.pockets))
+                           np.zeros(0, np.int32), np.zeros(0), np.zeros(2, np.int32),
+                           np.zeros(0, np.int32), path, self._info[q:q + 1], self._seen,
+                           self._queue, self._stamp, int(self.pockets))
                 length, path = int(self._info[q, 0]), path[0]
             out.append(planner._result(start, length, self._info[q], path))
         return out
@@ -221,7 +243,8 @@ class PooledDStarLite:
             raise ValueError("cell costs must be > 0 (inf = blocked)")
         padded, vals = self._changes(idx, vals)
         if padded.size:
-            dstar.update_cells(*self.pool.state(), self.index, padded, vals, int(padded.size))
+            dstar.update_cells(*self.pool.state(), self.index, padded, vals,
+                               self.pool._near(padded))
         return int(idx.size)
 
     # --- for tests and inspection (copies the pool's arrays: slow) ----------------

@@ -78,7 +78,7 @@ def _check_memory(scenario: Scenario, shape: tuple[int, int], worlds: int, n: in
     where = f"{n} robots x {worlds} worlds on a {shape[1]} x {shape[0]} cell map"
     if worlds * n * (shape[0] + 2) * (shape[1] + 2) >= planner_pool.MAX_CELLS:
         raise InputError(scenario.source, "robots.count",
-                         f"{where} are more planner cells than one process can index (2^31)")
+                         f"{where} are more planner cells than one process can index (2^30)")
     need = planner_pool.pool_bytes(worlds * n, shape) \
         + worlds * n * shape[0] * shape[1] * COSTMAP_BYTES_PER_CELL
     have = _available_memory()
