@@ -247,12 +247,10 @@ def _compute_shortest_path(cost: T, g: T, rhs: T, key: T, node: T, pos: T, meta:
     return expanded
 
 
-@ti.kernel
-def initialize(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: i32_2,
-               meta: i32_2, metaf: f64_2, p: ti.i32, cell_cost: f64_2, goal: ti.i32,
-               hw: ti.f64):
-    """Planner p on a new graph (cell_cost (H, W), padded here) and goal (a padded
-    vertex): the paper's Initialize() with s_start = s_last = s_goal."""
+@ti.func
+def _initialize(cost: T, g: T, rhs: T, key: T, node: T, pos: T, meta: T, metaf: T,
+                p: ti.i32, cell_cost: T, goal: ti.i32, hw: ti.f64, costmap: ti.template(),
+                neutral: ti.f64, factor: ti.f64, blocked: ti.i32):
     h, w = cell_cost.shape[0], cell_cost.shape[1]
     wp = w + 2
     n = (h + 2) * wp
@@ -260,7 +258,12 @@ def initialize(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: 
         y, x = i // wp - 1, i % wp - 1
         c = ti.f64(INF)
         if 0 <= y < h and 0 <= x < w:
-            c = cell_cost[y, x]
+            if ti.static(costmap):  # taiphero.costmap.step_cost, the same float ops
+                v = ti.cast(cell_cost[y, x], ti.i32)
+                if v < blocked:
+                    c = (neutral + factor * ti.cast(v, ti.f64)) / neutral
+            else:
+                c = cell_cost[y, x]
         cost[p, i] = c
         g[p, i] = INF
         rhs[p, i] = INF
@@ -276,6 +279,27 @@ def initialize(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: 
         metaf[p, HW] = hw
         rhs[p, goal] = ti.f64(0.0)
         _upsert(g, rhs, key, node, pos, meta, p, goal, ti.f64(0.0))
+
+
+@ti.kernel
+def initialize(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: i32_2,
+               meta: i32_2, metaf: f64_2, p: ti.i32, cell_cost: f64_2, goal: ti.i32,
+               hw: ti.f64):
+    """Planner p on a new graph (cell_cost (H, W), padded here) and goal (a padded
+    vertex): the paper's Initialize() with s_start = s_last = s_goal."""
+    _initialize(cost, g, rhs, key, node, pos, meta, metaf, p, cell_cost, goal, hw, False,
+                0.0, 0.0, 0)
+
+
+@ti.kernel
+def initialize_costmap(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2,
+                       pos: i32_2, meta: i32_2, metaf: f64_2, p: ti.i32,
+                       costmap: ti.types.ndarray(dtype=ti.u8, ndim=2), goal: ti.i32,
+                       hw: ti.f64, neutral: ti.f64, factor: ti.f64, blocked: ti.i32):
+    """initialize on a costmap's costs (uint8 (H, W)), turned into cell costs here as
+    step_cost does: (neutral + factor c) / neutral, inf from `blocked` up."""
+    _initialize(cost, g, rhs, key, node, pos, meta, metaf, p, costmap, goal, hw, True,
+                neutral, factor, blocked)
 
 
 @ti.func

@@ -291,7 +291,7 @@ class Navigator:
             if self._planner is None:
                 self._planner = (PlannerPool(1, cost.shape), 0)
             pool, index = self._planner
-            self.dstar = pool.planner(index, self.costmap.traversal_cost(), goal)
+            self.dstar = pool.planner_on_costmap(index, cost, goal)
             changed = changed[:0]
         return PlanSearch(self.dstar, start, changed, step_cost(cost.ravel()[changed]), goal)
 

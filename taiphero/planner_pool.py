@@ -8,6 +8,8 @@ update_cells, reachable, cost_to_goal), and the same results as that planner wit
 ``seed=False``, bit for bit, except where a start boxed into a small pocket gets
 its answer (no path) without a search (see taiphero.kernels.dstar.plan; later paths
 are still optimal, but may be another of several equally short ones).
+`pool.planner_on_costmap(i, cost, goal)` does the same from a costmap's uint8 costs
+(the traversal costs made in the kernel, bit for bit those of step_cost).
 `pool.plan_many` runs many planners' searches in one launch, in parallel. A DriveSim
 makes one pool for all robots of all worlds; a lone Navigator makes its own of one.
 
@@ -24,6 +26,7 @@ import numpy as np
 import taichi as ti
 
 from taiphero import backend
+from taiphero.costmap import COST_FACTOR, INSCRIBED, NEUTRAL_COST, step_cost
 from taiphero.kernels import dstar
 from taiphero.planner import _H_SHRINK, Cell, _as_cost, padded_index
 
@@ -98,6 +101,13 @@ class PlannerPool:
             raise IndexError(f"planner {index} outside a pool of {self.size}")
         return PooledDStarLite(self, index, cell_cost, goal)
 
+    def planner_on_costmap(self, index: int, cost: np.ndarray, goal: Cell) -> PooledDStarLite:
+        """planner() on a costmap's uint8 costs: the traversal costs (step_cost) are
+        made in the kernel, not as a float copy of the grid here."""
+        if not 0 <= index < self.size:
+            raise IndexError(f"planner {index} outside a pool of {self.size}")
+        return PooledDStarLite(self, index, None, goal, costmap=cost)
+
     def plan_many(self, searches: list[tuple[PooledDStarLite, Cell, np.ndarray, np.ndarray]]
                   ) -> list[np.ndarray | None]:
         """Each (planner, start, cells, values) search: its cost changes (flat cells
@@ -142,18 +152,31 @@ class PlannerPool:
 class PooledDStarLite:
     """One planner of a PlannerPool; see taiphero.planner.DStarLite for the interface."""
 
-    def __init__(self, pool: PlannerPool, index: int, cell_cost, goal: Cell):
-        cost = _as_cost(cell_cost)
-        if cost.shape != pool.shape:
-            raise ValueError(f"cell_cost has shape {cost.shape}, the pool {pool.shape}")
+    def __init__(self, pool: PlannerPool, index: int, cell_cost, goal: Cell,
+                 costmap: np.ndarray | None = None):
         self.pool, self.index = pool, index
         self.shape = pool.shape
         self._wp = self.shape[1] + 2
         self.s_goal = self._index(goal)
         self.s_start = self.s_goal
-        finite = cost[np.isfinite(cost)]
-        self._hmin = float(finite.min()) if finite.size else 1.0
-        self._reset(cost)
+        if costmap is None:
+            cost = _as_cost(cell_cost)
+            if cost.shape != pool.shape:
+                raise ValueError(f"cell_cost has shape {cost.shape}, the pool {pool.shape}")
+            finite = cost[np.isfinite(cost)]
+            self._hmin = float(finite.min()) if finite.size else 1.0
+            self._reset(cost)
+        else:
+            costmap = np.ascontiguousarray(costmap, dtype=np.uint8)
+            if costmap.shape != pool.shape:
+                raise ValueError(f"costmap has shape {costmap.shape}, the pool {pool.shape}")
+            passable = costmap[costmap < INSCRIBED]
+            # the least step cost: step_cost grows with the cost
+            self._hmin = float(step_cost(passable.min(keepdims=True))[0]) \
+                if passable.size else 1.0
+            dstar.initialize_costmap(*self.pool.state(), self.index, costmap, self.s_goal,
+                                     self._hmin * _H_SHRINK, NEUTRAL_COST, COST_FACTOR,
+                                     INSCRIBED)
         self.expanded = 0  # expansions of the last plan()
         self.reseeds = 0  # restarts from scratch (a cost below the heuristic's scale)
         self.fallbacks = 0  # none: an inconsistent state raises (never seen)

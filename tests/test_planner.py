@@ -492,3 +492,24 @@ def test_many_searches_in_one_launch_equal_one_at_a_time():
                 assert_matches_reference(qs[i], grids[i], starts[i], goals[i])
             np.testing.assert_array_equal(ps[i].g_array(), q.g_array())
     assert len(got[3]) > batch._path.shape[1]  # the serpentine needed the long extraction
+
+
+def test_a_planner_on_a_costmap_is_the_planner_on_its_traversal_costs():
+    """planner_on_costmap turns uint8 costs into cell costs in the kernel: the same
+    floats as step_cost, for every cost value, hence the same searches and paths."""
+    from taiphero.costmap import step_cost
+
+    gen = np.random.default_rng(8)
+    costs = gen.integers(0, 253, (40, 50)).astype(np.uint8)
+    costs.ravel()[:256] = np.arange(256)  # every value, blocked ones (253-255) included
+    costs[20, 5:45] = 254  # a wall to plan around
+    pool = PlannerPool(2, costs.shape)
+    goal, start = (35, 45), (5, 3)
+    ours = pool.planner_on_costmap(0, costs, goal)
+    theirs = pool.planner(1, step_cost(costs), goal)
+    np.testing.assert_array_equal(ours.cost_array(), step_cost(costs))
+    assert ours._hmin == theirs._hmin
+    np.testing.assert_array_equal(ours.plan(start), theirs.plan(start))
+    np.testing.assert_array_equal(ours.g_array(), theirs.g_array())
+    with pytest.raises(ValueError, match="shape"):
+        pool.planner_on_costmap(0, costs[:-1], goal)
