@@ -317,12 +317,12 @@ def bench_inflation(worlds: int, min_time: float, progress) -> list[dict]:
     iy, ix = np.nonzero(occ.free_mask())
     pick = gen.choice(len(iy), len(mine))
     boxes = np.empty((worlds, R, 4), np.int32)
+    each = boxes.reshape(-1, 4)  # a view: robot k's box
     for k, (y, x) in enumerate(zip(iy[pick], ix[pick], strict=True)):
-        boxes.flat[4 * k:4 * k + 4] = (y, min(y + 5, h - 1), x, min(x + 4, w - 1))
+        each[k] = (y, min(y + 5, h - 1), x, min(x + 4, w - 1))
 
     def toggle(costmaps, on: bool):
-        for k, cm in enumerate(costmaps):
-            y0, y1, x0, x1 = boxes.reshape(-1, 4)[k]
+        for (y0, y1, x0, x1), cm in zip(each, costmaps, strict=True):
             cm.sensed[y0:y1 + 1, x0:x1 + 1] = on
 
     def kernel():
@@ -333,8 +333,8 @@ def bench_inflation(worlds: int, min_time: float, progress) -> list[dict]:
     def opencv():
         for on in (True, False):
             toggle(alone, on)
-            for k, cm in enumerate(alone):
-                cm.update(tuple(boxes.reshape(-1, 4)[k]))
+            for box, cm in zip(each, alone, strict=True):
+                cm.update(tuple(box))
 
     n = worlds * R
     out = []

@@ -151,17 +151,18 @@ class CostmapStack:
         self.static = np.zeros((worlds, *self.shape), bool)
         self.unknown = np.zeros((worlds, *self.shape), bool)
         self._params = None
+        self.lut = None  # the stack's cost per squared cell distance (see inflate)
+        self.pad = 0  # the cells one lethal cell can influence, plus one
         self._scratch = None
 
-    def params(self, cm: Costmap) -> tuple[float, float, float, int]:
-        """The inflation parameters of the stack's costmaps (checked equal for each)."""
+    def register(self, cm: Costmap) -> None:
+        """Take a costmap's inflation parameters (the same for every one of the stack)."""
         p = (cm.resolution, cm.inscribed_radius, cm.inflation_radius, cm.cost_scaling)
         if self._params is None:
-            self._params = p
+            self._params, self.lut, self.pad = p, _cost_table(*p), cm._pad
         elif p != self._params:
             raise ValueError(f"costmaps of one stack need the same inflation parameters: "
                              f"{p} differs from {self._params}")
-        return p
 
 
 def update_stack(stack: CostmapStack, costmaps: list[Costmap], box: np.ndarray,
@@ -177,8 +178,6 @@ def update_stack(stack: CostmapStack, costmaps: list[Costmap], box: np.ndarray,
 
     B, R = box.shape[:2]
     versions = np.array([cm.version for cm in costmaps], np.int32)
-    res, inscribed, radius, scaling = stack._params
-    lut = _cost_table(res, inscribed, radius, scaling)
     slots = min(B * R, slots)
     H, W = stack.shape
     if stack._scratch is None or stack._scratch[0].size != slots * H * W:
@@ -193,7 +192,7 @@ def update_stack(stack: CostmapStack, costmaps: list[Costmap], box: np.ndarray,
 
     inflation.inflate_boxes(flat(stack.sensed), flat(stack.lethal), flat(stack.static),
                             flat(stack.unknown), flat(stack.cost), flat(stack.changed_at),
-                            versions, box.reshape(B * R, 4), lut, costmaps[0]._pad, R, H, W,
+                            versions, box.reshape(B * R, 4), stack.lut, stack.pad, R, H, W,
                             *stack._scratch, changes)
     for k in np.flatnonzero(changes):
         costmaps[k].version += 1
@@ -249,7 +248,8 @@ class Costmap:
                 unknown = np.zeros_like(unknown)
             # unknown cells that are not lethal show NO_INFORMATION
             unknown = unknown & ~static
-        stack.static[b], stack.unknown[b] = static, unknown
+        if not np.shares_memory(static, stack.static[b]):  # else: like's, in this stack
+            stack.static[b], stack.unknown[b] = static, unknown
         static, unknown = stack.static[b], stack.unknown[b]
         self.static_lethal = static
         self._unknown = unknown
@@ -272,7 +272,7 @@ class Costmap:
         self.version = 0  # +1 at every update() that changed a cost
         self._changed_at = stack.changed_at[b, i]  # version per cell
         self._changed_at[...] = 0
-        stack.params(self)
+        stack.register(self)
 
     # --- layers ----------------------------------------------------------------
 

@@ -97,16 +97,17 @@ class PlannerPool:
 
     def planner(self, index: int, cell_cost, goal: Cell) -> PooledDStarLite:
         """Planner `index` (0 <= index < size) reset to a new graph and goal."""
-        if not 0 <= index < self.size:
-            raise IndexError(f"planner {index} outside a pool of {self.size}")
-        return PooledDStarLite(self, index, cell_cost, goal)
+        return PooledDStarLite(self, self._checked_index(index), cell_cost, goal)
 
     def planner_on_costmap(self, index: int, cost: np.ndarray, goal: Cell) -> PooledDStarLite:
         """planner() on a costmap's uint8 costs: the traversal costs (step_cost) are
         made in the kernel, not as a float copy of the grid here."""
+        return PooledDStarLite(self, self._checked_index(index), None, goal, costmap=cost)
+
+    def _checked_index(self, index: int) -> int:
         if not 0 <= index < self.size:
             raise IndexError(f"planner {index} outside a pool of {self.size}")
-        return PooledDStarLite(self, index, None, goal, costmap=cost)
+        return index
 
     def plan_many(self, searches: list[tuple[PooledDStarLite, Cell, np.ndarray, np.ndarray]]
                   ) -> list[np.ndarray | None]:
