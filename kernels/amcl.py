@@ -75,43 +75,43 @@ def motion(particles: ti.template(), delta: ti.types.ndarray(ndim=3),
 
 @ti.kernel
 def weigh(particles: ti.template(), weights: ti.template(), lik: ti.template(),
-          ranges: ti.types.ndarray(dtype=ti.f32, ndim=3),
-          dirs: ti.types.ndarray(dtype=ti.f64, ndim=2),
-          active: ti.types.ndarray(dtype=ti.u8, ndim=2), frame: ti.types.ndarray(ndim=1),
-          step: ti.i32, range_max: ti.f64, lik_outside: ti.f64):
+          ends: ti.types.ndarray(dtype=ti.f64, ndim=3),
+          counts: ti.types.ndarray(dtype=ti.i32, ndim=1),
+          rows: ti.types.ndarray(dtype=ti.i32, ndim=2), frame: ti.types.ndarray(ndim=1),
+          lik_outside: ti.f64):
     """weights *= 1 + sum over used beams of pz^3 (amcl's likelihood field model).
 
     lik: (B, H, W) pz^3 of a beam ending in each cell (taiphero.localization's
     `beam_likelihood` of the distance to the nearest obstacle: a table, so no exp
     per beam), lik_outside the value off the grid (pz^3 at max_dist); frame =
-    (origin x, origin y, yaw, resolution) of that grid. Every `step`-th beam is
-    used; beams without a finite return are skipped, as amcl skips max-range readings.
+    (origin x, origin y, yaw, resolution) of that grid. rows: the (b, r) of the
+    robots to weigh; ends[j, :counts[j]]: the used beams' end points of row j in the
+    robot frame, in cells (taiphero.localization's `beam_ends`), so a beam costs a
+    rotation and a lookup.
     """
     H, W = lik.shape[1], lik.shape[2]
     ox, oy, yaw, res = frame[0], frame[1], frame[2], frame[3]
     cy, sy = ti.cos(yaw), ti.sin(yaw)
-    for b, r, i in ti.ndrange(particles.shape[0], particles.shape[1], particles.shape[2]):
-        if active[b, r] != 0:
-            px = ti.cast(particles[b, r, i, 0], ti.f64)
-            py = ti.cast(particles[b, r, i, 1], ti.f64)
-            th = ti.cast(particles[b, r, i, 2], ti.f64)
-            c = ti.cos(th)
-            s = ti.sin(th)
-            p = ti.f64(1.0)
-            k = 0
-            while k < ranges.shape[2]:
-                z = ti.cast(ranges[b, r, k], ti.f64)
-                if z > 0 and z < range_max:  # finite, not too close, not max range
-                    ex = px + z * (c * dirs[k, 0] - s * dirs[k, 1]) - ox
-                    ey = py + z * (s * dirs[k, 0] + c * dirs[k, 1]) - oy
-                    gx = (cy * ex + sy * ey) / res
-                    gy = (-sy * ex + cy * ey) / res
-                    q = lik_outside
-                    if 0 <= gx < W and 0 <= gy < H:
-                        q = ti.cast(lik[b, ti.cast(gy, ti.i32), ti.cast(gx, ti.i32)], ti.f64)
-                    p += q
-                k += step
-            weights[b, r, i] *= p
+    for j, i in ti.ndrange(rows.shape[0], particles.shape[2]):
+        b, r = rows[j, 0], rows[j, 1]
+        px = ti.cast(particles[b, r, i, 0], ti.f64) - ox
+        py = ti.cast(particles[b, r, i, 1], ti.f64) - oy
+        gx0 = (cy * px + sy * py) / res
+        gy0 = (-sy * px + cy * py) / res
+        th = ti.cast(particles[b, r, i, 2], ti.f64) - yaw
+        c = ti.cos(th)
+        s = ti.sin(th)
+        p = ti.f64(1.0)
+        for k in range(counts[j]):
+            ex = ends[j, k, 0]
+            ey = ends[j, k, 1]
+            gx = gx0 + (c * ex - s * ey)
+            gy = gy0 + (s * ex + c * ey)
+            q = lik_outside
+            if 0 <= gx < W and 0 <= gy < H:
+                q = ti.cast(lik[b, ti.cast(gy, ti.i32), ti.cast(gx, ti.i32)], ti.f64)
+            p += q
+        weights[b, r, i] *= p
 
 
 @ti.kernel

@@ -168,7 +168,9 @@ def scan(occ, pose, beams, resolution, range_min=0.12, range_max=3.5, sigma=0.01
 
 def amcl_weigh(particles, weights, lik, ranges, dirs, frame, step, range_max, lik_outside):
     """weights * (1 + sum over used beams of pz^3), amcl's likelihood-field model, with
-    pz^3 per cell from the table `lik` (lik_outside off the grid)."""
+    pz^3 per cell from the table `lik` (lik_outside off the grid). Every step-th beam
+    with a finite return inside range_max is used, its end point rotated from the
+    robot frame into the grid's by the particle's heading."""
     ox, oy, yaw, res = frame
     H, W = lik.shape[-2:]
     out = weights.astype(np.float64).copy()
@@ -176,15 +178,17 @@ def amcl_weigh(particles, weights, lik, ranges, dirs, frame, step, range_max, li
     for b in range(B):
         for r in range(R):
             px, py, th = (particles[b, r, :, c].astype(np.float64) for c in range(3))
-            c, s = np.cos(th)[:, None], np.sin(th)[:, None]
+            px, py = px - ox, py - oy
+            gx0 = ((np.cos(yaw) * px + np.sin(yaw) * py) / res)[:, None]
+            gy0 = ((-np.sin(yaw) * px + np.cos(yaw) * py) / res)[:, None]
+            c, s = np.cos(th - yaw)[:, None], np.sin(th - yaw)[:, None]
             k = np.arange(0, ranges.shape[2], step)
             z = ranges[b, r, k].astype(np.float64)
             use = (z > 0) & (z < range_max)
             k, z = k[use], z[use]
-            ex = px[:, None] + z * (c * dirs[k, 0] - s * dirs[k, 1]) - ox
-            ey = py[:, None] + z * (s * dirs[k, 0] + c * dirs[k, 1]) - oy
-            gx = (np.cos(yaw) * ex + np.sin(yaw) * ey) / res
-            gy = (-np.sin(yaw) * ex + np.cos(yaw) * ey) / res
+            bx, by = z * dirs[k, 0] / res, z * dirs[k, 1] / res
+            gx = gx0 + (c * bx - s * by)
+            gy = gy0 + (s * bx + c * by)
             inside = (gx >= 0) & (gx < W) & (gy >= 0) & (gy < H)
             q = np.full(gx.shape, lik_outside)
             q[inside] = lik[b, gy[inside].astype(int), gx[inside].astype(int)]

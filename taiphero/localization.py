@@ -80,6 +80,22 @@ def beam_likelihood(d, p: LocalizationConfig, range_max: float) -> np.ndarray:
     return pz ** 3
 
 
+def beam_ends(ranges: np.ndarray, dirs: np.ndarray, step: int, range_max: float,
+              resolution: float) -> tuple[np.ndarray, np.ndarray]:
+    """The beams amcl weighs, per scan row: every step-th beam with a finite return
+    inside range_max (amcl skips max-range readings), packed to the front.
+
+    ranges: (n, beams) float32; returns ends (n, used, 2) float64, each used beam's
+    end point in the robot frame in cells, and counts (n,) int32.
+    """
+    z = ranges[:, ::step].astype(np.float64)
+    use = (z > 0) & (z < range_max)
+    order = np.argsort(~use, axis=1, kind="stable")
+    z = np.take_along_axis(np.where(use, z, 0.0), order, axis=1)
+    ends = z[..., None] * dirs[::step][order] / resolution
+    return np.ascontiguousarray(ends), use.sum(axis=1).astype(np.int32)
+
+
 # the update counter of the hash starts here, far from reset()'s counters
 _UPDATE_KEY0 = 1 << 20
 
@@ -142,8 +158,11 @@ class AMCL:
         # depend on when the other worlds of a batch move
         counters = (self.updates + _UPDATE_KEY0).astype(np.uint32)
         K.motion(self.particles, delta, active, self._alphas, self.seeds, counters)
-        K.weigh(self.particles, self.weights, self.lik, np.ascontiguousarray(ranges, np.float32),
-                self._dirs, active, self._frame, self._step, self.range_max, self._lik_outside)
+        rows = np.argwhere(moved).astype(np.int32)
+        ends, counts = beam_ends(np.asarray(ranges)[moved], self._dirs, self._step,
+                                 self.range_max, self._frame[3])
+        K.weigh(self.particles, self.weights, self.lik, ends, counts, rows, self._frame,
+                self._lik_outside)
         est = np.zeros((*self.shape, 3))
         K.normalize_and_estimate(self.particles, self.weights, active, est)
         K.resample(self.particles, self._spare, self.weights, active, self.seeds, counters)

@@ -13,6 +13,7 @@ from taiphero.kernels import amcl as K
 from taiphero.kernels import reference as ref
 from taiphero.localization import (
     AMCL,
+    beam_ends,
     beam_likelihood,
     compose_correction,
     likelihood_field,
@@ -96,8 +97,9 @@ def test_weigh_matches_reference(one):
     ranges[0, :, ::7] = np.inf
     ranges[0, :, ::11] = -np.inf
     parts, w0 = a.particles.to_numpy(), a.weights.to_numpy()
-    K.weigh(a.particles, a.weights, a.lik, ranges, a._dirs, np.ones((1, 2), np.uint8),
-            a._frame, a._step, a.range_max, a._lik_outside)
+    ends, counts = beam_ends(ranges[0], a._dirs, a._step, a.range_max, a._frame[3])
+    K.weigh(a.particles, a.weights, a.lik, ends, counts, np.array([[0, 0], [0, 1]], np.int32),
+            a._frame, a._lik_outside)
     expect = ref.amcl_weigh(parts, w0, a.lik.to_numpy(), ranges, a._dirs, a._frame, a._step,
                             a.range_max, a._lik_outside)
     np.testing.assert_allclose(a.weights.to_numpy(), expect, rtol=1e-9)
