@@ -7,19 +7,25 @@ its world it meets, plus Gaussian noise from the counter-based hash (world seed,
 scan counter, robot, beam): a world's scans are the same whether it runs alone
 or in a batch. Readings follow REP 117: +inf for no return within range_max (or
 a beam leaving the grid), -inf for a return closer than range_min. The DDA runs
-in float64 so that the numpy reference finds the same cells.
+in float64 with each boundary crossing in closed form, so that the numpy reference
+finds the same cells, and so that a beam can jump over free cells: given the
+walls' `clearance` (the free square around each cell), it takes that many steps
+along its major axis at once and lands exactly where the cell-by-cell DDA would.
 
-Robots are seen exactly, as oriented boxes (their footprint), not as cells: two
-robot grids (B, H, W) int32 hold, per cell, the largest and the smallest id
-(r + 1) of the robots whose box (grown by half a cell diagonal) covers it; a beam
-that enters such a cell tests those robots' boxes and stops once the DDA has
-passed the nearest box hit. Only a cell touched by three robots' grown boxes at
+Robots are seen exactly, as oriented boxes (their footprint), not as cells. In
+worlds of at most DIRECT_ROBOTS robots a beam tests every other robot directly
+(its bounding circle, then its box). In bigger worlds two robot grids (B, H, W)
+int32 hold, per cell, the largest and the smallest id (r + 1) of the robots whose
+box (grown by half a cell diagonal) covers it; a beam that enters such a cell
+tests those robots' boxes and stops once the DDA has passed the nearest box hit,
+and it walks cell by cell. Only a cell touched by three robots' grown boxes at
 once (three robots within 7 cm of one point) can hide the middle one there.
 """
 
 import functools
 import math
 
+import cv2
 import numpy as np
 import taichi as ti
 
@@ -27,6 +33,11 @@ from taiphero.kernels import rng
 
 _BIG = 1e30
 _NONE = 1 << 30  # 'no robot' in the smallest-id grid
+_NO_ROBOTS, _DIRECT, _GRID = 0, 1, 2  # how a scan sees the other robots
+# Up to this many robots a world, a beam tests every other robot's bounding circle
+# (cheaper than reading two robot grids per cell, and the DDA may then skip free cells).
+DIRECT_ROBOTS = 8
+CLEARANCE_MAX = 255
 _HALF_DIAGONAL = 0.5 * math.sqrt(2.0)
 
 # Beams per parallel task: the heading's cos/sin are computed once per chunk and
@@ -66,36 +77,96 @@ def _box_hit(x, y, dx, dy, rx, ry, rth, bx0, bx1, by0, by1):
 
 
 @ti.func
+def _crossing(off, n, inv):
+    """Distance along the ray to its n-th crossing of one axis' cell boundaries
+    (closed form, so that a jump over free cells lands on the exact same values)."""
+    return (off + ti.cast(n, ti.f64)) * inv
+
+
+@ti.func
+def _first_after(off, inv, guess, lo, hi, t, strict: ti.template()):
+    """The first n in [lo, hi] whose crossing is later than t (strict) or not earlier
+    than t: from a guess, settled by the exact crossings."""
+    n = ti.cast(ti.min(ti.max(guess, ti.cast(lo, ti.f64)), ti.cast(hi, ti.f64)), ti.i32)
+    if ti.static(strict):
+        while n > lo and _crossing(off, n - 1, inv) > t:
+            n -= 1
+        while n < hi and _crossing(off, n, inv) <= t:
+            n += 1
+    else:
+        while n > lo and _crossing(off, n - 1, inv) >= t:
+            n -= 1
+        while n < hi and _crossing(off, n, inv) < t:
+            n += 1
+    return n
+
+
+@ti.func
+def _robots_direct(pose: ti.template(), box: ti.template(), b, r, x, y, dx, dy, reach):
+    """Entry distance into the nearest other robot of world b: each robot's bounding
+    circle first, its box only when the beam meets the circle."""
+    t_robot = ti.f64(_BIG)
+    for o in range(pose.shape[1]):
+        if o != r:
+            rx = ti.cast(pose[b, o, 0], ti.f64)
+            ry = ti.cast(pose[b, o, 1], ti.f64)
+            qx, qy = rx - x, ry - y
+            along = qx * dx + qy * dy
+            perp = qx * dy - qy * dx
+            if ti.abs(perp) <= reach and along >= -reach:
+                t_robot = ti.min(t_robot, _box_hit(x, y, dx, dy, rx, ry,
+                                                   ti.cast(pose[b, o, 2], ti.f64),
+                                                   box[0], box[1], box[2], box[3]))
+    return t_robot
+
+
+@ti.func
 def _ray(occ: ti.template(), hi: ti.template(), lo: ti.template(), pose: ti.template(),
-         box: ti.template(),
-         with_robots: ti.template(), b, r, H, W, x, y, dx, dy, max_cells):
-    """(distance in cells, hit) of one beam."""
-    ix = ti.cast(ti.floor(x), ti.i32)
-    iy = ti.cast(ti.floor(y), ti.i32)
+         box: ti.template(), robots: ti.template(), skip: ti.template(), b, r, H, W,
+         x, y, dx, dy, max_cells, reach):
+    """(distance in cells, hit) of one beam. With skip, occ is a clearance grid
+    (see `clearance`) and the DDA jumps over each cell's free square at once."""
+    ix0 = ti.cast(ti.floor(x), ti.i32)
+    iy0 = ti.cast(ti.floor(y), ti.i32)
     sx = 1 if dx > 0 else -1
     sy = 1 if dy > 0 else -1
-    tdx = ti.f64(_BIG) if dx == 0 else ti.abs(1.0 / dx)
-    tdy = ti.f64(_BIG) if dy == 0 else ti.abs(1.0 / dy)
-    tx = ti.f64(_BIG)
+    adx, ady = ti.abs(dx), ti.abs(dy)
+    xmajor = adx >= ady
+    invx = ti.f64(_BIG) if dx == 0 else 1.0 / adx
+    invy = ti.f64(_BIG) if dy == 0 else 1.0 / ady
+    offx = ti.f64(1.0)
     if dx > 0:
-        tx = (ix + 1 - x) / dx
+        offx = ix0 + 1 - x
     elif dx < 0:
-        tx = (x - ix) / -dx
-    ty = ti.f64(_BIG)
+        offx = x - ix0
+    offy = ti.f64(1.0)
     if dy > 0:
-        ty = (iy + 1 - y) / dy
+        offy = iy0 + 1 - y
     elif dy < 0:
-        ty = (y - iy) / -dy
+        offy = y - iy0
+    nx, ny = 0, 0
+    ix, iy = ix0, iy0
+    tx = _crossing(offx, 0, invx)
+    ty = _crossing(offy, 0, invy)
     t = ti.f64(0.0)
     t_robot = ti.f64(_BIG)
+    if ti.static(robots == _DIRECT):
+        t_robot = _robots_direct(pose, box, b, r, x, y, dx, dy, reach)
     hit = False
     while t <= max_cells and 0 <= ix < W and 0 <= iy < H:
         if t > t_robot:
             break
-        if occ[b, iy, ix] != 0:
+        free = 0
+        if ti.static(skip):
+            c = ti.cast(occ[b, iy, ix], ti.i32)
+            if c == 0:
+                hit = True
+                break
+            free = c - 1
+        elif occ[b, iy, ix] != 0:
             hit = True
             break
-        if ti.static(with_robots):
+        if ti.static(robots == _GRID):
             for other in ti.static(range(2)):
                 o = hi[b, iy, ix] - 1 if other == 0 else lo[b, iy, ix] - 1
                 if 0 <= o < _NONE - 1 and o != r:
@@ -103,14 +174,34 @@ def _ray(occ: ti.template(), hi: ti.template(), lo: ti.template(), pose: ti.temp
                         x, y, dx, dy, ti.cast(pose[b, o, 0], ti.f64),
                         ti.cast(pose[b, o, 1], ti.f64), ti.cast(pose[b, o, 2], ti.f64),
                         box[0], box[1], box[2], box[3]))
-        if tx < ty:
+        if free > 0:
+            # every cell within `free` rows and columns is free: take `free` steps
+            # along the major axis at once (the minor one moves less), then count the
+            # minor axis' crossings up to there (ties step rows first, as below)
+            if xmajor:
+                nx += free
+                t = _crossing(offx, nx - 1, invx)
+                ny = _first_after(offy, invy, ti.floor(t * ady - offy) + 1.0, ny,
+                                  ny + free, t, True)
+            else:
+                ny += free
+                t = _crossing(offy, ny - 1, invy)
+                nx = _first_after(offx, invx, ti.ceil(t * adx - offx), nx, nx + free, t,
+                                  False)
+            ix = ix0 + sx * nx
+            iy = iy0 + sy * ny
+            tx = _crossing(offx, nx, invx)
+            ty = _crossing(offy, ny, invy)
+        elif tx < ty:
             t = tx
-            tx += tdx
+            nx += 1
             ix += sx
+            tx = _crossing(offx, nx, invx)
         else:
             t = ty
-            ty += tdy
+            ny += 1
             iy += sy
+            ty = _crossing(offy, ny, invy)
     if t_robot < ti.f64(_BIG) and (not hit or t_robot < t):
         t = t_robot
         hit = True
@@ -124,8 +215,8 @@ def _scan(occ: ti.template(), hi: ti.template(), lo: ti.template(),
           dirs: ti.types.ndarray(dtype=ti.f64, ndim=2),
           out: ti.types.ndarray(dtype=ti.f32, ndim=3),
           resolution: ti.f64, range_min: ti.f64, range_max: ti.f64, sigma: ti.f64,
-          seeds: ti.types.ndarray(dtype=ti.u32, ndim=1), counter: ti.u32,
-          with_robots: ti.template(), serial: ti.template()):
+          seeds: ti.types.ndarray(dtype=ti.u32, ndim=1), counter: ti.u32, reach: ti.f64,
+          robots: ti.template(), skip: ti.template(), serial: ti.template()):
     H, W = occ.shape[1], occ.shape[2]
     n = out.shape[2]
     max_cells = range_max / resolution
@@ -139,8 +230,8 @@ def _scan(occ: ti.template(), hi: ti.template(), lo: ti.template(),
         for k in range(c * CHUNK, ti.min(c * CHUNK + CHUNK, n)):
             dx = ch * dirs[k, 0] - sh * dirs[k, 1]
             dy = sh * dirs[k, 0] + ch * dirs[k, 1]
-            t, hit = _ray(occ, hi, lo, pose, box, with_robots, b, r, H, W, x, y, dx, dy,
-                          max_cells)
+            t, hit = _ray(occ, hi, lo, pose, box, robots, skip, b, r, H, W, x, y, dx, dy,
+                          max_cells, reach)
             reading = ti.f64(ti.math.inf)
             d = t * resolution
             if hit and d <= range_max:
@@ -188,7 +279,8 @@ class RobotLayer:
     Owns the Taichi fields `hi` and `lo` (B, H, W) int32 (see the module docstring).
     The robots' boxes are their footprint [x0, x1, y0, y1] in the robot frame. Call
     `update(pose)` with the same pose array (B, R, 3, cell coordinates) that `scan`
-    then gets: the scanning robots are the robots seen.
+    then gets: the scanning robots are the robots seen. Worlds of at most
+    DIRECT_ROBOTS robots are not stamped: each beam tests the others directly.
     """
 
     def __init__(self, n_worlds: int, shape: tuple[int, int],
@@ -202,12 +294,16 @@ class RobotLayer:
         # the bounding circle plus one cell, so every cell the box touches is stamped
         self.reach = corner / resolution + 1.0
         self._last: np.ndarray | None = None
+        self.direct = True
 
     def update(self, pose: np.ndarray) -> None:
         if self._last is not None:
             _stamp(self.hi, self.lo, self._last, self.box, self.reach, True)
-        self._last = np.array(pose, dtype=np.float32)
-        _stamp(self.hi, self.lo, self._last, self.box, self.reach, False)
+            self._last = None
+        self.direct = pose.shape[1] <= DIRECT_ROBOTS
+        if not self.direct:
+            self._last = np.array(pose, dtype=np.float32)
+            _stamp(self.hi, self.lo, self._last, self.box, self.reach, False)
 
 
 _NO_BOX = np.zeros(4)
@@ -215,13 +311,31 @@ _NO_BOX = np.zeros(4)
 
 @functools.cache
 def _no_robots():
-    """Placeholder grids for scans without robots (never read: with_robots is False)."""
+    """Placeholder grids for scans that read no robot grid."""
     return ti.field(ti.i32, (1, 1, 1)), ti.field(ti.i32, (1, 1, 1))
+
+
+def clearance(occ: np.ndarray) -> np.ndarray:
+    """(B, H, W) uint8 grid for `scan`'s skipping DDA: 0 where occ blocks the beam,
+    else 1 + the largest k such that every cell within k rows and k columns is free
+    (cells off the grid count as free: a beam that leaves the grid ends anyway),
+    capped at CLEARANCE_MAX."""
+    occ = np.asarray(occ)
+    out = np.empty(occ.shape, np.uint8)
+    for b in range(occ.shape[0]):
+        free = (occ[b] == 0).astype(np.uint8)
+        if free.all():
+            out[b] = CLEARANCE_MAX
+            continue
+        # chessboard distance to the nearest blocking cell: 1 next to it
+        d = cv2.distanceTransform(free, cv2.DIST_C, 3)
+        out[b] = np.minimum(d, CLEARANCE_MAX).astype(np.uint8)
+    return out
 
 
 def scan(occ, pose, out, resolution: float, range_min: float = 0.12, range_max: float = 3.5,
          sigma: float = 0.01, seeds=None, counter: int = 0, angle0: float = 0.0,
-         robots: RobotLayer | None = None) -> None:
+         robots: RobotLayer | None = None, clear=None) -> None:
     """Cast out.shape[2] beams per robot, evenly over 360 deg from heading + angle0.
 
     pose: float32 (B, R, 3) continuous cell coordinates and grid-frame heading;
@@ -229,16 +343,22 @@ def scan(occ, pose, out, resolution: float, range_min: float = 0.12, range_max: 
     seeds: uint32 (B,), one noise seed per world (default zeros); counter numbers
     the scan (e.g. the scan index) so each scan draws fresh noise.
     robots: the other robots to see (a RobotLayer already updated to their poses).
+    clear: occ's `clearance` as a Taichi field: the same readings, faster (free cells
+    are jumped over), used except where a robot grid must be read cell by cell.
     """
     if not 0 <= range_min < range_max:
         raise ValueError("need 0 <= range_min < range_max")
     seeds = world_seeds(out.shape[0], seeds)
     # the thread pool's hand-off costs more than a few robots' scans (measured)
     serial = out.shape[0] * out.shape[1] * out.shape[2] < SERIAL_BELOW_RAYS
-    hi, lo = (robots.hi, robots.lo) if robots else _no_robots()
+    mode = _NO_ROBOTS if robots is None else _DIRECT if robots.direct else _GRID
+    hi, lo = (robots.hi, robots.lo) if mode == _GRID else _no_robots()
     box = robots.box if robots else _NO_BOX
-    _scan(occ, hi, lo, box, pose, beam_directions(out.shape[2], angle0), out, resolution,
-          range_min, range_max, sigma, seeds, counter & 0xFFFFFFFF, robots is not None, serial)
+    reach = robots.reach if robots else 0.0
+    skip = clear is not None and mode != _GRID
+    _scan(clear if skip else occ, hi, lo, box, pose, beam_directions(out.shape[2], angle0),
+          out, resolution, range_min, range_max, sigma, seeds, counter & 0xFFFFFFFF, reach,
+          mode, skip, serial)
 
 
 @functools.lru_cache(maxsize=16)

@@ -128,11 +128,13 @@ def scan(occ, pose, beams, resolution, range_min=0.12, range_max=3.5, sigma=0.01
     dy = sh * dirs[k, 0] + ch * dirs[k, 1]
     ix, iy = np.floor(x).astype(np.int64), np.floor(y).astype(np.int64)
     sx, sy = np.where(dx > 0, 1, -1), np.where(dy > 0, 1, -1)
+    # the n-th crossing of a column (row) boundary is at (off + n) * inv, in closed form
     with np.errstate(divide="ignore", invalid="ignore"):
-        tdx = np.where(dx == 0, _BIG, np.abs(1.0 / dx))
-        tdy = np.where(dy == 0, _BIG, np.abs(1.0 / dy))
-        tx = np.where(dx > 0, (ix + 1 - x) / dx, np.where(dx < 0, (x - ix) / -dx, _BIG))
-        ty = np.where(dy > 0, (iy + 1 - y) / dy, np.where(dy < 0, (y - iy) / -dy, _BIG))
+        invx = np.where(dx == 0, _BIG, 1.0 / np.abs(dx))
+        invy = np.where(dy == 0, _BIG, 1.0 / np.abs(dy))
+    offx = np.where(dx > 0, ix + 1 - x, np.where(dx < 0, x - ix, 1.0))
+    offy = np.where(dy > 0, iy + 1 - y, np.where(dy < 0, y - iy, 1.0))
+    nx, ny = np.zeros_like(ix), np.zeros_like(iy)
     t = np.zeros_like(x)
     hit = np.zeros(x.shape, bool)
     active = np.ones(x.shape, bool)
@@ -143,13 +145,12 @@ def scan(occ, pose, beams, resolution, range_min=0.12, range_max=3.5, sigma=0.01
         blocked[active] = occ[b[active], iy[active], ix[active]] != 0
         hit |= blocked
         active &= ~blocked
+        tx, ty = (offx + nx) * invx, (offy + ny) * invy
         step_x = active & (tx < ty)
         step_y = active & ~(tx < ty)
         t = np.where(step_x, tx, np.where(step_y, ty, t))
-        tx = np.where(step_x, tx + tdx, tx)
-        ix = np.where(step_x, ix + sx, ix)
-        ty = np.where(step_y, ty + tdy, ty)
-        iy = np.where(step_y, iy + sy, iy)
+        nx, ix = nx + step_x, ix + np.where(step_x, sx, 0)
+        ny, iy = ny + step_y, iy + np.where(step_y, sy, 0)
     if robot_box is not None:
         t_robot = box_hits(pose, dx, dy, robot_box)
         closer = t_robot < np.where(hit, t, _BIG)

@@ -164,6 +164,7 @@ def bench_raycast(robot_counts: Iterable[int], min_time: float, progress,
     res = occ.frame.resolution
     blocked = occ.occupied_mask().astype(np.uint8)[None]
     fo = _field(blocked, ti.u8)
+    fc = _field(lidar.clearance(blocked), ti.u8)
     out = []
     for n in robot_counts:
         threads = 1 if n * 360 < lidar.SERIAL_BELOW_RAYS else (os.cpu_count() or 1)
@@ -182,6 +183,14 @@ def bench_raycast(robot_counts: Iterable[int], min_time: float, progress,
         out.append(_record(name, "taichi", rate, "Mray/s", robots=n, threads=threads))
         out.append(_record(name, "taichi per core", rate / threads, "Mray/s", robots=n,
                            threads=threads))
+
+        def jumping_scan():
+            counter[0] += 1
+            K.scan(fo, pose, ranges, res, counter=counter[0], clear=fc)
+
+        progress(f"raycast {n} robots taichi, jumping free cells")
+        out.append(_record(name, "taichi jumping free cells", best_rate(
+            jumping_scan, rays, min_time), "Mray/s", robots=n, threads=threads))
         if n <= numpy_upto:
             progress(f"raycast {n} robots numpy")
             out.append(_record(name, "numpy", best_rate(

@@ -26,7 +26,7 @@ from taiphero.config import LidarConfig, LocalizationConfig
 from taiphero.costmap import Costmap, CostmapStack, update_stack
 from taiphero.kernels import RobotLayer, scan
 from taiphero.kernels import costmap as obstacle_layer
-from taiphero.kernels.lidar import beam_directions
+from taiphero.kernels.lidar import beam_directions, clearance
 from taiphero.localization import AMCL
 from taiphero.maps import OccupancyMap
 from taiphero.navigation import (
@@ -121,6 +121,9 @@ class DriveSim:
         blocked = occ_map.occupied_mask().astype(np.uint8)
         self.occ = ti.field(ti.u8, (B, H, W))
         self.occ.from_numpy(np.ascontiguousarray(np.broadcast_to(blocked, (B, H, W))))
+        self.clear = ti.field(ti.u8, (B, H, W))
+        self.clear.from_numpy(np.ascontiguousarray(
+            np.broadcast_to(clearance(blocked[None]), (B, H, W))))
         self.robots = RobotLayer(B, self.frame.shape, FOOTPRINT_BOX, self.frame.resolution)
         self.ranges = np.zeros((B, n, self.lidar.beams), np.float32)
         self.angles = np.arange(self.lidar.beams) * (2 * math.pi / self.lidar.beams)
@@ -187,7 +190,8 @@ class DriveSim:
         self.robots.update(pc)
         lc = self.lidar
         scan(self.occ, pc, self.ranges, self.frame.resolution, lc.range_min, lc.range_max,
-             lc.noise_sigma, seeds=self.seeds, counter=self.scans, robots=self.robots)
+             lc.noise_sigma, seeds=self.seeds, counter=self.scans, robots=self.robots,
+             clear=self.clear)
         self.scans += 1
         t0 = time.perf_counter()
         if self.amcl is not None:

@@ -8,8 +8,8 @@ import taichi as ti
 
 from taiphero import backend
 from taiphero import kernels as K
+from taiphero.kernels import lidar, rng
 from taiphero.kernels import reference as ref
-from taiphero.kernels import rng
 
 
 @pytest.fixture(scope="module", autouse=True)
@@ -276,22 +276,64 @@ def test_sector_geometry_one_cell_at_a_time():
 # --- lidar ------------------------------------------------------------------------
 
 
-def test_scan_matches_reference():
+@pytest.mark.parametrize("skip", [False, True])
+def test_scan_matches_reference(skip):
     gen = np.random.default_rng(7)
     B, R, H, W = 3, 5, 60, 80
     occ = random_walls(gen, B, H, W, p=0.03)
     pose = random_poses(gen, B, R, H, W)
     pose[0, 0, 2] = 0.0  # axis-aligned beams exercise dx == 0 / dy == 0
     seeds = np.array([1, 2, 3], np.uint32)
+    clear = field(lidar.clearance(occ)) if skip else None
     for counter in (0, 17):
         out = np.zeros((B, R, 360), np.float32)
-        K.scan(field(occ), pose, out, 0.05, seeds=seeds, counter=counter)
+        K.scan(field(occ), pose, out, 0.05, seeds=seeds, counter=counter, clear=clear)
         expect = ref.scan(occ, pose, 360, 0.05, seeds=seeds, counter=counter)
         np.testing.assert_array_equal(np.isposinf(out), np.isposinf(expect))
         np.testing.assert_array_equal(np.isneginf(out), np.isneginf(expect))
         fin = np.isfinite(expect)
         assert fin.mean() > 0.5
         np.testing.assert_allclose(out[fin], expect[fin], atol=1e-5)
+
+
+def test_clearance_is_the_free_square_around_each_cell():
+    gen = np.random.default_rng(3)
+    occ = random_walls(gen, 2, 30, 40, p=0.02)
+    occ[1] = 0
+    occ[1, 29, 5] = 1  # one blocking cell: the grid's edge does not count
+    got = lidar.clearance(occ)
+    rows, cols = np.mgrid[0:30, 0:40]
+    for b in range(2):
+        by, bx = np.nonzero(occ[b])
+        cheb = np.maximum(np.abs(rows[..., None] - by), np.abs(cols[..., None] - bx)).min(-1)
+        np.testing.assert_array_equal(got[b], np.minimum(cheb, lidar.CLEARANCE_MAX))
+    assert (lidar.clearance(np.zeros((1, 4, 4), np.uint8)) == lidar.CLEARANCE_MAX).all()
+
+
+def test_skipping_free_cells_reads_exactly_the_same():
+    """The jumps over free squares land on the DDA's own steps: bit-equal readings, in an
+    open room where most beams jump, from cell corners and along the axes and diagonals
+    (ties between row and column crossings), with and without robots."""
+    gen = np.random.default_rng(21)
+    B, R, H, W = 2, 6, 120, 200
+    occ = random_walls(gen, B, H, W, p=0.002)
+    pose = random_poses(gen, B, R, H, W, margin=3.0)
+    pose[0, :, :2] = np.round(pose[0, :, :2])
+    pose[0, :, 2] = [0.0, math.pi / 2, math.pi / 4, math.pi, -3 * math.pi / 4, 0.3]
+    for b in range(B):
+        for r in range(R):
+            x, y = int(pose[b, r, 0]), int(pose[b, r, 1])
+            occ[b, y - 3:y + 4, x - 3:x + 4] = 0
+    walls, clear = field(occ), field(lidar.clearance(occ))
+    layer = K.RobotLayer(B, (H, W), FOOTPRINT, 0.05)
+    layer.update(pose)
+    for robots in (None, layer):
+        plain = np.zeros((B, R, 360), np.float32)
+        skipped = np.zeros_like(plain)
+        K.scan(walls, pose, plain, 0.05, seeds=[4, 5], robots=robots)
+        K.scan(walls, pose, skipped, 0.05, seeds=[4, 5], robots=robots, clear=clear)
+        np.testing.assert_array_equal(skipped, plain)
+        assert np.isfinite(plain).mean() > 0.3
 
 
 def test_scan_in_square_room_sees_walls_at_known_range():
@@ -374,8 +416,10 @@ def separated_robots(gen, B, R, H, W, res, min_gap_m=0.35):
     return pose
 
 
-@pytest.mark.parametrize("R", [2, 6])
+@pytest.mark.parametrize("R", [2, 6, 12])
 def test_scan_sees_other_robots_like_the_reference(R):
+    """Up to DIRECT_ROBOTS a world, beams test the robots directly (and skip free cells);
+    beyond, they read the robot grid cell by cell."""
     gen = np.random.default_rng(9)
     B, H, W, res = 3, 50, 60, 0.05
     occ = random_walls(gen, B, H, W, p=0.01)
@@ -386,9 +430,12 @@ def test_scan_sees_other_robots_like_the_reference(R):
                 int(pose[b, r, 0]) - 3:int(pose[b, r, 0]) + 4] = 0
     layer = K.RobotLayer(B, (H, W), FOOTPRINT, res)
     out = np.zeros((B, R, 360), np.float32)
+    clear = field(lidar.clearance(occ))
     for step in range(3):  # robots move between scans: stale stamps must go
         layer.update(pose)
-        K.scan(field(occ), pose, out, res, seeds=[1, 2, 3], counter=step, robots=layer)
+        assert layer.direct == (R <= lidar.DIRECT_ROBOTS)
+        K.scan(field(occ), pose, out, res, seeds=[1, 2, 3], counter=step, robots=layer,
+               clear=clear)
         expect = ref.scan(occ, pose, 360, res, seeds=[1, 2, 3], counter=step,
                           robot_box=np.asarray(FOOTPRINT) / res)
         np.testing.assert_array_equal(np.isinf(out), np.isinf(expect))
