@@ -20,7 +20,9 @@ expressions as taiphero.navigation.Navigator._best_arc_numpy, the reference.
 ``query`` (Q, 10) f64: x, y, theta, v_lo, v_hi, w_lo, w_hi, carrot x, carrot y, limit.
 ``frame`` (6,) f64: origin x, origin y, cos(yaw), sin(yaw), resolution, max_v.
 ``weights`` (4,) f64: W_DIST, W_HEADING, W_COST, W_SPEED. ``out`` (Q, 3) f64: v, w of
-the best arc and 1.0, or 0.0 in the last column when no arc is valid.
+the best arc and 1.0, or 0.0 in the last column when no arc is valid. The samples
+are a v-major grid of nw w fractions: ``wfrac[k] == wfrac[k % nw]``; ``trig``
+(Q, nw, T, 2) f64 is scratch.
 """
 
 import math
@@ -62,9 +64,16 @@ def best_arcs(cost: ti.types.ndarray(dtype=ti.u8, ndim=3),
               times: ti.types.ndarray(dtype=ti.f64, ndim=1),
               frame: ti.types.ndarray(dtype=ti.f64, ndim=1),
               weights: ti.types.ndarray(dtype=ti.f64, ndim=1),
-              out: ti.types.ndarray(dtype=ti.f64, ndim=2)):
+              out: ti.types.ndarray(dtype=ti.f64, ndim=2),
+              trig: ti.types.ndarray(dtype=ti.f64, ndim=4)):
     h, w = cost.shape[1], cost.shape[2]
     n_samples, n_times = vfrac.shape[0], times.shape[0]
+    nw = trig.shape[1]
+    # the arcs' sines and cosines once per (w, time), not once per (v, w, time)
+    for q, iw, j in ti.ndrange(query.shape[0], nw, n_times):
+        a = (query[q, 5] + (query[q, 6] - query[q, 5]) * wfrac[iw]) * times[j]
+        trig[q, iw, j, 0] = ti.sin(a)
+        trig[q, iw, j, 1] = ti.cos(a)
     for q in range(query.shape[0]):
         m = which[q]
         x, y, th = query[q, 0], query[q, 1], query[q, 2]
@@ -75,6 +84,7 @@ def best_arcs(cost: ti.types.ndarray(dtype=ti.u8, ndim=3),
         best = ti.f64(math.inf)
         best_v, best_w = ti.f64(0.0), ti.f64(0.0)
         for k in range(n_samples):
+            iw = k % nw
             v = v_lo + (v_hi - v_lo) * vfrac[k]
             om = w_lo + (w_hi - w_lo) * wfrac[k]
             small = ti.abs(om) < ti.f64(1e-6)
@@ -89,8 +99,8 @@ def best_arcs(cost: ti.types.ndarray(dtype=ti.u8, ndim=3),
                 a = om * t
                 ax, ay = v * t, ti.f64(0.0)
                 if not small:
-                    ax = v / safe * ti.sin(a)
-                    ay = v / safe * (1.0 - ti.cos(a))
+                    ax = v / safe * trig[q, iw, j, 0]
+                    ay = v / safe * (1.0 - trig[q, iw, j, 1])
                 wx, wy = x + c * ax - s * ay, y + s * ax + c * ay
                 k_cost = _cost_at(cost, m, wx, wy, frame, h, w)
                 if k_cost >= limit:

@@ -5,7 +5,9 @@ ObstacleLayer with raytraceLine / bresenham2D), for all robots of all worlds in
 one launch instead of one numpy pass per robot. `sensed` is (B, R, H, W) uint8,
 one obstacle layer per robot (the Costmaps' own `sensed` arrays are views of it);
 `blind` (B, H, W) uint8 the cells of each world's robot map where a mark is
-dropped (inside a wall's inscribed zone, see Costmap). `sensor` holds each robot's
+dropped (inside a wall's inscribed zone, see Costmap); `marked` (B, R, 4) the box
+of each robot's marked cells (`marked_boxes`), outside which a beam has nothing to
+clear. `sensor` holds each robot's
 scan origin in continuous cell coordinates and its grid-frame heading, float64,
 as Costmap computes them. `box` (B, R, 4) int32, (y_min, y_max, x_min, x_max) on
 entry (H, -1, W, -1), grows to hold every cell whose layer value changed, so that
@@ -27,6 +29,42 @@ def _touch(box: ti.template(), b: ti.i32, r: ti.i32, y: ti.i32, x: ti.i32):
     ti.atomic_max(box[b, r, 1], y)
     ti.atomic_min(box[b, r, 2], x)
     ti.atomic_max(box[b, r, 3], x)
+
+
+def marked_boxes(sensed: np.ndarray) -> np.ndarray:
+    """(B, R, 4) int32 (y_min, y_max, x_min, x_max) of each robot's marked cells in
+    sensed (B, R, H, W); (H, -1, W, -1) where none: only there can a beam clear."""
+    B, R, H, W = sensed.shape
+    rows = sensed.any(axis=3)
+    cols = sensed.any(axis=2)
+    box = empty_boxes(B, R, (H, W))
+    some = rows.any(axis=2)
+    box[..., 0] = np.where(some, rows.argmax(axis=2), H)
+    box[..., 1] = np.where(some, H - 1 - rows[..., ::-1].argmax(axis=2), -1)
+    box[..., 2] = np.where(some, cols.argmax(axis=2), W)
+    box[..., 3] = np.where(some, W - 1 - cols[..., ::-1].argmax(axis=2), -1)
+    return box
+
+
+@ti.func
+def _steps_within(i0, s, a, nn, n, lo, hi):
+    """The steps [j_lo, j_hi] of 0..n at which one coordinate of a bresenham2D line,
+    i0 + s (2 j a + nn) // (2 nn), lies in [lo, hi] (empty: j_lo > j_hi)."""
+    j_lo, j_hi = 0, n
+    if s == 0:
+        if i0 < lo or i0 > hi:
+            j_lo = n + 1
+    else:
+        qa, qb = lo - i0, hi - i0
+        if s < 0:
+            qa, qb = i0 - hi, i0 - lo
+        if qb < 0:
+            j_lo = n + 1
+        else:
+            if qa > 0:
+                j_lo = (2 * nn * qa - nn + 2 * a - 1) // (2 * a)
+            j_hi = ti.min(n, (2 * nn * (qb + 1) - nn - 1) // (2 * a))
+    return j_lo, j_hi
 
 
 def empty_boxes(worlds: int, robots: int, shape: tuple[int, int]):
@@ -53,14 +91,16 @@ def mark_and_clear(sensed: ti.types.ndarray(dtype=ti.u8, ndim=4),
                    sensor: ti.types.ndarray(dtype=ti.f64, ndim=3),
                    angles: ti.types.ndarray(dtype=ti.f64, ndim=1),
                    box: ti.types.ndarray(dtype=ti.i32, ndim=3),
+                   marked: ti.types.ndarray(dtype=ti.i32, ndim=3),
                    resolution: ti.f64, range_max: ti.f64, obstacle_range: ti.f64,
                    raytrace_range: ti.f64):
     B, R, H, W = sensed.shape[0], sensed.shape[1], sensed.shape[2], sensed.shape[3]
-    # clearing: every cell from the sensor's cell to the beam's end cell
+    # clearing: every cell from the sensor's cell to the beam's end cell, walked only
+    # where it crosses the box of the robot's marked cells (nothing to clear elsewhere)
     for b, r, k in ti.ndrange(B, R, ranges.shape[2]):
         z = ti.cast(ranges[b, r, k], ti.f64)
         noreturn, ret = _beam_kind(z, range_max)
-        if noreturn or ret:
+        if (noreturn or ret) and marked[b, r, 1] >= 0:
             cx0, cy0 = sensor[b, r, 0], sensor[b, r, 1]
             phi = sensor[b, r, 2] + angles[k]
             ux, uy = ti.cos(phi) / resolution, ti.sin(phi) / resolution
@@ -75,8 +115,12 @@ def mark_and_clear(sensed: ti.types.ndarray(dtype=ti.u8, ndim=4),
             # bresenham2D's minor coordinate after j steps, round-half-up(j |e| / n) =
             # (2 j |e| + n) // 2n, kept as quotient and remainder (no division per cell)
             two = 2 * nn
-            qx, rx, qy, ry = 0, nn, 0, nn
-            for _ in range(n + 1):
+            ylo, yhi = _steps_within(iy0, sy, ay, nn, n, marked[b, r, 0], marked[b, r, 1])
+            xlo, xhi = _steps_within(ix0, sx, ax, nn, n, marked[b, r, 2], marked[b, r, 3])
+            j0, j1 = ti.max(ylo, xlo), ti.min(yhi, xhi)
+            qx, rx = (2 * j0 * ax + nn) // two, (2 * j0 * ax + nn) % two
+            qy, ry = (2 * j0 * ay + nn) // two, (2 * j0 * ay + nn) % two
+            for _ in range(j0, j1 + 1):
                 x, y = ix0 + sx * qx, iy0 + sy * qy
                 if 0 <= x < W and 0 <= y < H and sensed[b, r, y, x] != 0:
                     sensed[b, r, y, x] = ti.u8(0)

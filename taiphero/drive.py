@@ -203,8 +203,9 @@ class DriveSim:
             np.stack([cx, cy, self.frame.heading_to_grid(est[..., 2])], axis=-1))
         box = obstacle_layer.empty_boxes(self.worlds, self.n, self.frame.shape)
         p = self.navs[0][0].p
-        obstacle_layer.mark_and_clear(self.layers.sensed.view(np.uint8), self._blind,
-                                      self.ranges, sensor, self.angles, box,
+        sensed = self.layers.sensed.view(np.uint8)
+        obstacle_layer.mark_and_clear(sensed, self._blind, self.ranges, sensor, self.angles,
+                                      box, obstacle_layer.marked_boxes(sensed),
                                       self.frame.resolution, lc.range_max,
                                       p.obstacle_range_m, p.raytrace_range_m)
         update_stack(self.layers, self._costmaps, box)

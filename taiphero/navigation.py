@@ -170,8 +170,9 @@ def best_arcs(navs: list[Navigator], queries: list[ArcQuery]
     ox, oy, yaw = f.origin
     frame = np.array([ox, oy, math.cos(yaw), math.sin(yaw), f.resolution, nav.p.max_v])
     out = np.empty((len(queries), 3))
+    trig = np.empty((len(queries), nav.p.w_samples, nav._times.size, 2))
     arc_kernel.best_arcs(stack, which, np.array([q.row for q in queries], np.float64),
-                         nav._vfrac, nav._wfrac, nav._times, frame, _WEIGHTS, out)
+                         nav._vfrac, nav._wfrac, nav._times, frame, _WEIGHTS, out, trig)
     return [(float(v), float(w)) if ok else None for v, w, ok in out.tolist()]
 
 

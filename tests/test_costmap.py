@@ -345,8 +345,11 @@ def test_queries_off_grid_and_on_walls(room):
     assert np.isinf(cm.traversal_cost()[cm.static_lethal]).all()
 
 
-def test_obstacle_layer_kernel_marks_and_clears_as_the_numpy_costmap():
-    """kernels.costmap.mark_and_clear (all robots at once) = Costmap.mark_and_clear per robot."""
+@pytest.mark.parametrize("marks", ["everywhere", "patches"])
+def test_obstacle_layer_kernel_marks_and_clears_as_the_numpy_costmap(marks):
+    """kernels.costmap.mark_and_clear (all robots at once) = Costmap.mark_and_clear per robot,
+    with marks all over each layer and with a few small patches of marks (the beams are
+    then walked only across the patches' box), one layer without any."""
     from taiphero import backend
     from taiphero.kernels import costmap as obstacle_layer
 
@@ -366,6 +369,24 @@ def test_obstacle_layer_kernel_marks_and_clears_as_the_numpy_costmap():
     ranges[..., ::19] = np.nan
     ranges[..., ::23] = 0.0
     sensed = gen.random((B, R, *frame.shape)) < 0.05
+    if marks == "patches":
+        spots = sensed.copy()
+        sensed[...] = False
+        for b in range(B):
+            for r in range(R - (b == 0)):  # robot R-1 of world 0 has no marks
+                for _ in range(2):  # within a metre or so of the robot, where beams pass
+                    cx0, cy0 = frame.world_to_cell(poses[b, r, 0], poses[b, r, 1])
+                    y0 = int(np.clip(cy0 + gen.integers(-24, 16), 0, frame.shape[0] - 8))
+                    x0 = int(np.clip(cx0 + gen.integers(-24, 16), 0, frame.shape[1] - 8))
+                    sensed[b, r, y0:y0 + 8, x0:x0 + 8] = spots[b, r, y0:y0 + 8, x0:x0 + 8] | (
+                        gen.random((8, 8)) < 0.4)
+    marked = obstacle_layer.marked_boxes(sensed.view(np.uint8))
+    for b in range(B):
+        for r in range(R):
+            ys, xs = np.nonzero(sensed[b, r])
+            want = (ys.min(), ys.max(), xs.min(), xs.max()) if ys.size else (
+                frame.shape[0], -1, frame.shape[1], -1)
+            assert tuple(marked[b, r]) == want
     ref = [[Costmap(occ) for _ in range(R)] for _ in range(B)]
     for b in range(B):
         for r in range(R):
@@ -376,28 +397,33 @@ def test_obstacle_layer_kernel_marks_and_clears_as_the_numpy_costmap():
     sensor = np.stack([cx, cy, frame.heading_to_grid(poses[..., 2])], axis=-1)
     box = obstacle_layer.empty_boxes(B, R, frame.shape)
     obstacle_layer.mark_and_clear(sensed.view(np.uint8), blind, ranges, sensor, angles,
-                                  box, frame.resolution, 3.5, 3.0, 3.5)
+                                  box, marked, frame.resolution, 3.5, 3.0, 3.5)
+    cleared = 0
     for b in range(B):
         for r in range(R):
             cm = ref[b][r]
             cm.mark_and_clear(*poses[b, r], ranges[b, r], angles, 3.5)
+            cleared += (before[b, r] & ~cm.sensed).sum()
             np.testing.assert_array_equal(sensed[b, r], cm.sensed)
             ys, xs = np.nonzero(before[b, r] != cm.sensed)
             y0, y1, x0, x1 = box[b, r]
             assert ys.size and y0 <= ys.min() and ys.max() <= y1  # the box holds them
             assert x0 <= xs.min() and xs.max() <= x1
+    assert cleared > 20
     # the same scan again: the layer stays, though a mark cleared by another beam and
     # marked again is reported (update() then finds no cost change)
     again = sensed.copy()
     obstacle_layer.mark_and_clear(sensed.view(np.uint8), blind, ranges, sensor, angles,
                                   obstacle_layer.empty_boxes(B, R, frame.shape),
+                                  obstacle_layer.marked_boxes(sensed.view(np.uint8)),
                                   frame.resolution, 3.5, 3.0, 3.5)
     np.testing.assert_array_equal(sensed, again)
     # nothing sensed, no returns: no change reported
     sensed[...] = False
     box = obstacle_layer.empty_boxes(B, R, frame.shape)
     obstacle_layer.mark_and_clear(sensed.view(np.uint8), blind, np.full_like(ranges, np.inf),
-                                  sensor, angles, box, frame.resolution, 3.5, 3.0, 3.5)
+                                  sensor, angles, box, obstacle_layer.marked_boxes(
+                                      sensed.view(np.uint8)), frame.resolution, 3.5, 3.0, 3.5)
     assert (box[..., 1] == -1).all() and not sensed.any()
 
 
