@@ -8,8 +8,9 @@ one obstacle layer per robot (the Costmaps' own `sensed` arrays are views of it)
 dropped (inside a wall's inscribed zone, see Costmap); `marked` (B, R, 4) the box
 of each robot's marked cells (`marked_boxes`), outside which a beam has nothing to
 clear. `sensor` holds each robot's
-scan origin in continuous cell coordinates and its grid-frame heading, float64,
-as Costmap computes them. `box` (B, R, 4) int32, (y_min, y_max, x_min, x_max) on
+scan origin in continuous cell coordinates and the cosine and sine of its
+grid-frame heading, float64, `dirs` each beam's (cos, sin) in the robot frame, as
+Costmap computes them (`sensor_rows`). `box` (B, R, 4) int32, (y_min, y_max, x_min, x_max) on
 entry (H, -1, W, -1), grows to hold every cell whose layer value changed, so that
 only those robots recompute their inflation, and only there.
 """
@@ -31,6 +32,19 @@ def _touch(box: ti.template(), b: ti.i32, r: ti.i32, y: ti.i32, x: ti.i32):
     ti.atomic_max(box[b, r, 3], x)
 
 
+def sensor_rows(cx, cy, heading) -> np.ndarray:
+    """(..., 4) float64 `sensor` rows: cell coordinates, cos and sin of the heading."""
+    heading = np.asarray(heading, np.float64)
+    return np.ascontiguousarray(np.stack([cx, cy, np.cos(heading), np.sin(heading)], axis=-1),
+                                np.float64)
+
+
+def beam_dirs(angles) -> np.ndarray:
+    """(K, 2) float64 (cos, sin) of the beams' angles in the robot frame."""
+    angles = np.asarray(angles, np.float64)
+    return np.ascontiguousarray(np.stack([np.cos(angles), np.sin(angles)], axis=-1))
+
+
 def marked_boxes(sensed: np.ndarray) -> np.ndarray:
     """(B, R, 4) int32 (y_min, y_max, x_min, x_max) of each robot's marked cells in
     sensed (B, R, H, W); (H, -1, W, -1) where none: only there can a beam clear."""
@@ -44,6 +58,15 @@ def marked_boxes(sensed: np.ndarray) -> np.ndarray:
     box[..., 2] = np.where(some, cols.argmax(axis=2), W)
     box[..., 3] = np.where(some, W - 1 - cols[..., ::-1].argmax(axis=2), -1)
     return box
+
+
+@ti.func
+def _direction(sensor: ti.template(), dirs: ti.template(), b, r, k, resolution):
+    """Beam k's grid direction in cells per metre: its direction in the robot frame
+    turned by the robot's heading (no trigonometry per beam)."""
+    c, s = sensor[b, r, 2], sensor[b, r, 3]
+    return ((c * dirs[k, 0] - s * dirs[k, 1]) / resolution,
+            (s * dirs[k, 0] + c * dirs[k, 1]) / resolution)
 
 
 @ti.func
@@ -89,7 +112,7 @@ def mark_and_clear(sensed: ti.types.ndarray(dtype=ti.u8, ndim=4),
                    blind: ti.types.ndarray(dtype=ti.u8, ndim=3),
                    ranges: ti.types.ndarray(dtype=ti.f32, ndim=3),
                    sensor: ti.types.ndarray(dtype=ti.f64, ndim=3),
-                   angles: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                   dirs: ti.types.ndarray(dtype=ti.f64, ndim=2),
                    box: ti.types.ndarray(dtype=ti.i32, ndim=3),
                    marked: ti.types.ndarray(dtype=ti.i32, ndim=3),
                    resolution: ti.f64, range_max: ti.f64, obstacle_range: ti.f64,
@@ -102,8 +125,7 @@ def mark_and_clear(sensed: ti.types.ndarray(dtype=ti.u8, ndim=4),
         noreturn, ret = _beam_kind(z, range_max)
         if (noreturn or ret) and marked[b, r, 1] >= 0:
             cx0, cy0 = sensor[b, r, 0], sensor[b, r, 1]
-            phi = sensor[b, r, 2] + angles[k]
-            ux, uy = ti.cos(phi) / resolution, ti.sin(phi) / resolution
+            ux, uy = _direction(sensor, dirs, b, r, k, resolution)
             ix0, iy0 = ti.cast(ti.floor(cx0), ti.i32), ti.cast(ti.floor(cy0), ti.i32)
             length = raytrace_range if noreturn else ti.min(z, raytrace_range)
             ex = ti.cast(ti.floor(cx0 + ux * length), ti.i32) - ix0
@@ -138,9 +160,9 @@ def mark_and_clear(sensed: ti.types.ndarray(dtype=ti.u8, ndim=4),
         z = ti.cast(ranges[b, r, k], ti.f64)
         _, ret = _beam_kind(z, range_max)
         if ret and z <= obstacle_range:
-            phi = sensor[b, r, 2] + angles[k]
-            x = ti.cast(ti.floor(sensor[b, r, 0] + ti.cos(phi) / resolution * z), ti.i32)
-            y = ti.cast(ti.floor(sensor[b, r, 1] + ti.sin(phi) / resolution * z), ti.i32)
+            ux, uy = _direction(sensor, dirs, b, r, k, resolution)
+            x = ti.cast(ti.floor(sensor[b, r, 0] + ux * z), ti.i32)
+            y = ti.cast(ti.floor(sensor[b, r, 1] + uy * z), ti.i32)
             if 0 <= x < W and 0 <= y < H and blind[b, y, x] == 0 and sensed[b, r, y, x] == 0:
                 sensed[b, r, y, x] = ti.u8(1)
                 _touch(box, b, r, y, x)

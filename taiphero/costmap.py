@@ -332,8 +332,10 @@ class Costmap:
         res = frame.resolution
         cx0, cy0 = frame.world_to_cell(x, y)
         cx0, cy0 = float(cx0), float(cy0)
-        phi = float(frame.heading_to_grid(theta)) + a
-        ux, uy = np.cos(phi) / res, np.sin(phi) / res
+        # the beam's direction turned by the heading, as kernels.costmap does
+        heading = float(frame.heading_to_grid(theta))
+        c, s, ca, sa = np.cos(heading), np.sin(heading), np.cos(a), np.sin(a)
+        ux, uy = (c * ca - s * sa) / res, (s * ca + c * sa) / res
         ix0, iy0 = math.floor(cx0), math.floor(cy0)
 
         # --- clearing (nothing to clear where no sensed cell lies within reach: most

@@ -127,6 +127,7 @@ class DriveSim:
         self.robots = RobotLayer(B, self.frame.shape, FOOTPRINT_BOX, self.frame.resolution)
         self.ranges = np.zeros((B, n, self.lidar.beams), np.float32)
         self.angles = np.arange(self.lidar.beams) * (2 * math.pi / self.lidar.beams)
+        self._dirs = obstacle_layer.beam_dirs(self.angles)
         self._front, self._rear = beam_sectors(self.angles)
         beam_directions(self.lidar.beams)  # warm the direction cache
         # wall seconds by phase; "sense" includes "localize" (amcl), measured inside it
@@ -199,12 +200,11 @@ class DriveSim:
         est = self.estimates_all(poses)
         self.timing["localize"] += time.perf_counter() - t0
         cx, cy = self.frame.world_to_cell(est[..., 0], est[..., 1])
-        sensor = np.ascontiguousarray(
-            np.stack([cx, cy, self.frame.heading_to_grid(est[..., 2])], axis=-1))
+        sensor = obstacle_layer.sensor_rows(cx, cy, self.frame.heading_to_grid(est[..., 2]))
         box = obstacle_layer.empty_boxes(self.worlds, self.n, self.frame.shape)
         p = self.navs[0][0].p
         sensed = self.layers.sensed.view(np.uint8)
-        obstacle_layer.mark_and_clear(sensed, self._blind, self.ranges, sensor, self.angles,
+        obstacle_layer.mark_and_clear(sensed, self._blind, self.ranges, sensor, self._dirs,
                                       box, obstacle_layer.marked_boxes(sensed),
                                       self.frame.resolution, lc.range_max,
                                       p.obstacle_range_m, p.raytrace_range_m)

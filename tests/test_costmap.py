@@ -394,9 +394,10 @@ def test_obstacle_layer_kernel_marks_and_clears_as_the_numpy_costmap(marks):
     before = sensed.copy()
     blind = np.stack([ref[b][0].static_blocked for b in range(B)]).astype(np.uint8)
     cx, cy = frame.world_to_cell(poses[..., 0], poses[..., 1])
-    sensor = np.stack([cx, cy, frame.heading_to_grid(poses[..., 2])], axis=-1)
+    sensor = obstacle_layer.sensor_rows(cx, cy, frame.heading_to_grid(poses[..., 2]))
+    dirs = obstacle_layer.beam_dirs(angles)
     box = obstacle_layer.empty_boxes(B, R, frame.shape)
-    obstacle_layer.mark_and_clear(sensed.view(np.uint8), blind, ranges, sensor, angles,
+    obstacle_layer.mark_and_clear(sensed.view(np.uint8), blind, ranges, sensor, dirs,
                                   box, marked, frame.resolution, 3.5, 3.0, 3.5)
     cleared = 0
     for b in range(B):
@@ -413,7 +414,7 @@ def test_obstacle_layer_kernel_marks_and_clears_as_the_numpy_costmap(marks):
     # the same scan again: the layer stays, though a mark cleared by another beam and
     # marked again is reported (update() then finds no cost change)
     again = sensed.copy()
-    obstacle_layer.mark_and_clear(sensed.view(np.uint8), blind, ranges, sensor, angles,
+    obstacle_layer.mark_and_clear(sensed.view(np.uint8), blind, ranges, sensor, dirs,
                                   obstacle_layer.empty_boxes(B, R, frame.shape),
                                   obstacle_layer.marked_boxes(sensed.view(np.uint8)),
                                   frame.resolution, 3.5, 3.0, 3.5)
@@ -422,7 +423,7 @@ def test_obstacle_layer_kernel_marks_and_clears_as_the_numpy_costmap(marks):
     sensed[...] = False
     box = obstacle_layer.empty_boxes(B, R, frame.shape)
     obstacle_layer.mark_and_clear(sensed.view(np.uint8), blind, np.full_like(ranges, np.inf),
-                                  sensor, angles, box, obstacle_layer.marked_boxes(
+                                  sensor, dirs, box, obstacle_layer.marked_boxes(
                                       sensed.view(np.uint8)), frame.resolution, 3.5, 3.0, 3.5)
     assert (box[..., 1] == -1).all() and not sensed.any()
 
