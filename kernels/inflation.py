@@ -13,13 +13,16 @@ entry, past the inflation radius, is 0) and `pad` the cells one lethal cell can
 influence plus one.
 
 Within a box padded by `pad` the distance to the nearest lethal cell is exact over
-the lethal cells within 2 `pad` (the same window as Costmap.update): a column pass
-gives each cell's vertical distance to the nearest lethal cell of its column, a row
-pass the least dx^2 + dy^2 over the columns within `pad`. Each robot runs serially
-in one of `scratch.shape[0]` slots (robots slot, slot + S, ...), whose scratch
-plane holds the column distances; slots run in parallel. The arrays come in flat
-(ndim 1, indexed by hand): LLVM then keeps the loops free of stride arithmetic,
-about 2x faster here than through 4-D ndarrays.
+the lethal cells within 2 `pad` (the same window as Costmap.update). `column`
+(B, R, H, W) uint8 keeps, for every cell, the vertical distance (capped at pad + 1)
+to the nearest lethal cell of its column: a change touches it only in the box's
+columns and within pad + 1 rows of the box, so only there is it recomputed (all of
+it where `column_ok[m]` is 0: the robot's lethal mask was written elsewhere). A row
+pass then gives each cell the least dx^2 + dy^2 over the columns within `pad` (the
+lower envelope of parabolas). Each robot runs serially in one of the slots (robots
+slot, slot + S, ...; `env`, `zn` and `zd` hold S rows of W + 1), and slots run in
+parallel. The arrays come in flat (ndim 1, indexed by hand): LLVM then keeps the
+loops free of stride arithmetic, about 2x faster here than through 4-D ndarrays.
 """
 
 import taichi as ti
@@ -29,24 +32,33 @@ NO_INFORMATION = 255
 
 
 @ti.func
-def _vertical_pass(lethal: ti.template(), scratch: ti.template(), run: ti.template(), P, Z,
-                   E, W, y0, y1, lo, hi, ox0, ox1, far, down: ti.template()):
-    """Each output cell's (rows y0..y1-1) distance, capped at far, to the nearest lethal
-    cell of rows lo..hi-1 above it (down=True: scanning down) or below it, kept as the
-    least of both."""
-    for x in range(ox0, ox1):
+def _vertical_pass(lethal: ti.template(), column: ti.template(), run: ti.template(), P, E,
+                   W, y0, y1, lo, hi, x0, x1, far, down: ti.template()):
+    """For columns x0..x1-1: each cell's (rows y0..y1-1) distance, capped at far, to the
+    nearest lethal cell of rows lo..hi-1 above it (down=True: scanning down) or below
+    it, kept as the least of both."""
+    for x in range(x0, x1):
         run[E + x] = far
     for j in range(hi - lo):
         y = lo + j if ti.static(down) else hi - 1 - j
-        row, srow = P + y * W, Z + y * W
-        for x in range(ox0, ox1):
+        row = P + y * W
+        for x in range(x0, x1):
             v = 0 if lethal[row + x] != 0 else ti.min(run[E + x] + 1, far)
             run[E + x] = v
             if y0 <= y < y1:
                 if ti.static(down):
-                    scratch[srow + x] = ti.cast(v, ti.u8)
-                elif v < ti.cast(scratch[srow + x], ti.i32):
-                    scratch[srow + x] = ti.cast(v, ti.u8)
+                    column[row + x] = ti.cast(v, ti.u8)
+                elif v < ti.cast(column[row + x], ti.i32):
+                    column[row + x] = ti.cast(v, ti.u8)
+
+
+@ti.func
+def _columns(lethal: ti.template(), column: ti.template(), run: ti.template(), P, E, W,
+             y0, y1, lo, hi, x0, x1, far):
+    """`column` of rows y0..y1-1 and columns x0..x1-1 from the lethal rows lo..hi-1
+    (down to the last written row, then up from the bottom to the first)."""
+    _vertical_pass(lethal, column, run, P, E, W, y0, y1, lo, y1, x0, x1, far, True)
+    _vertical_pass(lethal, column, run, P, E, W, y0, y1, y0, hi, x0, x1, far, False)
 
 
 @ti.kernel
@@ -56,11 +68,12 @@ def inflate_boxes(sensed: ti.types.ndarray(dtype=ti.u8, ndim=1),
                   unknown: ti.types.ndarray(dtype=ti.u8, ndim=1),
                   cost: ti.types.ndarray(dtype=ti.u8, ndim=1),
                   changed_at: ti.types.ndarray(dtype=ti.i32, ndim=1),
+                  column: ti.types.ndarray(dtype=ti.u8, ndim=1),
+                  column_ok: ti.types.ndarray(dtype=ti.u8, ndim=1),
                   version: ti.types.ndarray(dtype=ti.i32, ndim=1),
                   box: ti.types.ndarray(dtype=ti.i32, ndim=2),
                   lut: ti.types.ndarray(dtype=ti.u8, ndim=1), pad: ti.i32,
                   robots: ti.i32, H: ti.i32, W: ti.i32,
-                  scratch: ti.types.ndarray(dtype=ti.u8, ndim=1),
                   env: ti.types.ndarray(dtype=ti.i32, ndim=1),
                   zn: ti.types.ndarray(dtype=ti.i64, ndim=1),
                   zd: ti.types.ndarray(dtype=ti.i64, ndim=1),
@@ -71,43 +84,43 @@ def inflate_boxes(sensed: ti.types.ndarray(dtype=ti.u8, ndim=1),
     last = lut.shape[0] - 1
     ti.loop_config(block_dim=1)  # one slot per grab: boxes differ widely in size
     for s in range(S):
-        Z, E = s * H * W, s * (W + 1)  # this slot's scratch plane and rows
+        E = s * (W + 1)  # this slot's rows
         m = s
         while m < M:
             changes[m] = 0
+            P, Q = m * H * W, (m // robots) * H * W  # the robot's and world's planes
+            if column_ok[m] == 0:  # lethal was set elsewhere: all columns anew
+                _columns(lethal, column, env, P, E, W, 0, H, 0, H, 0, W, far)
+                column_ok[m] = ti.u8(1)
             if box[m, 1] >= 0:
-                P, Q = m * H * W, (m // robots) * H * W  # the robot's and world's planes
                 by0, by1 = ti.max(box[m, 0], 0), ti.min(box[m, 1], H - 1)
                 bx0, bx1 = ti.max(box[m, 2], 0), ti.min(box[m, 3], W - 1)
                 for y, x in ti.ndrange((by0, by1 + 1), (bx0, bx1 + 1)):
                     lethal[P + y * W + x] = static[Q + y * W + x] | sensed[P + y * W + x]
-                # the cells whose cost can change, and the lethal cells that reach them
+                # only the box's columns changed, and only within `far` rows of it
+                _columns(lethal, column, env, P, E, W, ti.max(by0 - far, 0),
+                         ti.min(by1 + far + 1, H), ti.max(by0 - 2 * far, 0),
+                         ti.min(by1 + 2 * far + 1, H), bx0, bx1 + 1, far)
+                # the cells whose cost can change, and the columns that reach them
                 y0, y1 = ti.max(by0 - pad, 0), ti.min(by1 + pad + 1, H)
                 x0, x1 = ti.max(bx0 - pad, 0), ti.min(bx1 + pad + 1, W)
-                oy0, oy1 = ti.max(y0 - pad, 0), ti.min(y1 + pad, H)
                 ox0, ox1 = ti.max(x0 - pad, 0), ti.min(x1 + pad, W)
-                # down from the top of the window to the last output row, then up from
-                # its bottom to the first
-                _vertical_pass(lethal, scratch, env, P, Z, E, W, y0, y1, oy0, y1, ox0, ox1,
-                               far, True)
-                _vertical_pass(lethal, scratch, env, P, Z, E, W, y0, y1, y0, oy1, ox0, ox1,
-                               far, False)
                 stamp = version[m] + 1
                 n = 0
                 for y in range(y0, y1):
-                    srow = Z + y * W
+                    srow = P + y * W
                     # the lower envelope of the parabolas (x - q)^2 + g(q)^2 over the
                     # row's columns q with a lethal cell in reach (Felzenszwalb and
                     # Huttenlocher); env[k] its k-th parabola's column, zn / zd (exact
                     # fractions) where it begins
                     k = -1
                     for q in range(ox0, ox1):
-                        g = ti.cast(scratch[srow + q], ti.i64)
+                        g = ti.cast(column[srow + q], ti.i64)
                         if g < far:
                             fq = g * g + q * q
                             while k >= 0:
                                 vk = env[E + k]
-                                gv = ti.cast(scratch[srow + vk], ti.i64)
+                                gv = ti.cast(column[srow + vk], ti.i64)
                                 num = fq - (gv * gv + ti.cast(vk, ti.i64) * vk)
                                 den = ti.cast(2 * (q - vk), ti.i64)
                                 if k > 0 and num * zd[E + k] <= zn[E + k] * den:
@@ -127,7 +140,7 @@ def inflate_boxes(sensed: ti.types.ndarray(dtype=ti.u8, ndim=1),
                             while j < k and zn[E + j + 1] < x * zd[E + j + 1]:
                                 j += 1
                             dx = x - env[E + j]
-                            g = ti.cast(scratch[srow + env[E + j]], ti.i32)
+                            g = ti.cast(column[srow + env[E + j]], ti.i32)
                             best = dx * dx + g * g
                         c = lut[ti.min(best, last)]
                         if unknown[Q + y * W + x] != 0 and c < INSCRIBED:

@@ -148,6 +148,10 @@ class CostmapStack:
         self.lethal = np.zeros(full, bool)
         self.cost = np.zeros(full, np.uint8)
         self.changed_at = np.zeros(full, np.int32)
+        # the inflation kernel's vertical distances to lethal cells, and whether they
+        # are still those of `lethal` (0: recompute, e.g. after Costmap.update)
+        self.column = np.zeros(full, np.uint8)
+        self.column_ok = np.zeros(worlds * robots, np.uint8)
         self.static = np.zeros((worlds, *self.shape), bool)
         self.unknown = np.zeros((worlds, *self.shape), bool)
         self._params = None
@@ -171,7 +175,7 @@ def update_stack(stack: CostmapStack, costmaps: list[Costmap], box: np.ndarray,
 
     costmaps: the stack's costmaps in (world, robot) order; box: (B, R, 4) int32
     windows of changed sensed cells (y_max -1: unchanged), as mark_and_clear returns
-    them; slots: robots inflated in parallel (each has a scratch plane). Returns the
+    them; slots: robots inflated in parallel. Returns the
     count (B * R) in the same order of cells whose cost changed; each costmap with
     changes moves to its next version, as update() does."""
     from taiphero.kernels import inflation
@@ -180,9 +184,8 @@ def update_stack(stack: CostmapStack, costmaps: list[Costmap], box: np.ndarray,
     versions = np.array([cm.version for cm in costmaps], np.int32)
     slots = min(B * R, slots)
     H, W = stack.shape
-    if stack._scratch is None or stack._scratch[0].size != slots * H * W:
-        stack._scratch = (np.zeros(slots * H * W, np.uint8),
-                          np.zeros(slots * (W + 1), np.int32),
+    if stack._scratch is None or stack._scratch[0].size != slots * (W + 1):
+        stack._scratch = (np.zeros(slots * (W + 1), np.int32),
                           np.zeros(slots * (W + 1), np.int64),
                           np.zeros(slots * (W + 1), np.int64))
     changes = np.zeros(B * R, np.int32)
@@ -192,7 +195,7 @@ def update_stack(stack: CostmapStack, costmaps: list[Costmap], box: np.ndarray,
 
     inflation.inflate_boxes(flat(stack.sensed), flat(stack.lethal), flat(stack.static),
                             flat(stack.unknown), flat(stack.cost), flat(stack.changed_at),
-                            versions, box.reshape(B * R, 4), stack.lut, stack.pad, R, H, W,
+                            flat(stack.column), stack.column_ok, versions, box.reshape(B * R, 4), stack.lut, stack.pad, R, H, W,
                             *stack._scratch, changes)
     for k in np.flatnonzero(changes):
         costmaps[k].version += 1
@@ -261,6 +264,8 @@ class Costmap:
         self._pad = int(math.ceil(self.inflation_radius / self.resolution)) + 1
         self._lethal = stack.lethal[b, i]  # the combined lethal mask the cost was computed from
         self._lethal[...] = static
+        self._column_ok = stack.column_ok[b * stack.cost.shape[1] + i:][:1]
+        self._column_ok[...] = 0
         self.cost = stack.cost[b, i]  # the inflated cost
         self.cost[...] = self._costs(self._lethal, self._unknown)
         # Where no robot centre can ever be (the static map's inscribed zones). Returns
@@ -404,6 +409,7 @@ class Costmap:
         ys, xs = np.nonzero(diff)
         ys, xs = ys + wy0, xs + wx0
         self._lethal[part] = lethal_part
+        self._column_ok[...] = 0  # the stack's kernel recomputes its column distances
         lethal = self._lethal
         p = self._pad
         # cells whose cost can change ...

@@ -431,7 +431,8 @@ def test_obstacle_layer_kernel_marks_and_clears_as_the_numpy_costmap(marks):
 @pytest.mark.parametrize("unknown_is_lethal", [True, False])
 def test_inflation_kernel_updates_every_costmap_as_update_does(unknown_is_lethal):
     """update_stack (kernels.inflation, all robots at once) = Costmap.update per robot:
-    the same costs, changed cells and versions, for exact and loose boxes."""
+    the same costs, changed cells and versions, for exact and loose boxes, and when a
+    costmap is once updated by itself (its kernel's column distances then go stale)."""
     from taiphero import backend
     from taiphero.costmap import CostmapStack, update_stack
 
@@ -451,7 +452,7 @@ def test_inflation_kernel_updates_every_costmap_as_update_does(unknown_is_lethal
     ref = [Costmap(occ, unknown_is_lethal=unknown_is_lethal) for _ in range(B * R)]
     gen = np.random.default_rng(11)
     changed_total = 0
-    for _ in range(12):
+    for step in range(12):
         box = np.empty((B, R, 4), np.int32)
         box[...] = (h, -1, w, -1)
         for k, (cm, rc) in enumerate(zip(ours, ref, strict=True)):
@@ -467,13 +468,18 @@ def test_inflation_kernel_updates_every_costmap_as_update_does(unknown_is_lethal
                     cm.sensed[ys[pick], xs[pick]] = False
             elif op == 2:  # scattered marks
                 cm.sensed[gen.integers(h, size=5), gen.integers(w, size=5)] = True
+            if step == 11 and k == 1:  # a blob in open space, by Costmap.update below
+                cm.sensed[h // 2 - 3:h // 2 + 3, w // 2 - 3:w // 2 + 3] ^= True
             rc.sensed[...] = cm.sensed
             ys, xs = np.nonzero(before != cm.sensed)
             if ys.size:
                 loose = int(gen.integers(0, 4))  # a box may hold unchanged cells too
                 window = (ys.min() - loose, ys.max() + loose, xs.min() - loose,
                           xs.max() + loose)
-                box[k // R, k % R] = window
+                if step == 11 and k == 1:
+                    cm.update(window)
+                else:
+                    box[k // R, k % R] = window
                 rc.update(window)
         versions = [cm.version for cm in ours]
         changes = update_stack(stack, ours, box, slots=4)  # slots 0, 1 take two robots
@@ -487,6 +493,17 @@ def test_inflation_kernel_updates_every_costmap_as_update_does(unknown_is_lethal
     assert changed_total > 1000
     for cm in ours:  # and the full recomputation agrees
         np.testing.assert_array_equal(cm.cost, full_cost(cm, occ, unknown_is_lethal))
+    far = stack.pad + 1  # the kept column distances are those of each lethal mask
+    for k, cm in enumerate(ours):
+        lethal = cm.lethal()
+        want = np.full(lethal.shape, far)
+        for d in range(far - 1, -1, -1):
+            near = lethal.copy()
+            near[d:] |= lethal[:h - d]
+            near[:h - d] |= lethal[d:]
+            want[near] = d
+        assert stack.column_ok[k] == 1
+        np.testing.assert_array_equal(stack.column[k // R, k % R], want)
 
 
 @pytest.mark.parametrize("yaw", [0.0, 0.3])
