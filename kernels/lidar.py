@@ -281,10 +281,15 @@ class RobotLayer:
     `update(pose)` with the same pose array (B, R, 3, cell coordinates) that `scan`
     then gets: the scanning robots are the robots seen. Worlds of at most
     DIRECT_ROBOTS robots are not stamped: each beam tests the others directly.
+    Given `walls` (the walls' `clearance`, (B, H, W)), each update of stamped worlds
+    also makes `clear`, the clearance of the walls and the stamped cells together
+    (a stamped cell reads 1: no jump from it, its robots are tested), so that their
+    beams jump over free cells too.
     """
 
     def __init__(self, n_worlds: int, shape: tuple[int, int],
-                 footprint_m: tuple[float, float, float, float], resolution: float):
+                 footprint_m: tuple[float, float, float, float], resolution: float,
+                 walls: np.ndarray | None = None):
         self.hi = ti.field(ti.i32, (n_worlds, *shape))
         self.lo = ti.field(ti.i32, (n_worlds, *shape))
         self.lo.fill(_NONE)
@@ -295,6 +300,8 @@ class RobotLayer:
         self.reach = corner / resolution + 1.0
         self._last: np.ndarray | None = None
         self.direct = True
+        self._walls = None if walls is None else np.asarray(walls, np.uint8)
+        self.clear = None if walls is None else ti.field(ti.u8, (n_worlds, *shape))
 
     def update(self, pose: np.ndarray) -> None:
         if self._last is not None:
@@ -304,6 +311,9 @@ class RobotLayer:
         if not self.direct:
             self._last = np.array(pose, dtype=np.float32)
             _stamp(self.hi, self.lo, self._last, self.box, self.reach, False)
+            if self.clear is not None:
+                stamped = (self.hi.to_numpy() != 0) | (self.lo.to_numpy() != _NONE)
+                self.clear.from_numpy(_with_stamps(self._walls, stamped))
 
 
 _NO_BOX = np.zeros(4)
@@ -333,6 +343,18 @@ def clearance(occ: np.ndarray) -> np.ndarray:
     return out
 
 
+def _with_stamps(walls: np.ndarray, stamped: np.ndarray) -> np.ndarray:
+    """The walls' clearance shrunk to the free squares that hold no stamped cell."""
+    out = np.empty(walls.shape, np.uint8)
+    for b in range(walls.shape[0]):
+        if not stamped[b].any():
+            out[b] = walls[b]
+            continue
+        d = cv2.distanceTransform(((walls[b] != 0) & ~stamped[b]).astype(np.uint8), cv2.DIST_C, 3)
+        out[b] = np.where(walls[b] == 0, 0, np.clip(d, 1, CLEARANCE_MAX)).astype(np.uint8)
+    return out
+
+
 def scan(occ, pose, out, resolution: float, range_min: float = 0.12, range_max: float = 3.5,
          sigma: float = 0.01, seeds=None, counter: int = 0, angle0: float = 0.0,
          robots: RobotLayer | None = None, clear=None) -> None:
@@ -344,7 +366,8 @@ def scan(occ, pose, out, resolution: float, range_min: float = 0.12, range_max: 
     the scan (e.g. the scan index) so each scan draws fresh noise.
     robots: the other robots to see (a RobotLayer already updated to their poses).
     clear: occ's `clearance` as a Taichi field: the same readings, faster (free cells
-    are jumped over), used except where a robot grid must be read cell by cell.
+    are jumped over). Worlds with stamped robots jump by the RobotLayer's own `clear`
+    (walls and robots), where it has one, and walk cell by cell where not.
     """
     if not 0 <= range_min < range_max:
         raise ValueError("need 0 <= range_min < range_max")
@@ -355,7 +378,9 @@ def scan(occ, pose, out, resolution: float, range_min: float = 0.12, range_max: 
     hi, lo = (robots.hi, robots.lo) if mode == _GRID else _no_robots()
     box = robots.box if robots else _NO_BOX
     reach = robots.reach if robots else 0.0
-    skip = clear is not None and mode != _GRID
+    if mode == _GRID:
+        clear = robots.clear
+    skip = clear is not None
     _scan(clear if skip else occ, hi, lo, box, pose, beam_directions(out.shape[2], angle0),
           out, resolution, range_min, range_max, sigma, seeds, counter & 0xFFFFFFFF, reach,
           mode, skip, serial)

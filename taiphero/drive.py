@@ -121,10 +121,11 @@ class DriveSim:
         blocked = occ_map.occupied_mask().astype(np.uint8)
         self.occ = ti.field(ti.u8, (B, H, W))
         self.occ.from_numpy(np.ascontiguousarray(np.broadcast_to(blocked, (B, H, W))))
+        walls = np.ascontiguousarray(np.broadcast_to(clearance(blocked[None]), (B, H, W)))
         self.clear = ti.field(ti.u8, (B, H, W))
-        self.clear.from_numpy(np.ascontiguousarray(
-            np.broadcast_to(clearance(blocked[None]), (B, H, W))))
-        self.robots = RobotLayer(B, self.frame.shape, FOOTPRINT_BOX, self.frame.resolution)
+        self.clear.from_numpy(walls)
+        self.robots = RobotLayer(B, self.frame.shape, FOOTPRINT_BOX, self.frame.resolution,
+                                 walls=walls)
         self.ranges = np.zeros((B, n, self.lidar.beams), np.float32)
         self.angles = np.arange(self.lidar.beams) * (2 * math.pi / self.lidar.beams)
         self._dirs = obstacle_layer.beam_dirs(self.angles)

@@ -317,7 +317,7 @@ def test_skipping_free_cells_reads_exactly_the_same():
     gen = np.random.default_rng(21)
     B, R, H, W = 2, 6, 120, 200
     occ = random_walls(gen, B, H, W, p=0.002)
-    pose = random_poses(gen, B, R, H, W, margin=3.0)
+    pose = separated_robots(gen, B, R, H, W, 0.05)
     pose[0, :, :2] = np.round(pose[0, :, :2])
     pose[0, :, 2] = [0.0, math.pi / 2, math.pi / 4, math.pi, -3 * math.pi / 4, 0.3]
     for b in range(B):
@@ -327,11 +327,20 @@ def test_skipping_free_cells_reads_exactly_the_same():
     walls, clear = field(occ), field(lidar.clearance(occ))
     layer = K.RobotLayer(B, (H, W), FOOTPRINT, 0.05)
     layer.update(pose)
-    for robots in (None, layer):
-        plain = np.zeros((B, R, 360), np.float32)
+    # more robots than DIRECT_ROBOTS: the robot grid, and jumps by its own clearance
+    many = separated_robots(gen, B, 3 * lidar.DIRECT_ROBOTS, H, W, 0.05)
+    many[:, :R] = pose
+    stamped = K.RobotLayer(B, (H, W), FOOTPRINT, 0.05)
+    stamped.update(many)
+    jumping = K.RobotLayer(B, (H, W), FOOTPRINT, 0.05, walls=lidar.clearance(occ))
+    jumping.update(many)
+    assert not stamped.direct and stamped.clear is None and jumping.clear is not None
+    for robots, poses, same in ((None, pose, None), (layer, pose, layer),
+                                (stamped, many, jumping)):
+        plain = np.zeros((B, poses.shape[1], 360), np.float32)
         skipped = np.zeros_like(plain)
-        K.scan(walls, pose, plain, 0.05, seeds=[4, 5], robots=robots)
-        K.scan(walls, pose, skipped, 0.05, seeds=[4, 5], robots=robots, clear=clear)
+        K.scan(walls, poses, plain, 0.05, seeds=[4, 5], robots=robots)
+        K.scan(walls, poses, skipped, 0.05, seeds=[4, 5], robots=same, clear=clear)
         np.testing.assert_array_equal(skipped, plain)
         assert np.isfinite(plain).mean() > 0.3
 
@@ -428,7 +437,7 @@ def test_scan_sees_other_robots_like_the_reference(R):
         for r in range(R):
             occ[b, int(pose[b, r, 1]) - 3:int(pose[b, r, 1]) + 4,
                 int(pose[b, r, 0]) - 3:int(pose[b, r, 0]) + 4] = 0
-    layer = K.RobotLayer(B, (H, W), FOOTPRINT, res)
+    layer = K.RobotLayer(B, (H, W), FOOTPRINT, res, walls=lidar.clearance(occ))
     out = np.zeros((B, R, 360), np.float32)
     clear = field(lidar.clearance(occ))
     for step in range(3):  # robots move between scans: stale stamps must go
