@@ -195,7 +195,8 @@ def update_stack(stack: CostmapStack, costmaps: list[Costmap], box: np.ndarray,
 
     inflation.inflate_boxes(flat(stack.sensed), flat(stack.lethal), flat(stack.static),
                             flat(stack.unknown), flat(stack.cost), flat(stack.changed_at),
-                            flat(stack.column), stack.column_ok, versions, box.reshape(B * R, 4), stack.lut, stack.pad, R, H, W,
+                            flat(stack.column), stack.column_ok, versions,
+                            box.reshape(B * R, 4), stack.lut, stack.pad, R, H, W,
                             *stack._scratch, changes)
     for k in np.flatnonzero(changes):
         costmaps[k].version += 1
