@@ -38,11 +38,14 @@ _NO_ROBOTS, _DIRECT, _GRID = 0, 1, 2  # how a scan sees the other robots
 # (cheaper than reading two robot grids per cell, and the DDA may then skip free cells).
 DIRECT_ROBOTS = 8
 CLEARANCE_MAX = 255
+# In worlds with a robot grid, the longest jump (cells): the clearance around each
+# robot is lowered only this far out, so every jump must stay within it.
+JUMP_NEAR_ROBOTS = 16
 _HALF_DIAGONAL = 0.5 * math.sqrt(2.0)
 
-# Beams per parallel task: the heading's cos/sin are computed once per chunk and
-# each beam's direction is the chunk's rotation of a precomputed unit vector,
-# which saves two float64 trig calls per ray.
+# Beams per parallel task. Each beam's direction is the rotation of a precomputed
+# unit vector by the robot's heading, whose cos/sin (as every robot's, for the box
+# tests) come in computed once per scan: no trigonometry per ray.
 CHUNK = 45
 SERIAL_BELOW_RAYS = 4096
 
@@ -62,11 +65,10 @@ def _slab(t0, t1, hit, o, u, lo, hi):
 
 
 @ti.func
-def _box_hit(x, y, dx, dy, rx, ry, rth, bx0, bx1, by0, by1):
+def _box_hit(x, y, dx, dy, rx, ry, c, s, bx0, bx1, by0, by1):
     """Entry distance of the ray (x, y) + t (dx, dy) into the box [bx0, bx1] x [by0, by1]
-    of a robot at (rx, ry) heading rth (all in cells); _BIG when it misses."""
-    c = ti.cos(rth)
-    s = ti.sin(rth)
+    of a robot at (rx, ry) heading (cos, sin) = (c, s) (all in cells); _BIG when it
+    misses."""
     t0, t1, hit = _slab(-ti.f64(_BIG), ti.f64(_BIG), True, c * (x - rx) + s * (y - ry),
                         c * dx + s * dy, bx0, bx1)
     t0, t1, hit = _slab(t0, t1, hit, -s * (x - rx) + c * (y - ry), -s * dx + c * dy, by0, by1)
@@ -102,7 +104,8 @@ def _first_after(off, inv, guess, lo, hi, t, strict: ti.template()):
 
 
 @ti.func
-def _robots_direct(pose: ti.template(), box: ti.template(), b, r, x, y, dx, dy, reach):
+def _robots_direct(pose: ti.template(), rot: ti.template(), box: ti.template(), b, r, x, y,
+                   dx, dy, reach):
     """Entry distance into the nearest other robot of world b: each robot's bounding
     circle first, its box only when the beam meets the circle."""
     t_robot = ti.f64(_BIG)
@@ -114,16 +117,16 @@ def _robots_direct(pose: ti.template(), box: ti.template(), b, r, x, y, dx, dy, 
             along = qx * dx + qy * dy
             perp = qx * dy - qy * dx
             if ti.abs(perp) <= reach and along >= -reach:
-                t_robot = ti.min(t_robot, _box_hit(x, y, dx, dy, rx, ry,
-                                                   ti.cast(pose[b, o, 2], ti.f64),
-                                                   box[0], box[1], box[2], box[3]))
+                t_robot = ti.min(t_robot, _box_hit(x, y, dx, dy, rx, ry, rot[b, o, 0],
+                                                   rot[b, o, 1], box[0], box[1], box[2],
+                                                   box[3]))
     return t_robot
 
 
 @ti.func
 def _ray(occ: ti.template(), hi: ti.template(), lo: ti.template(), pose: ti.template(),
-         box: ti.template(), robots: ti.template(), skip: ti.template(), b, r, H, W,
-         x, y, dx, dy, max_cells, reach):
+         rot: ti.template(), box: ti.template(), robots: ti.template(),
+         skip: ti.template(), b, r, H, W, x, y, dx, dy, max_cells, reach):
     """(distance in cells, hit) of one beam. With skip, occ is a clearance grid
     (see `clearance`) and the DDA jumps over each cell's free square at once."""
     ix0 = ti.cast(ti.floor(x), ti.i32)
@@ -151,7 +154,7 @@ def _ray(occ: ti.template(), hi: ti.template(), lo: ti.template(), pose: ti.temp
     t = ti.f64(0.0)
     t_robot = ti.f64(_BIG)
     if ti.static(robots == _DIRECT):
-        t_robot = _robots_direct(pose, box, b, r, x, y, dx, dy, reach)
+        t_robot = _robots_direct(pose, rot, box, b, r, x, y, dx, dy, reach)
     hit = False
     while t <= max_cells and 0 <= ix < W and 0 <= iy < H:
         if t > t_robot:
@@ -172,7 +175,7 @@ def _ray(occ: ti.template(), hi: ti.template(), lo: ti.template(), pose: ti.temp
                 if 0 <= o < _NONE - 1 and o != r:
                     t_robot = ti.min(t_robot, _box_hit(
                         x, y, dx, dy, ti.cast(pose[b, o, 0], ti.f64),
-                        ti.cast(pose[b, o, 1], ti.f64), ti.cast(pose[b, o, 2], ti.f64),
+                        ti.cast(pose[b, o, 1], ti.f64), rot[b, o, 0], rot[b, o, 1],
                         box[0], box[1], box[2], box[3]))
         if free > 0:
             # every cell within `free` rows and columns is free: take `free` steps
@@ -212,6 +215,7 @@ def _ray(occ: ti.template(), hi: ti.template(), lo: ti.template(), pose: ti.temp
 def _scan(occ: ti.template(), hi: ti.template(), lo: ti.template(),
           box: ti.types.ndarray(ndim=1),
           pose: ti.types.ndarray(ndim=3),
+          rot: ti.types.ndarray(dtype=ti.f64, ndim=3),
           dirs: ti.types.ndarray(dtype=ti.f64, ndim=2),
           out: ti.types.ndarray(dtype=ti.f32, ndim=3),
           resolution: ti.f64, range_min: ti.f64, range_max: ti.f64, sigma: ti.f64,
@@ -224,13 +228,11 @@ def _scan(occ: ti.template(), hi: ti.template(), lo: ti.template(),
     for b, r, c in ti.ndrange(out.shape[0], out.shape[1], (n + CHUNK - 1) // CHUNK):
         x = ti.cast(pose[b, r, 0], ti.f64)
         y = ti.cast(pose[b, r, 1], ti.f64)
-        h = ti.cast(pose[b, r, 2], ti.f64)
-        ch = ti.cos(h)
-        sh = ti.sin(h)
+        ch, sh = rot[b, r, 0], rot[b, r, 1]
         for k in range(c * CHUNK, ti.min(c * CHUNK + CHUNK, n)):
             dx = ch * dirs[k, 0] - sh * dirs[k, 1]
             dy = sh * dirs[k, 0] + ch * dirs[k, 1]
-            t, hit = _ray(occ, hi, lo, pose, box, robots, skip, b, r, H, W, x, y, dx, dy,
+            t, hit = _ray(occ, hi, lo, pose, rot, box, robots, skip, b, r, H, W, x, y, dx, dy,
                           max_cells, reach)
             reading = ti.f64(ti.math.inf)
             d = t * resolution
@@ -273,6 +275,42 @@ def _stamp(hi: ti.template(), lo: ti.template(), pose: ti.types.ndarray(ndim=3),
                     ti.atomic_min(lo[b, iy, ix], r + 1)
 
 
+@ti.func
+def _stamp_square(pose: ti.template(), b, r, reach):
+    """The cells [x0, x1] x [y0, y1] that `_stamp` may stamp for robot r of world b."""
+    x = ti.cast(pose[b, r, 0], ti.f64)
+    y = ti.cast(pose[b, r, 1], ti.f64)
+    return (ti.cast(ti.floor(x - reach), ti.i32), ti.cast(ti.floor(x + reach), ti.i32),
+            ti.cast(ti.floor(y - reach), ti.i32), ti.cast(ti.floor(y + reach), ti.i32))
+
+
+@ti.kernel
+def _clear_around(walls: ti.template(), clear: ti.template(), old: ti.types.ndarray(ndim=3),
+                  pose: ti.types.ndarray(ndim=3), reach: ti.f64, cap: ti.i32,
+                  first: ti.template()):
+    """clear = the walls' clearance capped at `cap`, lowered within `cap` of each robot
+    to the Chebyshev distance from its stamping square (a cell inside reads 1: no jump
+    from there, the beam tests the robots stamped in it). Conservative: every cell
+    within clear - 1 rows and columns holds no wall and no stamp. Only the squares
+    around the robots' old poses are restored (first: the whole grid is set)."""
+    B, H, W = clear.shape[0], clear.shape[1], clear.shape[2]
+    if ti.static(first):
+        for b, y, x in ti.ndrange(B, H, W):
+            clear[b, y, x] = ti.min(ti.cast(walls[b, y, x], ti.i32), cap)
+    else:
+        for b, r in ti.ndrange(old.shape[0], old.shape[1]):
+            x0, x1, y0, y1 = _stamp_square(old, b, r, reach)
+            for iy, ix in ti.ndrange((ti.max(y0 - cap, 0), ti.min(y1 + cap + 1, H)),
+                                     (ti.max(x0 - cap, 0), ti.min(x1 + cap + 1, W))):
+                clear[b, iy, ix] = ti.min(ti.cast(walls[b, iy, ix], ti.i32), cap)
+    for b, r in ti.ndrange(pose.shape[0], pose.shape[1]):
+        x0, x1, y0, y1 = _stamp_square(pose, b, r, reach)
+        for iy, ix in ti.ndrange((ti.max(y0 - cap, 0), ti.min(y1 + cap + 1, H)),
+                                 (ti.max(x0 - cap, 0), ti.min(x1 + cap + 1, W))):
+            d = ti.max(ti.max(x0 - ix, ix - x1), ti.max(y0 - iy, iy - y1))
+            ti.atomic_min(clear[b, iy, ix], ti.max(d, 1))
+
+
 class RobotLayer:
     """The robots of every world as the laser sees them, stamped into a robot grid.
 
@@ -282,9 +320,8 @@ class RobotLayer:
     then gets: the scanning robots are the robots seen. Worlds of at most
     DIRECT_ROBOTS robots are not stamped: each beam tests the others directly.
     Given `walls` (the walls' `clearance`, (B, H, W)), each update of stamped worlds
-    also makes `clear`, the clearance of the walls and the stamped cells together
-    (a stamped cell reads 1: no jump from it, its robots are tested), so that their
-    beams jump over free cells too.
+    also makes `clear` (int32), a clearance of the walls and the stamps together
+    (see _clear_around), so that their beams jump over free cells too.
     """
 
     def __init__(self, n_worlds: int, shape: tuple[int, int],
@@ -300,20 +337,25 @@ class RobotLayer:
         self.reach = corner / resolution + 1.0
         self._last: np.ndarray | None = None
         self.direct = True
-        self._walls = None if walls is None else np.asarray(walls, np.uint8)
-        self.clear = None if walls is None else ti.field(ti.u8, (n_worlds, *shape))
+        self._walls = None
+        self.clear = None
+        if walls is not None:
+            self._walls = ti.field(ti.u8, (n_worlds, *shape))
+            self._walls.from_numpy(np.ascontiguousarray(walls, np.uint8))
+            self.clear = ti.field(ti.i32, (n_worlds, *shape))
 
     def update(self, pose: np.ndarray) -> None:
-        if self._last is not None:
-            _stamp(self.hi, self.lo, self._last, self.box, self.reach, True)
+        old = self._last
+        if old is not None:
+            _stamp(self.hi, self.lo, old, self.box, self.reach, True)
             self._last = None
         self.direct = pose.shape[1] <= DIRECT_ROBOTS
         if not self.direct:
             self._last = np.array(pose, dtype=np.float32)
             _stamp(self.hi, self.lo, self._last, self.box, self.reach, False)
             if self.clear is not None:
-                stamped = (self.hi.to_numpy() != 0) | (self.lo.to_numpy() != _NONE)
-                self.clear.from_numpy(_with_stamps(self._walls, stamped))
+                _clear_around(self._walls, self.clear, self._last if old is None else old,
+                              self._last, self.reach, JUMP_NEAR_ROBOTS, old is None)
 
 
 _NO_BOX = np.zeros(4)
@@ -343,18 +385,6 @@ def clearance(occ: np.ndarray) -> np.ndarray:
     return out
 
 
-def _with_stamps(walls: np.ndarray, stamped: np.ndarray) -> np.ndarray:
-    """The walls' clearance shrunk to the free squares that hold no stamped cell."""
-    out = np.empty(walls.shape, np.uint8)
-    for b in range(walls.shape[0]):
-        if not stamped[b].any():
-            out[b] = walls[b]
-            continue
-        d = cv2.distanceTransform(((walls[b] != 0) & ~stamped[b]).astype(np.uint8), cv2.DIST_C, 3)
-        out[b] = np.where(walls[b] == 0, 0, np.clip(d, 1, CLEARANCE_MAX)).astype(np.uint8)
-    return out
-
-
 def scan(occ, pose, out, resolution: float, range_min: float = 0.12, range_max: float = 3.5,
          sigma: float = 0.01, seeds=None, counter: int = 0, angle0: float = 0.0,
          robots: RobotLayer | None = None, clear=None) -> None:
@@ -381,7 +411,9 @@ def scan(occ, pose, out, resolution: float, range_min: float = 0.12, range_max: 
     if mode == _GRID:
         clear = robots.clear
     skip = clear is not None
-    _scan(clear if skip else occ, hi, lo, box, pose, beam_directions(out.shape[2], angle0),
+    heading = np.asarray(pose)[..., 2].astype(np.float64)
+    rot = np.ascontiguousarray(np.stack([np.cos(heading), np.sin(heading)], axis=-1))
+    _scan(clear if skip else occ, hi, lo, box, pose, rot, beam_directions(out.shape[2], angle0),
           out, resolution, range_min, range_max, sigma, seeds, counter & 0xFFFFFFFF, reach,
           mode, skip, serial)
 

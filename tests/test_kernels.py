@@ -343,6 +343,17 @@ def test_skipping_free_cells_reads_exactly_the_same():
         K.scan(walls, poses, skipped, 0.05, seeds=[4, 5], robots=same, clear=clear)
         np.testing.assert_array_equal(skipped, plain)
         assert np.isfinite(plain).mean() > 0.3
+    moved = separated_robots(gen, B, 3 * lidar.DIRECT_ROBOTS, H, W, 0.05)
+    for _ in range(2):  # the robots move: the clearance around their old poses is restored
+        stamped.update(moved)
+        jumping.update(moved)
+        plain = np.zeros((B, moved.shape[1], 360), np.float32)
+        skipped = np.zeros_like(plain)
+        K.scan(walls, moved, plain, 0.05, seeds=[4, 5], robots=stamped)
+        K.scan(walls, moved, skipped, 0.05, seeds=[4, 5], robots=jumping, clear=clear)
+        np.testing.assert_array_equal(skipped, plain)
+        moved = moved.copy()
+        moved[..., :2] += gen.uniform(-2, 2, moved[..., :2].shape).astype(np.float32)
 
 
 def test_scan_in_square_room_sees_walls_at_known_range():
