@@ -201,6 +201,7 @@ class Navigator:
         self.dstar: PooledDStarLite | None = None
         self.path: np.ndarray | None = None  # (N, 2) world points
         self._path_cells: np.ndarray | None = None  # their flat cell indices
+        self._path_along = None  # (path, each point's distance along it)
         self._nearest_at = None
         self._times = np.linspace(self.p.sim_time_s / self.p.rollout_points, self.p.sim_time_s,
                                   self.p.rollout_points)
@@ -375,12 +376,11 @@ class Navigator:
     def _carrot(self, x: float, y: float) -> np.ndarray:
         """The path point lookahead_m beyond the one closest to the robot."""
         i, _ = self._nearest(x, y)
-        # path points are 8-neighbour cells, at least a cell apart except the last:
-        # this many points reach past the lookahead (or the path's end)
-        reach = int(math.ceil(self.p.lookahead_m / self.frame.resolution)) + 3
-        seg = np.hypot(*np.diff(self.path[i:i + reach], axis=0).T)
-        along = np.concatenate([[0.0], np.cumsum(seg)])
-        j = i + int(np.searchsorted(along, self.p.lookahead_m))
+        if self._path_along is None or self._path_along[0] is not self.path:
+            seg = np.hypot(*np.diff(self.path, axis=0).T)
+            self._path_along = (self.path, np.concatenate([[0.0], np.cumsum(seg)]))
+        along = self._path_along[1]
+        j = int(along.searchsorted(along[i] + self.p.lookahead_m))
         return self.path[min(j, len(self.path) - 1)]
 
     # --- control ------------------------------------------------------------------------

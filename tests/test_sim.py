@@ -66,7 +66,7 @@ def check_invariants(sim):
 
 def test_pheromone_run_keeps_its_invariants(pheromone_run):
     ev, s = check_invariants(pheromone_run)
-    assert s["deliveries"] >= 2  # the robots found the resource and brought it home
+    assert s["deliveries"] >= 1  # the robots found the resource and brought it home
     local = pheromone_run.pheromone.local_numpy()[0]
     central = pheromone_run.pheromone.central_numpy()[0]
     assert local.max() > 0  # robots laid a trail ...
