@@ -7,12 +7,12 @@ one obstacle layer per robot (the Costmaps' own `sensed` arrays are views of it)
 `blind` (B, H, W) uint8 the cells of each world's robot map where a mark is
 dropped (inside a wall's inscribed zone, see Costmap); `marked` (B, R, 4) the box
 of each robot's marked cells (`marked_boxes`), outside which a beam has nothing to
-clear. `sensor` holds each robot's
-scan origin in continuous cell coordinates and the cosine and sine of its
-grid-frame heading, float64, `dirs` each beam's (cos, sin) in the robot frame, as
-Costmap computes them (`sensor_rows`). `box` (B, R, 4) int32, (y_min, y_max, x_min, x_max) on
-entry (H, -1, W, -1), grows to hold every cell whose layer value changed, so that
-only those robots recompute their inflation, and only there.
+clear. `sensor` holds each robot's scan origin in continuous cell coordinates and
+the cosine and sine of its grid-frame heading, float64 (`sensor_rows`), `dirs` each
+beam's (cos, sin) in the robot frame (`beam_dirs`), as Costmap computes them. `box`
+(B, R, 4) int32, (y_min, y_max, x_min, x_max) on entry (H, -1, W, -1), grows to hold
+every cell whose layer value changed, so that only those robots recompute their
+inflation, and only there.
 """
 
 import numpy as np

@@ -17,8 +17,9 @@ worlds of at most DIRECT_ROBOTS robots a beam tests every other robot directly
 (its bounding circle, then its box). In bigger worlds two robot grids (B, H, W)
 int32 hold, per cell, the largest and the smallest id (r + 1) of the robots whose
 box (grown by half a cell diagonal) covers it; a beam that enters such a cell
-tests those robots' boxes and stops once the DDA has passed the nearest box hit,
-and it walks cell by cell. Only a cell touched by three robots' grown boxes at
+tests those robots' boxes and stops once the DDA has passed the nearest box hit;
+it jumps only by a clearance of walls and stamps together (RobotLayer's `clear`).
+Only a cell touched by three robots' grown boxes at
 once (three robots within 7 cm of one point) can hide the middle one there.
 """
 
@@ -285,7 +286,8 @@ def _stamp_square(pose: ti.template(), b, r, reach):
 
 
 @ti.kernel
-def _clear_around(walls: ti.template(), clear: ti.template(), old: ti.types.ndarray(ndim=3),
+def _clear_around(walls: ti.types.ndarray(dtype=ti.u8, ndim=3), clear: ti.template(),
+                  old: ti.types.ndarray(ndim=3),
                   pose: ti.types.ndarray(ndim=3), reach: ti.f64, cap: ti.i32,
                   first: ti.template()):
     """clear = the walls' clearance capped at `cap`, lowered within `cap` of each robot
@@ -314,7 +316,8 @@ def _clear_around(walls: ti.template(), clear: ti.template(), old: ti.types.ndar
 class RobotLayer:
     """The robots of every world as the laser sees them, stamped into a robot grid.
 
-    Owns the Taichi fields `hi` and `lo` (B, H, W) int32 (see the module docstring).
+    Owns the Taichi fields `hi` and `lo` (B, H, W) int32 (see the module docstring),
+    made at the first update that stamps.
     The robots' boxes are their footprint [x0, x1, y0, y1] in the robot frame. Call
     `update(pose)` with the same pose array (B, R, 3, cell coordinates) that `scan`
     then gets: the scanning robots are the robots seen. Worlds of at most
@@ -327,9 +330,10 @@ class RobotLayer:
     def __init__(self, n_worlds: int, shape: tuple[int, int],
                  footprint_m: tuple[float, float, float, float], resolution: float,
                  walls: np.ndarray | None = None):
-        self.hi = ti.field(ti.i32, (n_worlds, *shape))
-        self.lo = ti.field(ti.i32, (n_worlds, *shape))
-        self.lo.fill(_NONE)
+        # the grids are made at the first stamped update: Taichi never frees a field,
+        # and a process may hold only so many (worlds of few robots need none)
+        self._grid_shape = (n_worlds, *shape)
+        self.hi = self.lo = self.clear = None
         self.box = np.asarray(footprint_m, np.float64) / resolution
         x0, x1, y0, y1 = footprint_m
         corner = max(math.hypot(x, y) for x in (x0, x1) for y in (y0, y1))
@@ -337,12 +341,7 @@ class RobotLayer:
         self.reach = corner / resolution + 1.0
         self._last: np.ndarray | None = None
         self.direct = True
-        self._walls = None
-        self.clear = None
-        if walls is not None:
-            self._walls = ti.field(ti.u8, (n_worlds, *shape))
-            self._walls.from_numpy(np.ascontiguousarray(walls, np.uint8))
-            self.clear = ti.field(ti.i32, (n_worlds, *shape))
+        self._walls = None if walls is None else np.ascontiguousarray(walls, np.uint8)
 
     def update(self, pose: np.ndarray) -> None:
         old = self._last
@@ -350,12 +349,19 @@ class RobotLayer:
             _stamp(self.hi, self.lo, old, self.box, self.reach, True)
             self._last = None
         self.direct = pose.shape[1] <= DIRECT_ROBOTS
-        if not self.direct:
-            self._last = np.array(pose, dtype=np.float32)
-            _stamp(self.hi, self.lo, self._last, self.box, self.reach, False)
-            if self.clear is not None:
-                _clear_around(self._walls, self.clear, self._last if old is None else old,
-                              self._last, self.reach, JUMP_NEAR_ROBOTS, old is None)
+        if self.direct:
+            return
+        if self.hi is None:
+            self.hi = ti.field(ti.i32, self._grid_shape)
+            self.lo = ti.field(ti.i32, self._grid_shape)
+            self.lo.fill(_NONE)
+            if self._walls is not None:
+                self.clear = ti.field(ti.i32, self._grid_shape)
+        self._last = np.array(pose, dtype=np.float32)
+        _stamp(self.hi, self.lo, self._last, self.box, self.reach, False)
+        if self.clear is not None:
+            _clear_around(self._walls, self.clear, self._last if old is None else old,
+                          self._last, self.reach, JUMP_NEAR_ROBOTS, old is None)
 
 
 _NO_BOX = np.zeros(4)
