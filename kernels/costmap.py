@@ -9,7 +9,7 @@ dropped (inside a wall's inscribed zone, see Costmap); `marked` (B, R, 4) the bo
 of each robot's marked cells (`marked_boxes`), outside which a beam has nothing to
 clear. `sensor` holds each robot's scan origin in continuous cell coordinates and
 the cosine and sine of its grid-frame heading, float64 (`sensor_rows`), `dirs` each
-beam's (cos, sin) in the robot frame (`beam_dirs`), as Costmap computes them. `box`
+beam's (cos, sin) in the robot frame (lidar's `beam_directions`), as Costmap computes them. `box`
 (B, R, 4) int32, (y_min, y_max, x_min, x_max) on entry (H, -1, W, -1), grows to hold
 every cell whose layer value changed, so that only those robots recompute their
 inflation, and only there.
@@ -37,12 +37,6 @@ def sensor_rows(cx, cy, heading) -> np.ndarray:
     heading = np.asarray(heading, np.float64)
     return np.ascontiguousarray(np.stack([cx, cy, np.cos(heading), np.sin(heading)], axis=-1),
                                 np.float64)
-
-
-def beam_dirs(angles) -> np.ndarray:
-    """(K, 2) float64 (cos, sin) of the beams' angles in the robot frame."""
-    angles = np.asarray(angles, np.float64)
-    return np.ascontiguousarray(np.stack([np.cos(angles), np.sin(angles)], axis=-1))
 
 
 def marked_boxes(sensed: np.ndarray) -> np.ndarray:

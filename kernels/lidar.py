@@ -248,6 +248,15 @@ def _scan(occ: ti.template(), hi: ti.template(), lo: ti.template(),
             out[b, r, k] = ti.cast(reading, ti.f32)
 
 
+@ti.func
+def _stamp_square(pose: ti.template(), b, r, reach):
+    """The cells [x0, x1] x [y0, y1] that `_stamp` may stamp for robot r of world b."""
+    x = ti.cast(pose[b, r, 0], ti.f64)
+    y = ti.cast(pose[b, r, 1], ti.f64)
+    return (ti.cast(ti.floor(x - reach), ti.i32), ti.cast(ti.floor(x + reach), ti.i32),
+            ti.cast(ti.floor(y - reach), ti.i32), ti.cast(ti.floor(y + reach), ti.i32))
+
+
 @ti.kernel
 def _stamp(hi: ti.template(), lo: ti.template(), pose: ti.types.ndarray(ndim=3),
            box: ti.types.ndarray(ndim=1), reach: ti.f64, clear: ti.template()):
@@ -258,11 +267,9 @@ def _stamp(hi: ti.template(), lo: ti.template(), pose: ti.types.ndarray(ndim=3),
         y = ti.cast(pose[b, r, 1], ti.f64)
         c = ti.cos(ti.cast(pose[b, r, 2], ti.f64))
         s = ti.sin(ti.cast(pose[b, r, 2], ti.f64))
-        x0 = ti.max(ti.cast(ti.floor(x - reach), ti.i32), 0)
-        x1 = ti.min(ti.cast(ti.floor(x + reach), ti.i32), W - 1)
-        y0 = ti.max(ti.cast(ti.floor(y - reach), ti.i32), 0)
-        y1 = ti.min(ti.cast(ti.floor(y + reach), ti.i32), H - 1)
-        for iy, ix in ti.ndrange((y0, y1 + 1), (x0, x1 + 1)):
+        x0, x1, y0, y1 = _stamp_square(pose, b, r, reach)
+        for iy, ix in ti.ndrange((ti.max(y0, 0), ti.min(y1, H - 1) + 1),
+                                 (ti.max(x0, 0), ti.min(x1, W - 1) + 1)):
             u = c * (ix + 0.5 - x) + s * (iy + 0.5 - y)
             v = -s * (ix + 0.5 - x) + c * (iy + 0.5 - y)
             if box[0] - grow <= u <= box[1] + grow and box[2] - grow <= v <= box[3] + grow:
@@ -274,15 +281,6 @@ def _stamp(hi: ti.template(), lo: ti.template(), pose: ti.types.ndarray(ndim=3),
                 else:  # atomics keep the result independent of thread order
                     ti.atomic_max(hi[b, iy, ix], r + 1)
                     ti.atomic_min(lo[b, iy, ix], r + 1)
-
-
-@ti.func
-def _stamp_square(pose: ti.template(), b, r, reach):
-    """The cells [x0, x1] x [y0, y1] that `_stamp` may stamp for robot r of world b."""
-    x = ti.cast(pose[b, r, 0], ti.f64)
-    y = ti.cast(pose[b, r, 1], ti.f64)
-    return (ti.cast(ti.floor(x - reach), ti.i32), ti.cast(ti.floor(x + reach), ti.i32),
-            ti.cast(ti.floor(y - reach), ti.i32), ti.cast(ti.floor(y + reach), ti.i32))
 
 
 @ti.kernel
@@ -403,7 +401,8 @@ def scan(occ, pose, out, resolution: float, range_min: float = 0.12, range_max: 
     robots: the other robots to see (a RobotLayer already updated to their poses).
     clear: occ's `clearance` as a Taichi field: the same readings, faster (free cells
     are jumped over). Worlds with stamped robots jump by the RobotLayer's own `clear`
-    (walls and robots), where it has one, and walk cell by cell where not.
+    (walls and robots), where it has one, and walk cell by cell where not. occ may
+    be None where every scan jumps (clear given, and a RobotLayer made with walls).
     """
     if not 0 <= range_min < range_max:
         raise ValueError("need 0 <= range_min < range_max")
@@ -417,6 +416,8 @@ def scan(occ, pose, out, resolution: float, range_min: float = 0.12, range_max: 
     if mode == _GRID:
         clear = robots.clear
     skip = clear is not None
+    if not skip and occ is None:
+        raise ValueError("a scan without a clearance to jump by needs occ")
     heading = np.asarray(pose)[..., 2].astype(np.float64)
     rot = np.ascontiguousarray(np.stack([np.cos(heading), np.sin(heading)], axis=-1))
     _scan(clear if skip else occ, hi, lo, box, pose, rot, beam_directions(out.shape[2], angle0),

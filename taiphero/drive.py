@@ -119,8 +119,7 @@ class DriveSim:
         self.scans = 0
         self.scan_every = max(1, round(1.0 / (self.lidar.rate_hz * dt)))
         blocked = occ_map.occupied_mask().astype(np.uint8)
-        self.occ = ti.field(ti.u8, (B, H, W))
-        self.occ.from_numpy(np.ascontiguousarray(np.broadcast_to(blocked, (B, H, W))))
+        # the laser reads only the walls' clearance (it always jumps), not the walls
         walls = np.ascontiguousarray(np.broadcast_to(clearance(blocked[None]), (B, H, W)))
         self.clear = ti.field(ti.u8, (B, H, W))
         self.clear.from_numpy(walls)
@@ -128,9 +127,8 @@ class DriveSim:
                                  walls=walls)
         self.ranges = np.zeros((B, n, self.lidar.beams), np.float32)
         self.angles = np.arange(self.lidar.beams) * (2 * math.pi / self.lidar.beams)
-        self._dirs = obstacle_layer.beam_dirs(self.angles)
+        self._dirs = beam_directions(self.lidar.beams)  # the same angles' (cos, sin)
         self._front, self._rear = beam_sectors(self.angles)
-        beam_directions(self.lidar.beams)  # warm the direction cache
         # wall seconds by phase; "sense" includes "localize" (amcl), measured inside it
         self.timing = {"sense": 0.0, "localize": 0.0, "decide": 0.0, "plan+control": 0.0,
                        "act": 0.0}
@@ -191,7 +189,7 @@ class DriveSim:
         pc = self.pose_cells(poses)
         self.robots.update(pc)
         lc = self.lidar
-        scan(self.occ, pc, self.ranges, self.frame.resolution, lc.range_min, lc.range_max,
+        scan(None, pc, self.ranges, self.frame.resolution, lc.range_min, lc.range_max,
              lc.noise_sigma, seeds=self.seeds, counter=self.scans, robots=self.robots,
              clear=self.clear)
         self.scans += 1

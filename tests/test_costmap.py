@@ -18,6 +18,7 @@ from taiphero.costmap import (
     step_cost,
 )
 from taiphero.grid import GridFrame
+from taiphero.kernels.lidar import beam_directions
 from taiphero.maps import OccupancyMap, rasterize_walls
 from taiphero.world import scenario_map
 
@@ -395,7 +396,7 @@ def test_obstacle_layer_kernel_marks_and_clears_as_the_numpy_costmap(marks):
     blind = np.stack([ref[b][0].static_blocked for b in range(B)]).astype(np.uint8)
     cx, cy = frame.world_to_cell(poses[..., 0], poses[..., 1])
     sensor = obstacle_layer.sensor_rows(cx, cy, frame.heading_to_grid(poses[..., 2]))
-    dirs = obstacle_layer.beam_dirs(angles)
+    dirs = beam_directions(beams)
     box = obstacle_layer.empty_boxes(B, R, frame.shape)
     obstacle_layer.mark_and_clear(sensed.view(np.uint8), blind, ranges, sensor, dirs,
                                   box, marked, frame.resolution, 3.5, 3.0, 3.5)

@@ -343,6 +343,11 @@ def test_skipping_free_cells_reads_exactly_the_same():
         K.scan(walls, poses, skipped, 0.05, seeds=[4, 5], robots=same, clear=clear)
         np.testing.assert_array_equal(skipped, plain)
         assert np.isfinite(plain).mean() > 0.3
+        # every beam jumps: the walls themselves are not needed
+        K.scan(None, poses, skipped, 0.05, seeds=[4, 5], robots=same, clear=clear)
+        np.testing.assert_array_equal(skipped, plain)
+    with pytest.raises(ValueError, match="needs occ"):
+        K.scan(None, many, np.zeros((B, many.shape[1], 360), np.float32), 0.05, robots=stamped)
     moved = separated_robots(gen, B, 3 * lidar.DIRECT_ROBOTS, H, W, 0.05)
     for _ in range(2):  # the robots move: the clearance around their old poses is restored
         stamped.update(moved)
