@@ -227,6 +227,23 @@ def spawn_jitter(index: int, scale: float = 1e-3) -> tuple[float, float]:
     return r * math.cos(ang), r * math.sin(ang)
 
 
+_QUEUES = ("_bodies_to_check", "_add_later", "_remove_later", "_post_step_callbacks")
+
+
+def _raw_step(space: pymunk.Space):
+    """Chipmunk's own cpSpaceStep where pymunk's Space.step would do nothing else (no
+    body to check, nothing queued to add or remove, no post-step callback, not
+    threaded: always so in a control step), saving its Python bookkeeping on every
+    substep; None where Space.step is needed (or this pymunk lays out otherwise)."""
+    step = getattr(getattr(pymunk, "_chipmunk", None), "lib", None)
+    step = getattr(step, "cpSpaceStep", None)
+    if step is None or space.threaded or not hasattr(space, "_space"):
+        return None
+    if any(not hasattr(space, q) or getattr(space, q) for q in _QUEUES):
+        return None
+    return step
+
+
 def _wrap(a: np.ndarray) -> np.ndarray:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
@@ -360,6 +377,7 @@ class PhysicsWorld:
         n_native = len(native)
 
         self._read = pmb.Buffer()
+        self._reads: dict = {}  # fields -> records of the current state (see _get)
         lay = pmb.get_body_layout(_F_ANGLE_VEL)
         self._lay_a = lay[pmb.BodyFields.ANGLE][0]
         self._lay_v = lay[pmb.BodyFields.VELOCITY][0]
@@ -383,10 +401,17 @@ class PhysicsWorld:
     # --- batched reads --------------------------------------------------------
 
     def _get(self, fields, stride: int) -> np.ndarray:
-        buf = self._read
-        buf.clear()
-        pmb.get_space_bodies(self.space, fields, buf)
-        return np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, stride)
+        """The bodies' records of `fields`, read once per physics state: a step reads
+        the velocities twice and the poses twice (before and after), so step() and
+        set_pose() are what forget them."""
+        rec = self._reads.get(fields)
+        if rec is None:
+            buf = self._read
+            buf.clear()
+            pmb.get_space_bodies(self.space, fields, buf)
+            rec = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, stride).copy()
+            self._reads[fields] = rec
+        return rec
 
     def poses(self) -> np.ndarray:
         """True ``(x, y, theta)`` float64 (n, 3), theta wrapped to [-pi, pi)."""
@@ -443,9 +468,14 @@ class PhysicsWorld:
             arr[n : 2 * n, 1] = lim[:, 0] * np.sin(heading)
             arr[n : 2 * n, 2] = lim[:, 1]
             pmb.set_space_bodies(self.space, _F_VEL, self._write)
+        self._reads.clear()
         space, h = self.space, self.h
+        raw = _raw_step(space)
         for _ in range(self.substeps):
-            space.step(h)
+            if raw is None:
+                space.step(h)
+            else:
+                raw(space._space, h)
         self.time += self.dt
 
     def set_pose(self, i: int, x: float, y: float, theta: float) -> None:
@@ -457,6 +487,7 @@ class PhysicsWorld:
             b.velocity = (0.0, 0.0)
             b.angular_velocity = 0.0
         self.space.reindex_shapes_for_body(body)
+        self._reads.clear()
         self._cmd[i] = 0.0
 
 

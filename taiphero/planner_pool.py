@@ -171,10 +171,10 @@ class PooledDStarLite:
             costmap = np.ascontiguousarray(costmap, dtype=np.uint8)
             if costmap.shape != pool.shape:
                 raise ValueError(f"costmap has shape {costmap.shape}, the pool {pool.shape}")
-            passable = costmap[costmap < INSCRIBED]
-            # the least step cost: step_cost grows with the cost
-            self._hmin = float(step_cost(passable.min(keepdims=True))[0]) \
-                if passable.size else 1.0
+            # the least step cost of a passable cell (step_cost grows with the cost):
+            # the least cost's, unless no cell is passable
+            least = costmap.min(keepdims=True).reshape(1)
+            self._hmin = float(step_cost(least)[0]) if least[0] < INSCRIBED else 1.0
             dstar.initialize_costmap(*self.pool.state(), self.index, costmap, self.s_goal,
                                      self._hmin * _H_SHRINK, NEUTRAL_COST, COST_FACTOR,
                                      INSCRIBED)
