@@ -21,11 +21,12 @@ _arch: str | None = None
 ARCHS = ("cpu", "gpu")
 
 
-def init(arch: str | None = None, threads: int | None = None) -> str:
+def init(arch: str | None = None, threads: int | None = None, profile: bool = False) -> str:
     """Initialize Taichi once for this process; returns the arch in use.
 
     arch: "cpu" or "gpu" (CUDA; the CPU, with a warning, where there is none); default the
-    environment's TAIPHERO_ARCH, else "cpu"."""
+    environment's TAIPHERO_ARCH, else "cpu". profile: Taichi's kernel profiler on (the
+    time of every launch, for `taiphero bench --parts profile`)."""
     global _arch
     arch = arch or os.environ.get("TAIPHERO_ARCH", "cpu")
     if _arch is not None:
@@ -37,6 +38,8 @@ def init(arch: str | None = None, threads: int | None = None) -> str:
     kwargs = dict(fast_math=False, log_level=ti.WARN, random_seed=0)
     if threads:
         kwargs["cpu_max_num_threads"] = int(threads)
+    if profile:
+        kwargs["kernel_profiler"] = True
     # CUDA, not ti.gpu: probing the other GPU backends can crash a machine without one
     target = ti.cpu if arch == "cpu" else ti.cuda
     with contextlib.redirect_stdout(io.StringIO()):  # Taichi prints "Starting on arch=..."

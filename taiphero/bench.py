@@ -1,5 +1,6 @@
-"""`taiphero bench`: kernel throughput, side by side with numpy, scipy and OpenCV, and
-whole-simulation speed (robot-seconds per second, phase shares, swarm scale).
+"""`taiphero bench`: kernel throughput, side by side with numpy, scipy and OpenCV,
+whole-simulation speed (robot-seconds per second, phase shares, swarm scale), and a
+profile of where a simulation's time goes, kernel by kernel.
 
 Every figure is a rate measured here and now: a case runs once to compile and
 warm up, then in repeats of at least `min_time` seconds; the best repeat counts
@@ -443,6 +444,85 @@ def bench_simulation(sim_s: float, worlds: Iterable[int], progress) -> list[dict
     return out
 
 
+def kernel_names() -> list[str]:
+    """The names of every Taichi kernel of taiphero.kernels (the simulator's kernels)."""
+    import importlib
+    import pkgutil
+
+    from taiphero import kernels as package
+
+    names = set()
+    for module in pkgutil.iter_modules(package.__path__):
+        mod = importlib.import_module(f"{package.__name__}.{module.name}")
+        names.update(name for name, obj in vars(mod).items()
+                     if getattr(obj, "_is_wrapped_kernel", False))
+    return sorted(names)
+
+
+def _profile_worker(arch: str, sim_s: float, worlds: int) -> list[dict]:
+    """bench_profile's measurement, in a process whose Taichi runs the kernel profiler."""
+    from taiphero.sim import ForagingSim
+
+    backend.init(arch, threads=1, profile=True)
+    sim = ForagingSim(load_scenario("one"), seeds=list(range(worlds)))
+    sim.run(WARMUP_S)
+    ti.sync()
+    ti.profiler.clear_kernel_profiler_info()
+    amcl = sim.drive.amcl  # None where the scenario does not localize with amcl
+    weighed = amcl.weighed if amcl else 0
+    t0 = time.perf_counter()
+    sim.run(WARMUP_S + sim_s)
+    ti.sync()
+    wall = time.perf_counter() - t0
+    weighed = amcl.weighed - weighed if amcl else 0
+    robot_s = worlds * sim.n * sim_s
+    name = f"profile scenario one, {worlds} worlds on one thread"
+    rows = []
+    for kernel in kernel_names():
+        # the profiler names a launch's tasks "<kernel>_c<id>_..." and matches a regex
+        # prefix: "initialize" alone would also count "initialize_costmap"
+        q = ti.profiler.query_kernel_profiler_info(f"{kernel}_c[0-9]")
+        if q.counter:
+            rows.append((kernel, q.counter, q.counter * q.avg * 1e-3))  # avg in ms
+    kernels_s = ti.profiler.get_kernel_profiler_total_time()
+    own = kernels_s - sum(t for *_, t in rows)  # Taichi's own: copies, fills
+    took = {kernel: (launches, t) for kernel, launches, t in rows}
+    out = [_record(name, "robot-seconds per second", robot_s / wall, "robot-s/s",
+                   worlds=worlds, sim_s=sim_s)]
+    for kernel, launches, t in sorted(rows, key=lambda r: -r[2]):
+        out.append(_record(name, f"kernel {kernel}", 1e6 * t / robot_s, "us per robot-s",
+                           share_pct=round(100 * t / wall, 1), launches=launches))
+    out.append(_record(name, "Taichi's own kernels (copies, fills)", 1e6 * own / robot_s,
+                       "us per robot-s", share_pct=round(100 * own / wall, 1)))
+    out.append(_record(name, "all kernels", 1e6 * kernels_s / robot_s, "us per robot-s",
+                       share_pct=round(100 * kernels_s / wall, 1)))
+    out.append(_record(name, "the rest (Python, pymunk, kernel launches)",
+                       1e6 * (wall - kernels_s) / robot_s, "us per robot-s",
+                       share_pct=round(100 * (wall - kernels_s) / wall, 1)))
+    # unit costs: amcl's weighing per particle and beam, the laser per ray
+    if weighed and "weigh" in took:
+        out.append(_record(name, "amcl weighing, a particle and beam", 1e9 * took["weigh"][1]
+                           / weighed, "ns", per_robot_s=round(weighed / robot_s)))
+    if "_scan" in took:
+        rays = took["_scan"][0] * worlds * sim.n * sim.drive.lidar.beams
+        out.append(_record(name, "laser, a ray", 1e9 * took["_scan"][1] / rays, "ns",
+                           per_robot_s=round(rays / robot_s)))
+    return out
+
+
+def bench_profile(arch: str, sim_s: float, worlds: int, progress) -> list[dict]:
+    """Where scenario one's time goes, in the matrix's layout (`worlds` worlds on one
+    thread, as each of reproduce's processes): each Taichi kernel's own time by
+    Taichi's kernel profiler, in microseconds per robot-second and as a share of the
+    wall time, and the rest. In a process of its own: the profiler is chosen when
+    Taichi starts, and timing every launch would slow the other parts."""
+    import multiprocessing
+
+    progress(f"profile: scenario one, {worlds} worlds")
+    with multiprocessing.get_context("spawn").Pool(1) as pool:
+        return pool.apply(_profile_worker, (arch, sim_s, worlds))
+
+
 def depot_swarm(yaml: str, robots: int, folder: str):
     """A ForagingSim of `robots` Burgers on the depot map `yaml` (on a 0.35 m lattice
     around home, one resource 23 m away); its scenario file is written to folder."""
@@ -507,15 +587,16 @@ def bandwidth_bound(records: list[dict]) -> list[dict]:
     return out
 
 
-PARTS = ("kernels", "simulation", "swarm")
+PARTS = ("kernels", "simulation", "swarm", "profile")
 
 
 def run(quick: bool = False, arch: str = "cpu", show_progress: bool = True,
         swarm: Iterable[int] = (10, 30, 100, 300, 1000), parts: Iterable[str] = PARTS,
         reproduce_dir: str | None = None) -> list[dict]:
     """The benchmarks of `parts`: kernels, whole simulations, the depot swarm (`swarm`:
-    its sizes); `quick` runs small cases only (for tests and smoke runs). With
-    reproduce_dir, also the wall time a finished `taiphero reproduce` recorded there."""
+    its sizes), the kernel profile of scenario one; `quick` runs small cases only (for
+    tests and smoke runs). With reproduce_dir, also the wall time a finished `taiphero
+    reproduce` recorded there."""
     backend.init(arch)
     parts = set(parts)
     min_time = 0.02 if quick else 0.15
@@ -544,6 +625,9 @@ def run(quick: bool = False, arch: str = "cpu", show_progress: bool = True,
                                     progress)
     if "swarm" in parts:
         records += bench_swarm((10,) if quick else swarm, 3.0 if quick else 10.0, progress)
+    if "profile" in parts:
+        records += bench_profile(backend.current(), 5.0 if quick else 30.0,
+                                 2 if quick else 16, progress)
     if reproduce_dir is not None:
         records += reproduce_record(reproduce_dir)
     bar.close()

@@ -287,7 +287,7 @@ def _cmd_render(args) -> int:
     return 0
 
 
-PARTS = ("kernels", "simulation", "swarm")  # taiphero.bench.PARTS, without importing it
+PARTS = ("kernels", "simulation", "swarm", "profile")  # taiphero.bench.PARTS, unimported
 
 
 def _parts(text: str) -> list[str]:
@@ -334,7 +334,10 @@ def _cmd_bench(args) -> int:
 
     records = bench.run(quick=args.quick, arch=args.arch, show_progress=not args.no_progress,
                         swarm=args.swarm, parts=args.parts, reproduce_dir=args.reproduce)
-    print(markdown_table(records, ["name", "impl", "value", "unit"]))
+    columns = ["name", "impl", "value", "unit"]
+    if any("share_pct" in r for r in records):  # the profile's share of wall time
+        columns.append("share_pct")
+    print(markdown_table(records, columns))
     if args.json:
         Path(args.json).write_text(json.dumps(records, indent=1) + "\n")
         print(f"wrote {args.json}", file=sys.stderr)

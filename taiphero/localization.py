@@ -134,6 +134,7 @@ class AMCL:
         self._alphas = np.asarray(self.p.alphas, np.float64)
         self.counter = 0
         self.updates = np.zeros((B, R), np.int64)
+        self.weighed = 0  # particle-beams weighed so far (the benchmark's profile)
         self.estimate_at_update = np.zeros((B, R, 3))
         self.odom_at_update = np.zeros((B, R, 3))
 
@@ -166,6 +167,7 @@ class AMCL:
         ends, counts = beam_ends(np.asarray(ranges)[moved], self._dirs, self._step,
                                  self.range_max, self._frame[3])
         K.weigh(self.particles, self.weights, self.lik, ends, counts, rows, self._frame)
+        self.weighed += int(counts.sum()) * self.p.particles
         est = np.zeros((*self.shape, 3))
         K.normalize_and_estimate(self.particles, self.weights, active, est)
         K.resample(self.particles, self._spare, self.weights, active, self.seeds, counters)

@@ -110,6 +110,18 @@ def test_bench_quick_writes_json_records(tmp_path, capsys):
     assert "| stencil 120x200" in capsys.readouterr().out
     # the compiled planner is benchmarked beside the Python one
     assert {("D* Lite first plan, scenario two", i) for i in ("python", "taichi")} <= names
+    # the profile: each kernel's time per robot-second, and the rest, add up to the wall
+    profile = [r for r in records if r["name"].startswith("profile scenario one")]
+    parts = {r["impl"]: r for r in profile if r["unit"] == "us per robot-s"}
+    assert {"kernel weigh", "kernel _scan", "kernel inflate_boxes", "all kernels"} <= set(parts)
+    own = parts["Taichi's own kernels (copies, fills)"]["value"]
+    assert own >= -1e-6  # no launch counted twice (the profiler matches name prefixes)
+    kernels = sum(r["value"] for k, r in parts.items() if k.startswith("kernel "))
+    assert kernels + own == pytest.approx(parts["all kernels"]["value"])
+    rest = next(r for k, r in parts.items() if k.startswith("the rest"))
+    whole = 1e6 / next(r["value"] for r in profile if r["unit"] == "robot-s/s")
+    assert parts["all kernels"]["value"] + rest["value"] == pytest.approx(whole)
+    assert 0 < parts["all kernels"]["share_pct"] < 100
 
 
 def test_bench_skips_a_swarm_too_large_for_memory(shared_maps_dir, monkeypatch, caplog):
