@@ -74,23 +74,22 @@ def motion(particles: ti.template(), delta: ti.types.ndarray(ndim=3),
 
 
 @ti.kernel
-def weigh(particles: ti.template(), weights: ti.template(),
-          lik: ti.types.ndarray(dtype=ti.f32, ndim=3),
+def weigh(particles: ti.template(), weights: ti.template(), lik: ti.template(),
           ends: ti.types.ndarray(dtype=ti.f64, ndim=3),
           counts: ti.types.ndarray(dtype=ti.i32, ndim=1),
-          rows: ti.types.ndarray(dtype=ti.i32, ndim=2), frame: ti.types.ndarray(ndim=1)):
+          rows: ti.types.ndarray(dtype=ti.i32, ndim=2), frame: ti.types.ndarray(ndim=1),
+          lik_outside: ti.f64):
     """weights *= 1 + sum over used beams of pz^3 (amcl's likelihood field model).
 
-    lik: (B, H + 2, W + 2) pz^3 of a beam ending in each cell of the (H, W) grid
-    (taiphero.localization's `beam_likelihood` of the distance to the nearest
-    obstacle: a table, so no exp per beam), framed by one cell of the value off the
-    grid (pz^3 at max_dist): a beam's cell is clamped into the frame, so the loop has
-    no branch, which makes it about 1.5x faster. frame = (origin x, origin y, yaw,
-    resolution) of the grid. rows: the (b, r) of the robots to weigh;
-    ends[j, :counts[j]]: the used beams' end points of row j in the robot frame, in
-    cells (taiphero.localization's `beam_ends`), so a beam costs a rotation and a lookup.
+    lik: (B, H, W) pz^3 of a beam ending in each cell (taiphero.localization's
+    `beam_likelihood` of the distance to the nearest obstacle: a table, so no exp
+    per beam), lik_outside the value off the grid (pz^3 at max_dist); frame =
+    (origin x, origin y, yaw, resolution) of that grid. rows: the (b, r) of the
+    robots to weigh; ends[j, :counts[j]]: the used beams' end points of row j in the
+    robot frame, in cells (taiphero.localization's `beam_ends`), so a beam costs a
+    rotation and a lookup.
     """
-    H, W = lik.shape[1] - 2, lik.shape[2] - 2
+    H, W = lik.shape[1], lik.shape[2]
     ox, oy, yaw, res = frame[0], frame[1], frame[2], frame[3]
     cy, sy = ti.cos(yaw), ti.sin(yaw)
     for j, i in ti.ndrange(rows.shape[0], particles.shape[2]):
@@ -108,10 +107,10 @@ def weigh(particles: ti.template(), weights: ti.template(),
             ey = ends[j, k, 1]
             gx = gx0 + (c * ex - s * ey)
             gy = gy0 + (s * ex + c * ey)
-            # cell -1 or H (W): the frame
-            iy = ti.min(ti.max(ti.cast(ti.floor(gy), ti.i32), -1), H)
-            ix = ti.min(ti.max(ti.cast(ti.floor(gx), ti.i32), -1), W)
-            p += ti.cast(lik[b, iy + 1, ix + 1], ti.f64)
+            q = lik_outside
+            if 0 <= gx < W and 0 <= gy < H:
+                q = ti.cast(lik[b, ti.cast(gy, ti.i32), ti.cast(gx, ti.i32)], ti.f64)
+            p += q
         weights[b, r, i] *= p
 
 

@@ -117,16 +117,12 @@ class AMCL:
         self._spare = ti.field(ti.f32, (B, R, N, 3))
         self.weights = ti.field(ti.f64, (B, R, N))
         self.range_max = float(range_max)
-        # pz^3 per cell, framed by the value off the grid (pz^3 at max_dist, in the
-        # table's own precision) for the kernel's branch-free lookup
-        self._lik_outside = float(np.float32(beam_likelihood(self.p.likelihood_max_dist,
-                                                             self.p, self.range_max)))
-        framed = np.full((B, shape[0] + 2, shape[1] + 2), self._lik_outside, np.float32)
-        framed[:, 1:-1, 1:-1] = np.stack([
+        self.lik = ti.field(ti.f32, (B, *shape))
+        self.lik.from_numpy(np.stack([
             beam_likelihood(likelihood_field(m, self.p.likelihood_max_dist), self.p,
-                            self.range_max) for m in maps])
-        self.lik = ti.ndarray(ti.f32, framed.shape)
-        self.lik.from_numpy(framed)
+                            self.range_max) for m in maps]).astype(np.float32))
+        self._lik_outside = float(beam_likelihood(self.p.likelihood_max_dist, self.p,
+                                                  self.range_max))
         f = maps[0].frame
         self._frame = np.array([f.origin[0], f.origin[1], f.origin[2], f.resolution])
         self._dirs = beam_directions(beams)
@@ -166,7 +162,8 @@ class AMCL:
         rows = np.argwhere(moved).astype(np.int32)
         ends, counts = beam_ends(np.asarray(ranges)[moved], self._dirs, self._step,
                                  self.range_max, self._frame[3])
-        K.weigh(self.particles, self.weights, self.lik, ends, counts, rows, self._frame)
+        K.weigh(self.particles, self.weights, self.lik, ends, counts, rows, self._frame,
+                self._lik_outside)
         self.weighed += int(counts.sum()) * self.p.particles
         est = np.zeros((*self.shape, 3))
         K.normalize_and_estimate(self.particles, self.weights, active, est)

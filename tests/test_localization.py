@@ -101,9 +101,9 @@ def test_weigh_matches_reference(one):
     parts, w0 = a.particles.to_numpy(), a.weights.to_numpy()
     ends, counts = beam_ends(ranges[0], a._dirs, a._step, a.range_max, a._frame[3])
     K.weigh(a.particles, a.weights, a.lik, ends, counts, np.array([[0, 0], [0, 1]], np.int32),
-            a._frame)
-    expect = ref.amcl_weigh(parts, w0, a.lik.to_numpy()[:, 1:-1, 1:-1], ranges, a._dirs,
-                            a._frame, a._step, a.range_max, a._lik_outside)
+            a._frame, a._lik_outside)
+    expect = ref.amcl_weigh(parts, w0, a.lik.to_numpy(), ranges, a._dirs, a._frame, a._step,
+                            a.range_max, a._lik_outside)
     np.testing.assert_allclose(a.weights.to_numpy(), expect, rtol=1e-9)
 
 
@@ -114,11 +114,7 @@ def test_beam_likelihood_is_amcls_pz_cubed(one):
     np.testing.assert_allclose(beam_likelihood(d, p, 3.5), pz ** 3, rtol=1e-12)
     a = AMCL([one], 1, 360, 3.5, p)
     field = likelihood_field(one, p.likelihood_max_dist)
-    lik = a.lik.to_numpy()[0]
-    np.testing.assert_allclose(lik[1:-1, 1:-1], beam_likelihood(field, p, 3.5), rtol=1e-6)
-    # the frame holds the value off the grid, pz^3 at max_dist
-    frame = np.concatenate([lik[0], lik[-1], lik[:, 0], lik[:, -1]])
-    assert (frame == np.float32(beam_likelihood(p.likelihood_max_dist, p, 3.5))).all()
+    np.testing.assert_allclose(a.lik.to_numpy()[0], beam_likelihood(field, p, 3.5), rtol=1e-6)
 
 
 def test_likelihood_field_measures_to_wall_faces(one):
