@@ -257,6 +257,15 @@ def _stamp_square(pose: ti.template(), b, r, reach):
             ti.cast(ti.floor(y - reach), ti.i32), ti.cast(ti.floor(y + reach), ti.i32))
 
 
+@ti.func
+def _around_square(pose: ti.template(), b, r, reach, cap, H, W):
+    """The cells within `cap` of robot r's stamping square, clipped to the grid, as
+    (y_lo, y_hi, x_lo, x_hi) ranges (hi exclusive), and the square itself."""
+    x0, x1, y0, y1 = _stamp_square(pose, b, r, reach)
+    return (ti.max(y0 - cap, 0), ti.min(y1 + cap + 1, H), ti.max(x0 - cap, 0),
+            ti.min(x1 + cap + 1, W), x0, x1, y0, y1)
+
+
 @ti.kernel
 def _stamp(hi: ti.template(), lo: ti.template(), pose: ti.types.ndarray(ndim=3),
            box: ti.types.ndarray(ndim=1), reach: ti.f64, clear: ti.template()):
@@ -299,14 +308,12 @@ def _clear_around(walls: ti.types.ndarray(dtype=ti.u8, ndim=3), clear: ti.templa
             clear[b, y, x] = ti.min(ti.cast(walls[b, y, x], ti.i32), cap)
     else:
         for b, r in ti.ndrange(old.shape[0], old.shape[1]):
-            x0, x1, y0, y1 = _stamp_square(old, b, r, reach)
-            for iy, ix in ti.ndrange((ti.max(y0 - cap, 0), ti.min(y1 + cap + 1, H)),
-                                     (ti.max(x0 - cap, 0), ti.min(x1 + cap + 1, W))):
+            ya, yb, xa, xb, _, _, _, _ = _around_square(old, b, r, reach, cap, H, W)
+            for iy, ix in ti.ndrange((ya, yb), (xa, xb)):
                 clear[b, iy, ix] = ti.min(ti.cast(walls[b, iy, ix], ti.i32), cap)
     for b, r in ti.ndrange(pose.shape[0], pose.shape[1]):
-        x0, x1, y0, y1 = _stamp_square(pose, b, r, reach)
-        for iy, ix in ti.ndrange((ti.max(y0 - cap, 0), ti.min(y1 + cap + 1, H)),
-                                 (ti.max(x0 - cap, 0), ti.min(x1 + cap + 1, W))):
+        ya, yb, xa, xb, x0, x1, y0, y1 = _around_square(pose, b, r, reach, cap, H, W)
+        for iy, ix in ti.ndrange((ya, yb), (xa, xb)):
             d = ti.max(ti.max(x0 - ix, ix - x1), ti.max(y0 - iy, iy - y1))
             ti.atomic_min(clear[b, iy, ix], ti.max(d, 1))
 
