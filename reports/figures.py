@@ -1,4 +1,5 @@
-"""Figures 4.1-4.10 of the thesis from a results folder (matplotlib, Agg backend).
+"""Figures 4.1-4.7 of the thesis from a results folder (matplotlib, Agg backend);
+4.8-4.10 are taiphero.reports.paths.
 
 Every figure is drawn on a bare matplotlib Figure (no pyplot state, so nothing leaks
 between figures or threads) of a fixed pixel size, SIZES[number], and saved as PNG.
@@ -26,8 +27,8 @@ from taiphero.reports.thesis import BASELINE_OF, DURATION_S, RESULTS  # noqa: E4
 DPI = 100
 # figure number -> (width, height) in pixels
 SIZES = {"4.1": (900, 500), "4.2": (900, 500), "4.3": (900, 500), "4.4": (1500, 480),
-         **{n: (1300, 520) for n in ("4.5", "4.6", "4.7")},
-         **{n: (1000, 820) for n in ("4.8", "4.9", "4.10")}}
+         **{n: (1300, 520) for n in ("4.5", "4.6", "4.7")}}
+# figures 4.8-4.10 (taiphero.reports.paths) are sized by their number of runs
 SCENARIOS = tuple(RESULTS)
 PHEROMONE, BASELINE, THESIS = "tab:blue", "tab:orange", "tab:red"
 
@@ -215,29 +216,4 @@ def density(number: str, name: str, occ: OccupancyMap, home: Place, resources: l
         ax.set_title(title)
     fig.suptitle(f"Figure {number}: density of pheromone and robot position over all "
                  f"{runs} runs, scenario {name}")
-    return _save(fig, path)
-
-
-def paths(number: str, name: str, occ: OccupancyMap, home: Place, resources: list[Place],
-          trajectory, duration: float, caption: str, path: Path) -> Path:
-    """Figures 4.8-4.10: one run's true paths in the four quarters of its time, one
-    colour per robot (the thesis draws every run so; here the representative one)."""
-    fig = _figure(number)
-    axes = fig.subplots(2, 2).ravel()
-    f = occ.frame
-    ox, oy, _ = f.origin
-    robots = sorted(trajectory["robot"].unique())
-    colours = matplotlib.colormaps["tab10"]
-    for q, ax in enumerate(axes):
-        lo, hi = q * duration / 4, (q + 1) * duration / 4
-        _map_axes(ax, occ, home, resources)
-        part = trajectory[(trajectory["t"] >= lo) & (trajectory["t"] <= hi)]
-        for k, robot in enumerate(robots):
-            r = part[part["robot"] == robot]
-            cx, cy = f.world_to_cell(r["x"].to_numpy(), r["y"].to_numpy())
-            ax.plot(ox + cx * f.resolution, oy + cy * f.resolution, color=colours(k % 10),
-                    lw=1.2, label=f"robot {robot}" if q == 0 else None)
-        ax.set_title(f"{lo / 60:g} to {hi / 60:g} min", fontsize=10)
-    fig.legend(loc="outside lower center", ncol=max(1, len(robots)), fontsize=9)
-    fig.suptitle(f"Figure {number}: paths in scenario {name}, {caption}")
     return _save(fig, path)

@@ -16,8 +16,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from taiphero.reports import figures
+from taiphero.reports.bias import poor_resource_bias
 from taiphero.reports.density import pheromone_density, places, position_density
-from taiphero.reports.findings import baseline_far_above, poor_resource_bias, trail
+from taiphero.reports.findings import baseline_far_above, trail_formation
+from taiphero.reports.following import wrong_way
+from taiphero.reports.gradient import density_toward_home
+from taiphero.reports.paths import paths_grid
 from taiphero.reports.results import Results, Run, load
 from taiphero.reports.tables import (
     TABLE_NOTES,
@@ -41,9 +45,12 @@ FIGURES = {
     "4.5": ("fig_4_5_density_one.png", "Pheromone and position density, scenario one"),
     "4.6": ("fig_4_6_density_two.png", "Pheromone and position density, scenario two"),
     "4.7": ("fig_4_7_density_three.png", "Pheromone and position density, scenario three"),
-    "4.8": ("fig_4_8_paths_one.png", "Paths in four time quarters, scenario one"),
-    "4.9": ("fig_4_9_paths_two.png", "Paths in four time quarters, scenario two"),
-    "4.10": ("fig_4_10_paths_three.png", "Paths in four time quarters, scenario three"),
+    "4.8": ("fig_4_8_paths_one.png", "Paths of every run in four time quarters, scenario "
+            "one"),
+    "4.9": ("fig_4_9_paths_two.png", "Paths of every run in four time quarters, scenario "
+            "two"),
+    "4.10": ("fig_4_10_paths_three.png", "Paths of every run in four time quarters, "
+             "scenario three"),
 }
 DENSITY_FIGURE = dict(zip(RESULTS, ("4.5", "4.6", "4.7"), strict=True))
 PATHS_FIGURE = dict(zip(RESULTS, ("4.8", "4.9", "4.10"), strict=True))
@@ -78,16 +85,9 @@ def _duration(results: Results, cond: str) -> float:
     return float(results.configs[cond]["scenario"]["duration_s"])
 
 
-def _representative(results: Results, runs: list[Run]) -> Run:
-    """The median run by total collected (the lower of the two middle ones)."""
-    totals = {(int(r["seed"])): float(r["total_collected"]) for _, r in
-              results.frame[results.frame["condition"] == runs[0].condition].iterrows()}
-    ranked = sorted(runs, key=lambda r: (totals.get(r.seed, 0.0), r.seed))
-    return ranked[(len(ranked) - 1) // 2]
-
-
-def _draw(results: Results, tables: dict, out: Path, report: Report) -> dict:
-    """Every figure the folder has data for; returns the densities for the findings."""
+def _draw(results: Results, tables: dict, out: Path, report: Report) -> tuple[dict, dict]:
+    """Every figure the folder has data for; returns the densities and the pheromone
+    runs' trajectories (scenario -> frames) for the findings."""
     miss, files = report.missing, {}
     frame = results.frame
     for number in ("4.1", "4.2", "4.3"):
@@ -110,7 +110,7 @@ def _draw(results: Results, tables: dict, out: Path, report: Report) -> dict:
             series.setdefault(name, {})[kind] = (t, curves, label)
     files["4.4"] = figures.collection(series, out / FIGURES["4.4"][0])
 
-    densities = {}
+    densities, trajectories = {}, {}
     for name in RESULTS:
         cond = f"{name}-pheromone"
         runs = _with(results.of(cond), "map.yaml", "config.json")
@@ -131,14 +131,12 @@ def _draw(results: Results, tables: dict, out: Path, report: Report) -> dict:
                                         out / FIGURES[number][0])
         traced = _with(runs, "trajectory.csv")
         if traced:
-            run = _representative(results, traced)
+            trajectories[name] = [r.trajectory() for r in traced]
             number = PATHS_FIGURE[name]
-            total = run.summary()["total_collected"]
-            caption = (f"seed {run.seed}, the median run by total collected ({fmt(total)}) "
-                       f"of {len(traced)}")
-            files[number] = figures.paths(number, name, occ, home, resources,
-                                          run.trajectory(), _duration(results, cond),
-                                          caption, out / FIGURES[number][0])
+            files[number] = paths_grid(number, name, occ, home, resources,
+                                       list(zip([r.seed for r in traced], trajectories[name],
+                                                strict=True)),
+                                       _duration(results, cond), out / FIGURES[number][0])
         else:
             miss.append(f"figure {PATHS_FIGURE[name]}: no run of {cond} has trajectory.csv")
     for name, numbers in zip(RESULTS, zip(DENSITY_FIGURE.values(), PATHS_FIGURE.values(),
@@ -147,7 +145,28 @@ def _draw(results: Results, tables: dict, out: Path, report: Report) -> dict:
             miss.append(f"figures {' and '.join(numbers)}: not drawn, no runs of "
                         f"{name}-pheromone")
     report.files += [files[n] for n in FIGURES if n in files]
-    return densities
+    return densities, trajectories
+
+
+def _findings(results: Results, tables: dict, densities: dict, trajectories: dict
+              ) -> list[dict]:
+    """(a), (b), (b2), (c) and (d), in that order."""
+    three = f"{list(RESULTS)[-1]}-pheromone"
+    configured = _with(results.of(three), "config.json")
+    resources = places(configured[0].config())[1] if configured else None
+    frame = results.frame
+    totals = frame[frame["condition"] == three]["total_collected"].dropna().tolist() \
+        if "total_collected" in frame else None
+    followed, where = {}, {}
+    for name in RESULTS:
+        runs = _with(results.of(f"{name}-pheromone"), "trajectory.csv", "map.yaml",
+                     "config.json")
+        if runs:
+            followed[name], where[name] = runs, places(runs[0].config())
+    return [baseline_far_above(tables), trail_formation(results, densities),
+            density_toward_home(densities, trajectories),
+            poor_resource_bias(results.of(three), resources, totals),
+            wrong_way(followed, where)]
 
 
 def _versions(results: Results) -> list[dict]:
@@ -297,19 +316,11 @@ def write_report(results_dir, out=None) -> Report:
     for cond in expected_conditions():
         if cond not in present:
             report.missing.append(f"condition {cond}: no runs")
-    tables = reproduction_tables(results.frame)
+    tables = reproduction_tables(results, report.missing)
     (out / "tables.md").write_text(reproduction_markdown(tables))
     report.files += [out / "tables.md", *write_csv(tables, out)]
-    densities = _draw(results, tables, out, report)
-
-    trail_found, toward_home = trail(densities)
-    three = f"{list(RESULTS)[-1]}-pheromone"
-    occ, _, resources, _, pos = densities.get(list(RESULTS)[-1], (None, None, None, None,
-                                                                  None))
-    if resources is None and _with(results.of(three), "config.json"):
-        resources = places(_with(results.of(three), "config.json")[0].config())[1]
-    report.findings = [baseline_far_above(tables), trail_found, toward_home,
-                       poor_resource_bias(results.of(three), resources, pos, occ)]
+    densities, trajectories = _draw(results, tables, out, report)
+    report.findings = _findings(results, tables, densities, trajectories)
     versions, configs = _versions(results), _configurations(results)
     (out / "report.md").write_text(_markdown(results, tables, report.findings, versions,
                                              configs, report))

@@ -11,6 +11,8 @@ def fmt(value) -> str:
         return "" if value is None else str(value)
     if isinstance(value, int):
         return str(value)
+    if isinstance(value, tuple):  # an interval
+        return "[" + ", ".join(fmt(v) for v in value) + "]"
     if isinstance(value, float):
         if value != value:
             return "nan"
@@ -39,65 +41,88 @@ def _ratio(a, b):
     return None if a is None or b in (None, 0) else a / b
 
 
-def _column(frame, condition, column) -> tuple[dict, int]:
-    """stats.summary of one column over a condition's runs, and the number of runs."""
+def _summary(runs: list[dict], key: str) -> dict:
     from taiphero.reports.stats import summary
 
-    if not len(frame) or column not in frame:
-        return summary([]), 0
-    rows = frame[frame["condition"] == condition]
-    return summary(rows[column].tolist()), len(rows)
+    return summary([r[key] for r in runs])
 
 
-def _duration(frame, name: str) -> float:
-    """The scenario's experiment length: its runs' simulated time, else the thesis's."""
-    from taiphero.reports.thesis import DURATION_S
-
-    if len(frame) and "sim_time_s" in frame:
-        rows = frame[frame["condition"].isin([f"{name}-pheromone", f"{name}-baseline"])]
-        if rows["sim_time_s"].notna().any():
-            return float(rows["sim_time_s"].median())
-    return DURATION_S[name]
+def _lengths(runs: list[dict]) -> float | None:
+    got = [r["length"] for r in runs if r["length"] is not None]
+    return max(got) if got else None
 
 
-def reproduction_tables(frame) -> dict[str, list[dict]]:
-    """Tables 4.1-4.3 from a batch's summary.csv frame, laid out as the thesis's, each
-    with the thesis's values beside ours, the ratio ours / thesis, quartiles (hinges,
-    see taiphero.reports.stats) and run counts. Scenario three's baseline is two's."""
+def reproduction_tables(source, problems: list | None = None) -> dict[str, list[dict]]:
+    """Tables 4.1-4.3 laid out as the thesis's, each with the thesis's values beside
+    ours, 95 % bootstrap intervals (taiphero.reports.bootstrap), the ratio ours /
+    thesis, quartiles (hinges, see taiphero.reports.stats) and run counts. Scenario
+    three's baseline is two's.
+
+    source: a Results (taiphero.reports.results.load) or a bare summary.csv frame. With
+    a Results, a baseline whose runs are longer than the scenario compared against it
+    (two's baseline run for three's 3000 s, compared with two's 2400 s) is recomputed
+    from events.csv up to that scenario's length (taiphero.reports.runstats); a frame
+    cannot be, and the runs are used whole (noted in `problems`, when given)."""
+    from taiphero.reports.bootstrap import (
+        censored_median,
+        censored_values,
+        interval,
+        ratio_interval,
+    )
+    from taiphero.reports.runstats import condition_figures, scenario_length
+    from taiphero.reports.stats import summary
     from taiphero.reports.thesis import BASELINE_OF, DURATION_S, RESULTS
 
+    problems = [] if problems is None else problems
     totals, detection, rates = [], [], []
     for name, (t_tot, t_base, t_tur, t_btur, t_rate, t_brate) in RESULTS.items():
         cond, base = f"{name}-pheromone", f"{BASELINE_OF[name]}-baseline"
-        tot, n = _column(frame, cond, "total_collected")
-        btot, bn = _column(frame, base, "total_collected")
+        duration = scenario_length(source, name)
+        runs, p1 = condition_figures(source, cond)
+        bruns, p2 = condition_figures(source, base, duration)
+        problems += [p for p in p1 + p2 if p not in problems]
+        tot, btot = _summary(runs, "total"), _summary(bruns, "total")
+        v, bv = [r["total"] for r in runs], [r["total"] for r in bruns]
         totals.append({
-            "scenario": name, "runs": n, "total": tot["median"], "total q1": tot["q1"],
-            "total q3": tot["q3"], "baseline runs": bn, "baseline": btot["median"],
+            "scenario": name, "runs": len(runs), "total": tot["median"],
+            "total 95% CI": interval(v), "thesis total": t_tot, "total q1": tot["q1"],
+            "total q3": tot["q3"], "baseline runs": len(bruns), "baseline": btot["median"],
+            "baseline 95% CI": interval(bv), "thesis baseline": t_base,
             "baseline q1": btot["q1"], "baseline q3": btot["q3"],
-            "% of baseline": _pct(tot["median"], btot["median"]), "thesis total": t_tot,
-            "thesis baseline": t_base, "thesis %": _pct(t_tot, t_base),
+            "baseline length (s)": _lengths(bruns),
+            "% of baseline": _pct(tot["median"], btot["median"]),
+            "% of baseline 95% CI": ratio_interval(v, bv), "thesis %": _pct(t_tot, t_base),
             "total / thesis": _ratio(tot["median"], t_tot),
             "baseline / thesis": _ratio(btot["median"], t_base)})
         # the thesis's table 4.2 has a row per scenario and kind; its scenario-three
         # baseline row is scenario two's baseline as a share of three's 3000 s
-        duration = _duration(frame, name)
-        for kind, c, thesis_tur in (("pheromone", cond, t_tur), ("baseline", base, t_btur)):
-            tur, runs = _column(frame, c, "time_to_first_detection_s")
+        for kind, group, thesis_tur in (("pheromone", runs, t_tur), ("baseline", bruns,
+                                                                      t_btur)):
+            times = [r["first"] for r in group]
+            lengths = [r["length"] if r["length"] is not None else duration for r in group]
+            values = censored_values(times, lengths)
+            med, censored = censored_median(times, lengths)
+            quart = summary(values.tolist())
             detection.append({
-                "scenario": name, "kind": kind, "runs": runs, "detected": tur["n"],
-                "tuR (s)": tur["median"], "tuR q1": tur["q1"], "tuR q3": tur["q3"],
-                "% of experiment": _pct(tur["median"], duration), "thesis tuR (s)": thesis_tur,
+                "scenario": name, "kind": kind, "runs": len(group),
+                "detected": sum(t is not None for t in times), "tuR (s)": med,
+                "tuR censored": censored, "tuR 95% CI": interval(values),
+                "thesis tuR (s)": thesis_tur, "tuR q1": quart["q1"], "tuR q3": quart["q3"],
+                "run length (s)": _lengths(group) or duration,
+                "% of experiment": _pct(med, duration),
                 "thesis %": _pct(thesis_tur, DURATION_S[name]),
-                "tuR / thesis": _ratio(tur["median"], thesis_tur)})
-        rate, n = _column(frame, cond, "collection_rate_after_detection")
-        brate, bn = _column(frame, base, "collection_rate_after_detection")
+                "tuR / thesis": _ratio(med, thesis_tur)})
+        rate, brate = _summary(runs, "rate"), _summary(bruns, "rate")
+        v, bv = [r["rate"] for r in runs], [r["rate"] for r in bruns]
         rates.append({
-            "scenario": name, "runs": n, "rate (q/s)": rate["mean"], "rate median":
-            rate["median"], "rate q1": rate["q1"], "rate q3": rate["q3"], "baseline runs": bn,
-            "baseline rate": brate["mean"], "baseline q1": brate["q1"],
+            "scenario": name, "runs": len(runs), "rate (q/s)": rate["mean"],
+            "rate 95% CI": interval(v, "mean"), "thesis rate": t_rate,
+            "rate median": rate["median"], "rate q1": rate["q1"], "rate q3": rate["q3"],
+            "baseline runs": len(bruns), "baseline rate": brate["mean"],
+            "baseline rate 95% CI": interval(bv, "mean"),
+            "thesis baseline rate": t_brate, "baseline q1": brate["q1"],
             "baseline q3": brate["q3"], "% of baseline": _pct(rate["mean"], brate["mean"]),
-            "thesis rate": t_rate, "thesis baseline rate": t_brate,
+            "% of baseline 95% CI": ratio_interval(v, bv, "mean"),
             "thesis %": _pct(t_rate, t_brate), "rate / thesis": _ratio(rate["mean"], t_rate),
             "baseline / thesis": _ratio(brate["mean"], t_brate)})
     return {"4.1 total collected": totals, "4.2 time until a resource is detected": detection,
@@ -107,13 +132,19 @@ def reproduction_tables(frame) -> dict[str, list[dict]]:
 # what each table's columns mean, printed under it
 TABLE_NOTES = {
     "4.1 total collected": "Medians over runs of the total quality delivered; q1/q3 are "
-    "the quartiles (the thesis's 8th and 24th of 31 runs); ratios are ours / thesis. "
-    "Scenario three's baseline is scenario two's (the thesis prints 8300 for it).",
+    "the quartiles (the thesis's 8th and 24th of 31 runs); ratios are ours / thesis; "
+    "95% CI: percentile bootstrap interval of the median (of the ratio of medians for % "
+    "of baseline, both groups resampled). Scenario three's baseline is scenario two's "
+    "(the thesis prints 8300 for it); a baseline run longer than the scenario is cut to "
+    "its length (`baseline length (s)`), as the thesis drops two's baseline after 2400 s.",
     "4.2 time until a resource is detected": "Median time until a robot first finds a "
-    "resource (tuR), over the runs that found one (`detected`); % of the scenario's "
-    "experiment length. Scenario three's baseline row is scenario two's baseline.",
+    "resource (tuR); a run that never does (runs - `detected`) counts at its length, and "
+    "with half or more such runs the median is only known to be at least the run length "
+    "(`tuR censored` True, tuR shows that length); % of the scenario's experiment length. "
+    "Scenario three's baseline row is scenario two's baseline.",
     "4.3 collection rate after detection": "Mean (as in the thesis) quality collected per "
-    "second after the first detection; median and quartiles beside it.",
+    "second after the first detection, over the runs that detected; median and quartiles "
+    "beside it; 95% CI: bootstrap interval of the mean (of the ratio of means).",
 }
 
 
@@ -122,8 +153,21 @@ def table_slug(title: str) -> str:
     return "table_" + title.split()[0].replace(".", "_")
 
 
+def _flat(row: dict) -> dict:
+    """Intervals (tuples) as two columns, `<name> lo` and `<name> hi`."""
+    out = {}
+    for key, value in row.items():
+        if isinstance(value, tuple) or (value is None and key.endswith("CI")):
+            lo, hi = value if value is not None else (None, None)
+            out[f"{key} lo"], out[f"{key} hi"] = lo, hi
+        else:
+            out[key] = value
+    return out
+
+
 def write_csv(tables: dict[str, list[dict]], folder) -> list:
-    """One CSV per table (full precision), named by table_slug; returns the paths."""
+    """One CSV per table (full precision, intervals as `lo`/`hi` columns), named by
+    table_slug; returns the paths."""
     from pathlib import Path
 
     import pandas as pd
@@ -131,7 +175,7 @@ def write_csv(tables: dict[str, list[dict]], folder) -> list:
     paths = []
     for title, rows in tables.items():
         path = Path(folder) / f"{table_slug(title)}.csv"
-        pd.DataFrame(rows).to_csv(path, index=False)
+        pd.DataFrame([_flat(r) for r in rows]).to_csv(path, index=False)
         paths.append(path)
     return paths
 

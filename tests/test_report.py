@@ -159,13 +159,16 @@ def test_tables_have_exact_medians_quartiles_and_ratios(full):
 def test_every_figure_is_a_png_of_its_size_and_embedded_in_the_page(full):
     from taiphero.reports.figures import SIZES
     from taiphero.reports.page import FIGURES
+    from taiphero.reports.paths import paths_size
 
     page = (full.folder / "report.html").read_text()
     md = (full.folder / "report.md").read_text()
+    runs = {"4.8": len(ONE[0]), "4.9": len(TWO[0]), "4.10": len(THREE)}
     for number, (name, _) in FIGURES.items():
         path = full.folder / name
         img = cv2.imread(str(path))
-        assert img is not None and img.shape == (SIZES[number][1], SIZES[number][0], 3), name
+        size = SIZES[number] if number in SIZES else paths_size(_map(), runs[number])
+        assert img is not None and img.shape == (size[1], size[0], 3), name
         assert img.std() > 0  # not blank
         assert base64.b64encode(path.read_bytes()).decode() in page, name
         assert f"]({name})" in md
@@ -183,7 +186,8 @@ def test_findings_hold_with_their_numbers(full):
     assert by["c"]["lines"][0].startswith("deliveries from A (q 15): 5, from B (q 100): 3")
     assert "2 of 3" in by["c"]["lines"][1]
     page = (full.folder / "report.html").read_text()
-    assert "(c) Scenario three: a bias toward the poorer resource A: holds" in page
+    assert "(c) Scenario three: about half the runs stick to the poorer resource A: holds" \
+        in page
 
 
 def test_a_folder_lacking_conditions_reports_what_it_can(tmp_path, capsys):
