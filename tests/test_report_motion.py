@@ -1,0 +1,198 @@
+"""Findings (b2), (c) and (d) on hand-made trajectories and densities: wrong-way
+following, density toward home along the path, scenario three's split."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from taiphero.grid import GridFrame
+from taiphero.maps import OccupancyMap
+from taiphero.reports.density import Place
+from taiphero.reports.following import FOLLOW, follow_motion, home_distance
+
+HOME = Place("home", 0.5, 0.5, 0.3)
+RES = Place("R", 3.5, 0.5, 0.3, 100.0)
+
+
+def _map(wall=False) -> OccupancyMap:
+    data = np.zeros((30, 40), np.int8)
+    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = 100
+    if wall:
+        data[:25, 20] = 100  # from the bottom to y = 2.5 m at x = 2.0 m
+    return OccupancyMap(data, GridFrame(40, 30, 0.1, (0.0, 0.0, 0.0)))
+
+
+def _traj(robot, rows):
+    """rows: (t, x, y, state)."""
+    return pd.DataFrame([{"t": t, "robot": robot, "x": x, "y": y, "state": s}
+                         for t, x, y, s in rows])
+
+
+def test_follow_motion_counts_steps_and_episodes_toward_home():
+    occ = _map()
+    dist = home_distance(occ, HOME)
+    # robot 0 follows 20 s: 10 s toward home (0.1 m/s along y = 0.55), 10 s away
+    r0 = [(float(t), 3.55 - 0.1 * t, 0.55, FOLLOW) for t in range(11)]
+    r0 += [(float(t), 2.55 + 0.1 * (t - 10), 0.55, FOLLOW) for t in range(11, 21)]
+    # robot 1: 5 s toward home, a random walk toward home (not counted), 3 s away
+    r1 = [(float(t), 3.55 - 0.2 * t, 0.55, FOLLOW) for t in range(6)]
+    r1 += [(float(t), 2.55 - 0.2 * (t - 5), 0.55, "random_walk") for t in range(6, 9)]
+    r1 += [(float(t), 1.95 + 0.2 * (t - 9), 0.55, FOLLOW) for t in range(9, 13)]
+    # robot 2: a missing sample (t = 3) breaks its follow span in two; each 1 s toward
+    r2 = [(0.0, 3.05, 0.55, FOLLOW), (1.0, 2.85, 0.55, FOLLOW), (2.0, 2.65, 0.55, FOLLOW),
+          (4.0, 2.25, 0.55, FOLLOW), (5.0, 2.05, 0.55, FOLLOW)]
+    traj = pd.concat([_traj(0, r0), _traj(1, r1), _traj(2, r2)]).sample(frac=1.0,
+                                                                         random_state=1)
+    got = follow_motion(traj, dist, occ)
+    assert got == {"steps": 20 + 5 + 3 + 3, "toward": 10 + 5 + 3, "away": 10 + 3,
+                   "episodes": 1 + 2 + 2, "closer": 0 + 1 + 2}
+
+
+def test_home_distance_is_geodesic_around_walls():
+    open_map, walled = _map(), _map(wall=True)
+    d, dw = home_distance(open_map, HOME), home_distance(walled, HOME)
+    f = open_map.frame
+    ix, iy = f.cell_of(2.55, 0.55)
+    assert d[iy, ix] == pytest.approx(2.0, abs=0.11)  # straight along the floor
+    assert dw[iy, ix] > 4.0  # up past the wall's end at y = 2.5 m and down again
+    # moving up along the wall's right side: farther from home in a straight line, nearer
+    # on the map
+    up = _traj(0, [(float(t), 2.15, 0.55 + 0.2 * t, FOLLOW) for t in range(8)])
+    assert follow_motion(up, dw, walled)["toward"] == 7
+    assert follow_motion(up, d, open_map)["away"] == 7
+    wx, wy = f.cell_of(2.05, 0.55)  # a wall cell takes its nearest free cell's distance
+    assert np.isfinite(dw[wy, wx])
+
+
+def test_wrong_way_finding_judges_the_share_of_episodes():
+    from taiphero.reports.following import WRONG_WAY_SHARE, wrong_way
+
+    occ = _map()
+
+    class FakeRun:
+        def __init__(self, traj):
+            self._traj = traj
+
+        def map(self):
+            return occ
+
+        def trajectory(self):
+            return self._traj
+
+    toward = [(float(t), 3.05 - 0.1 * t, 0.55, FOLLOW) for t in range(4)]  # cell centres
+    away = [(float(t), 1.55 + 0.1 * t, 0.55, FOLLOW) for t in range(4)]
+    # one run of one episode toward home and nine away: 10 % of episodes, at the threshold
+    runs = [FakeRun(_traj(0, toward))] + [FakeRun(_traj(0, away)) for _ in range(9)]
+    f = wrong_way({"one": runs}, {"one": (HOME, [RES])})
+    assert f["id"] == "d" and f["holds"] is (0.1 >= WRONG_WAY_SHARE)
+    assert "1 of 10 follow episodes (10.0 %)" in f["lines"][1]
+    assert "30 s following pheromone over 10 runs, 10.0 % of it moving toward home, 90.0 % " \
+        "away" in f["lines"][1]
+    f = wrong_way({"one": [FakeRun(_traj(0, away))] * 20}, {"one": (HOME, [RES])})
+    assert f["holds"] is False and "0 of 20" in f["lines"][1]
+    assert "no quantitative analysis was conducted" in f["thesis"]
+
+
+def test_path_coordinates_run_from_home_to_the_resource():
+    from taiphero.reports.gradient import EXCLUDE_MARGIN_M, path_coordinates
+
+    occ = _map()
+    corridor, s = path_coordinates(occ, HOME, RES)
+    f = occ.frame
+    row = f.cell_of(0, 0.55)[1]
+    xs = np.array([f.cell_center(ix, row)[0] for ix in range(40)])
+    on = corridor[row]
+    # the straight path's cells: in the corridor between the two excluded discs
+    assert on[(xs > HOME.x + HOME.radius + EXCLUDE_MARGIN_M + 0.05)
+              & (xs < RES.x - RES.radius - EXCLUDE_MARGIN_M - 0.05)].all()
+    assert not on[np.abs(xs - HOME.x) <= HOME.radius + EXCLUDE_MARGIN_M].any()
+    assert not on[np.abs(xs - RES.x) <= RES.radius + EXCLUDE_MARGIN_M].any()
+    along = s[row][on]
+    assert (np.diff(along) > 0).all()  # increasing away from home
+    assert along[0] == pytest.approx((xs[on][0] - 0.55) / 3.0, abs=0.04)
+
+
+def test_toward_home_compares_the_halves_and_ranks_the_bins():
+    from taiphero.reports.gradient import path_coordinates, toward_home
+
+    occ = _map()
+    corridor, s = path_coordinates(occ, HOME, RES)
+    falling = np.where(corridor, 1.0 - s, 0.0)
+    got = toward_home(falling, corridor, s)
+    assert got["rho"] == pytest.approx(-1.0) and got["ratio"] > 1.5
+    flat = toward_home(np.where(corridor, 1.0, 0.0), corridor, s)
+    assert flat["ratio"] == 1.0 and np.isnan(flat["rho"])
+    rising = toward_home(np.where(corridor, s, 0.0), corridor, s)
+    assert rising["rho"] == pytest.approx(1.0) and rising["ratio"] < 1
+
+
+def test_density_toward_home_judges_positions_and_pheromone_separately():
+    from taiphero.reports.gradient import density_toward_home, path_coordinates
+
+    occ = _map()
+    corridor, s = path_coordinates(occ, HOME, RES)
+    pher = np.where(corridor, 1.0 - s, 0.0)
+    # positions: 3 samples per second in the home half at x = 1.5, 1 in the resource half
+    t = np.arange(0.0, 100.0)
+    traj = pd.concat([pd.DataFrame({"t": t, "robot": r, "x": 1.45 if r < 3 else 2.55,
+                                    "y": 0.55}) for r in range(4)])
+    f = density_toward_home({"one": (occ, HOME, [RES], pher, None)}, {"one": [traj]})
+    assert f["holds"] is True
+    positions, pheromone = f["lines"][1], f["lines"][2]
+    assert "robot positions" in positions and "holds" in positions
+    assert pheromone.startswith("scenario one, home to R, pheromone:") and "- holds" in pheromone
+    assert "rank correlation with the distance along the path -1.00" in pheromone
+    f = density_toward_home({"one": (occ, HOME, [RES], np.where(corridor, s, 0.0), None)},
+                            {"one": [traj]})
+    assert f["holds"] is False and "does not hold" in f["lines"][2]
+
+
+def test_two_groups_is_the_best_split_of_the_sorted_totals():
+    from taiphero.reports.bias import two_groups
+
+    values = [1000.0, 130.0, 100.0, 900.0, 120.0, 1100.0, 115.0]
+    got = two_groups(values)
+    assert (got["lower"], got["lower max"], got["upper min"], got["runs"]) == (4, 130.0,
+                                                                                900.0, 7)
+    v = np.array(values)
+    lo, hi = v[v < 500], v[v > 500]
+    within = ((lo - lo.mean()) ** 2).sum() + ((hi - hi.mean()) ** 2).sum()
+    assert got["explained"] == pytest.approx(1 - within / ((v - v.mean()) ** 2).sum())
+    assert two_groups([5.0, 5.0]) is None and two_groups([1.0]) is None
+
+
+def test_poor_resource_bias_counts_runs_sticking_to_a():
+    from taiphero.reports.bias import A_RUN_SHARE, near_share, poor_resource_bias
+
+    a, b = Place("A", 3.5, 0.6, 0.3, 15.0), Place("B", 3.5, 2.5, 0.3, 100.0)
+
+    class FakeRun:
+        def __init__(self, n_a, n_b, at):
+            self.n_a, self.n_b, self.at = n_a, n_b, at
+
+        def has(self, name):
+            return name in ("events.csv", "trajectory.csv")
+
+        def events(self):
+            return pd.DataFrame({"t": np.arange(self.n_a + self.n_b, dtype=float),
+                                 "event": "delivered",
+                                 "resource": ["A"] * self.n_a + ["B"] * self.n_b})
+
+        def trajectory(self):
+            return pd.DataFrame({"t": [0.0, 1.0], "robot": 0, "x": [self.at.x, 1.0],
+                                 "y": [self.at.y, 1.0]})
+
+    runs = [FakeRun(5, 1, a), FakeRun(0, 3, b), FakeRun(2, 2, a), FakeRun(4, 0, a)]
+    assert near_share([r.trajectory() for r in runs], a) == 3 / 8
+    f = poor_resource_bias(runs, [b, a], [200.0, 300.0, 230.0, 60.0])
+    assert f["lines"][0] == "deliveries from A (q 15): 11, from B (q 100): 6 over 4 runs"
+    assert "2 of 4 (50 %; 4 delivered at all) - holds" in f["lines"][1]
+    assert f["holds"] is (A_RUN_SHARE[0] <= 50 <= A_RUN_SHARE[1])
+    assert "A's disc: 37.5 %, of B's: 12.5 %" in f["lines"][2]
+    assert "1 lower runs (up to 60)" in f["lines"][3]
+    f = poor_resource_bias([FakeRun(5, 0, a)] * 4, [a, b])
+    assert f["holds"] is False and "4 of 4 (100 %" in f["lines"][1]
+    f = poor_resource_bias([FakeRun(0, 0, a)] * 4, [a, b])
+    assert f["holds"] is None and "cannot be judged" in f["lines"][1]
