@@ -7,8 +7,15 @@ before the first kernel.
 """
 
 from taiphero.kernels.lidar import RobotLayer, scan
-from taiphero.kernels.pheromone import deposit, evaporate_diffuse, gaussian_blob, merge
+from taiphero.kernels.pheromone import (
+    accumulate,
+    deposit,
+    evaporate_diffuse,
+    gaussian_blob,
+    merge,
+)
 from taiphero.kernels.sectors import sector_sums
 
-__all__ = ["RobotLayer", "deposit", "evaporate_diffuse", "gaussian_blob", "merge", "scan",
+__all__ = ["RobotLayer", "accumulate", "deposit",
+           "evaporate_diffuse", "gaussian_blob", "merge", "scan",
            "sector_sums"]

@@ -7,7 +7,13 @@ to) and the highest cost an arc may touch (``limit``, exclusive). The S velocity
 samples ``V = v_lo + (v_hi - v_lo) vfrac``, ``W = w_lo + (w_hi - w_lo) wfrac`` are
 rolled out as constant-velocity arcs to each of the T ``times``; an arc is valid when
 the costmap's cost at every rolled-out point is below the limit (off the grid reads
-NO_INFORMATION, 255). A valid arc's score is
+NO_INFORMATION, 255) and, as DWA's footprint check, no point of the robot's footprint
+(``footprint``, robot-frame sample points of its outline) lies in a lethal or unknown
+cell; the footprint is tested only where the centre's cost is at least ``frame[6]``
+(the cost of the circumscribed radius plus a cell's diagonal: below it no lethal
+cell can touch the footprint), and not at all when the footprint at the start pose
+touches a lethal cell already (the escape, as ``limit`` allows for the centre).
+A valid arc's score is
 
     W_DIST dist + W_HEADING heading + W_COST min(max cost, 252) / 252
         + W_SPEED (max_v - V) / max_v
@@ -18,7 +24,8 @@ expressions as taiphero.navigation.Navigator._best_arc_numpy, the reference.
 
 ``cost`` (M, H, W) uint8 stacks every robot's costmap; ``which[q]`` picks query q's.
 ``query`` (Q, 10) f64: x, y, theta, v_lo, v_hi, w_lo, w_hi, carrot x, carrot y, limit.
-``frame`` (6,) f64: origin x, origin y, cos(yaw), sin(yaw), resolution, max_v.
+``frame`` (7,) f64: origin x, origin y, cos(yaw), sin(yaw), resolution, max_v,
+footprint test cost. ``footprint`` (P, 2) f64.
 ``weights`` (4,) f64: W_DIST, W_HEADING, W_COST, W_SPEED. ``out`` (Q, 3) f64: v, w of
 the best arc and 1.0, or 0.0 in the last column when no arc is valid. The samples
 are a v-major grid of nw w fractions: ``wfrac[k] == wfrac[k % nw]``; ``trig``
@@ -29,6 +36,7 @@ import math
 
 import taichi as ti
 
+LETHAL = 254
 NO_INFORMATION = 255
 PI = math.pi
 
@@ -64,11 +72,13 @@ def best_arcs(cost: ti.types.ndarray(dtype=ti.u8, ndim=3),
               times: ti.types.ndarray(dtype=ti.f64, ndim=1),
               frame: ti.types.ndarray(dtype=ti.f64, ndim=1),
               weights: ti.types.ndarray(dtype=ti.f64, ndim=1),
+              footprint: ti.types.ndarray(dtype=ti.f64, ndim=2),
               out: ti.types.ndarray(dtype=ti.f64, ndim=2),
               trig: ti.types.ndarray(dtype=ti.f64, ndim=4)):
     h, w = cost.shape[1], cost.shape[2]
     n_samples, n_times = vfrac.shape[0], times.shape[0]
     nw = trig.shape[1]
+    fp_cost = ti.cast(frame[6], ti.i32)
     # the arcs' sines and cosines once per (w, time), not once per (v, w, time)
     for q, iw, j in ti.ndrange(query.shape[0], nw, n_times):
         a = (query[q, 5] + (query[q, 6] - query[q, 5]) * wfrac[iw]) * times[j]
@@ -81,6 +91,14 @@ def best_arcs(cost: ti.types.ndarray(dtype=ti.u8, ndim=3),
         gx, gy = query[q, 7], query[q, 8]
         limit = ti.cast(query[q, 9], ti.i32)
         c, s = ti.cos(th), ti.sin(th)
+        # a footprint that touches a lethal cell already (another robot pressed against
+        # it) may escape: no footprint test for this query, as the centre's limit
+        fp_q = fp_cost
+        for f in range(footprint.shape[0]):
+            px, py = footprint[f, 0], footprint[f, 1]
+            fx, fy = x + c * px - s * py, y + s * px + c * py
+            if _cost_at(cost, m, fx, fy, frame, h, w) >= LETHAL:
+                fp_q = NO_INFORMATION + 1
         best = ti.f64(math.inf)
         best_v, best_w = ti.f64(0.0), ti.f64(0.0)
         for k in range(n_samples):
@@ -105,6 +123,13 @@ def best_arcs(cost: ti.types.ndarray(dtype=ti.u8, ndim=3),
                 k_cost = _cost_at(cost, m, wx, wy, frame, h, w)
                 if k_cost >= limit:
                     ok = False
+                elif k_cost >= fp_q:
+                    ca, sa = ti.cos(th + a), ti.sin(th + a)
+                    for f in range(footprint.shape[0]):
+                        px, py = footprint[f, 0], footprint[f, 1]
+                        if _cost_at(cost, m, wx + ca * px - sa * py, wy + sa * px + ca * py,
+                                    frame, h, w) >= LETHAL:
+                            ok = False
                 top = ti.max(top, ti.min(k_cost, 252))
                 ex, ey, eth = wx, wy, th + a
             if ok:

@@ -100,6 +100,26 @@ def merge(local, central) -> None:
     _merge(local, central, serial)
 
 
+@ti.kernel
+def _accumulate(local: ti.template(), central: ti.template(), integer: ti.template(),
+                serial: ti.template()):
+    ti.loop_config(serialize=serial)
+    for b, i, j in ti.ndrange(local.shape[0], local.shape[2], local.shape[3]):
+        v = central[b, 0, i, j]
+        for r in range(local.shape[1]):
+            v = clamp_p(v + local[b, r, i, j], integer)
+            local[b, r, i, j] = 0.0
+        central[b, 0, i, j] = v
+
+
+def accumulate(local, central, integer: bool = True) -> None:
+    """The thesis's central_p_map: for each robot's map P_r received, in robot order,
+    P = clamp_i(P + P_r, 0, 100) (2.3.1). The robots' maps hold what they laid since
+    their last message and are emptied once sent, so each deposit is added once."""
+    serial = local.shape[0] * local.shape[1] * local.shape[2] * local.shape[3] < SERIAL_BELOW_CELLS
+    _accumulate(local, central, bool(integer), serial)
+
+
 @ti.func
 def _cell(src: ti.template(), free: ti.template(), b, m, i, iu, idn, j, jl, jr, decay, gdt,
           integer: ti.template()):

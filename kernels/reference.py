@@ -43,6 +43,14 @@ def merge(local):
     return np.minimum(local.sum(axis=1, dtype=np.float32), np.float32(P_MAX))[:, None]
 
 
+def accumulate(local, central, integer=True):
+    """central (B, 1, H, W) += each local map in turn, clamp_i after each; local emptied.
+    Both modified in place."""
+    for r in range(local.shape[1]):
+        central[:, 0] = clamp_i(central[:, 0] + local[:, r], integer).astype(np.float32)
+        local[:, r] = 0.0
+
+
 def evaporate_diffuse(src, free, evaporation, diffusion, dt, integer=True):
     """src (B, M, H, W) float32, free (B, H, W) 0/1 -> the next map, no-flux walls."""
     f = free.astype(np.float32)[:, None]

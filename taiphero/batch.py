@@ -30,6 +30,7 @@ from queue import Empty
 import pandas as pd
 
 from taiphero.config import load_scenario
+from taiphero.errors import InputError
 
 log = logging.getLogger(__name__)
 
@@ -51,9 +52,31 @@ def condition_name(scenario_name: str, baseline: bool) -> str:
     return f"{scenario_name}-{'baseline' if baseline else 'pheromone'}"
 
 
-def plan(scenarios, runs: int, out: Path, baseline: bool = False, pheromone: bool = True,
-         overrides=(), first_seed: int = 0) -> list[Task]:
-    """Every (scenario, kind, seed) task of a batch, in a fixed order."""
+def parse_seeds(text: str, source: str = "--seeds") -> list[int]:
+    """'100-130' (inclusive), '1,5,9' or both ('0-3,7') -> the seeds, in order, each once."""
+    seeds: list[int] = []
+    for part in str(text).split(","):
+        part = part.strip()
+        lo, dash, hi = part.partition("-")
+        try:
+            got = range(int(lo), int(hi) + 1) if dash else [int(part)]
+        except ValueError:
+            raise InputError(source, None, f"expected a range like 100-130 or a list like "
+                             f"1,5,9 of whole numbers >= 0, not {text!r}") from None
+        if dash and int(hi) < int(lo):
+            raise InputError(source, None, f"the range {part} is empty (its end is before "
+                             "its start)")
+        seeds.extend(v for v in got if v not in seeds)
+    if any(v < 0 for v in seeds):  # unreachable for '-' ranges, kept for lists
+        raise InputError(source, None, f"seeds must be >= 0, not {text!r}")
+    return seeds
+
+
+def plan(scenarios, runs, out: Path, baseline: bool = False, pheromone: bool = True,
+         overrides=()) -> list[Task]:
+    """Every (scenario, kind, seed) task of a batch, in a fixed order; runs: a count N
+    (seeds 0..N-1) or the seeds themselves."""
+    seeds = list(range(runs)) if isinstance(runs, int) else [int(v) for v in runs]
     tasks = []
     kinds = ([False] if pheromone else []) + ([True] if baseline else [])
     from taiphero.sim import start_at_home
@@ -64,7 +87,7 @@ def plan(scenarios, runs: int, out: Path, baseline: bool = False, pheromone: boo
         start_at_home(scenario, scenario_map(scenario), scenario.robots.count)
         name = scenario.name
         for kind in kinds:
-            for seed in range(first_seed, first_seed + runs):
+            for seed in seeds:
                 folder = Path(out) / "runs" / condition_name(name, kind) / str(seed)
                 tasks.append(Task(str(spec), tuple(overrides), kind, seed, str(folder)))
     return tasks

@@ -70,6 +70,7 @@ def _cmd_drive(args) -> int:
 
     from taiphero import drive
     from taiphero.config import load_scenario
+    from taiphero.navigation import NavParams
     from taiphero.world import robots_map, scenario_map
 
     scenario = load_scenario(args.scenario, args.set)
@@ -80,7 +81,8 @@ def _cmd_drive(args) -> int:
         rows = drive.goal_run(occ, (scenario.home.x, scenario.home.y), robots, args.goals,
                               args.seed, args.timeout, progress=bar.update,
                               localization=args.localization or scenario.localization.mode,
-                              amcl=scenario.localization, robot_map=known)
+                              amcl=scenario.localization, robot_map=known,
+                              nav=NavParams.from_config(scenario.navigation))
     ok = sum(r["status"] == "succeeded" for r in rows)
     mean_t = sum(r["time_s"] for r in rows) / max(1, len(rows))
     worst = max(r["final_error_m"] for r in rows)
@@ -165,7 +167,7 @@ def _cmd_batch(args) -> int:
     from taiphero import batch
 
     out = Path(args.out)
-    tasks = batch.plan(args.scenarios, args.runs, out, baseline=args.baseline,
+    tasks = batch.plan(args.scenarios, _seeds(args), out, baseline=args.baseline,
                        pheromone=not args.baseline_only, overrides=_run_overrides(args))
     frame = _batch(tasks, out, args.jobs, args.resume, args.no_progress, args.worlds,
                    args.scheduler)
@@ -186,8 +188,14 @@ def _cmd_reproduce(args) -> int:
     from taiphero.reports.tables import reproduction_markdown, reproduction_tables
 
     out = Path(args.out)
-    tasks = (batch.plan(["one", "two"], args.runs, out, baseline=True)
-             + batch.plan(["three"], args.runs, out))
+    seeds = _seeds(args)
+    # scenario three's baseline is two's run for 3000 s; scenario two's figures take
+    # its first 2400 s (thesis 3.2; the report cuts them)
+    tasks = (batch.plan(["one"], seeds, out, baseline=True)
+             + batch.plan(["two"], seeds, out)
+             + batch.plan(["two"], seeds, out, baseline=True, pheromone=False,
+                          overrides=[f"duration_s={THREE_BASELINE_S:g}"])
+             + batch.plan(["three"], seeds, out))
     import time
 
     t0 = time.perf_counter()
@@ -201,10 +209,30 @@ def _cmd_reproduce(args) -> int:
     print(f"{len(frame)} runs, {wall:.0f} s wall with --jobs {args.jobs}; tables in "
           f"{out / 'tables.md'}")
     (out / "reproduce.json").write_text(json.dumps(
-        {"wall_s": round(wall, 1), "runs": len(frame), "runs_per_condition": args.runs,
+        {"wall_s": round(wall, 1), "runs": len(frame), "runs_per_condition": len(seeds),
+         "seeds": f"{seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1))
+         else ",".join(map(str, seeds)),
          "jobs": args.jobs, "worlds": args.worlds, "resumed": args.resume}, indent=1) + "\n")
     _write_report(out, out / "report")
     return 1 if failed else 0
+
+
+def _seeds(args) -> list[int]:
+    """--seeds (a range or a list), else --runs N (seeds 0..N-1, 31 by default)."""
+    from taiphero.batch import parse_seeds
+
+    if args.seeds is not None:
+        if args.runs is not None:
+            raise InputError("--seeds", None, "give --runs or --seeds, not both")
+        return parse_seeds(args.seeds)
+    return list(range(31 if args.runs is None else args.runs))
+
+
+def _add_seeds(s) -> None:
+    s.add_argument("--runs", type=_positive_int, default=None,
+                   help="seeds per condition: 0..RUNS-1 (31)")
+    s.add_argument("--seeds", metavar="SEEDS", default=None,
+                   help="the seeds instead: a range (100-130) or a list (1,5,9)")
 
 
 def _failed(frame) -> int:
@@ -287,6 +315,8 @@ def _cmd_render(args) -> int:
     return 0
 
 
+# the thesis ran scenario two's baseline for scenario three's 3000 s (3.2)
+THREE_BASELINE_S = 3000.0
 PARTS = ("kernels", "simulation", "swarm", "profile")  # taiphero.bench.PARTS, unimported
 
 
@@ -425,7 +455,7 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("scenarios", nargs="+", metavar="SCENARIO")
     s.add_argument("--baseline", action="store_true", help="also run the baselines")
     s.add_argument("--baseline-only", action="store_true", help="only the baselines")
-    s.add_argument("--runs", type=_positive_int, default=31, help="seeds per condition (31)")
+    _add_seeds(s)
     s.add_argument("--jobs", type=_positive_int, default=1, help="worker processes (1)")
     s.add_argument("--out", default="results/batch", help="batch folder (results/batch)")
     s.add_argument("--resume", action="store_true", help="skip runs already finished")
@@ -441,10 +471,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("reproduce", help="the thesis's experiment matrix and its tables",
                        description="Scenarios one and two with their baselines and scenario "
-                       "three (whose baseline is two's, as in the thesis), --runs seeds each, "
+                       "three (whose baseline is two's, run for 3000 s, as in the thesis), "
+                       "--runs or --seeds seeds each, "
                        "then tables 4.1-4.3 next to the thesis's values (OUT/tables.md) and "
                        "the report (OUT/report, see `taiphero report`).")
-    s.add_argument("--runs", type=_positive_int, default=31, help="seeds per condition (31)")
+    _add_seeds(s)
     s.add_argument("--jobs", type=_positive_int, default=max(1, os.cpu_count() or 1),
                    help="worker processes (default: the CPU count)")
     s.add_argument("--out", default="results/reproduce", help="batch folder")

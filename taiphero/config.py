@@ -33,6 +33,7 @@ __all__ = [
     "LidarConfig",
     "LocalizationConfig",
     "MapConfig",
+    "NavigationConfig",
     "PheromoneConfig",
     "Resource",
     "RobotsConfig",
@@ -112,8 +113,11 @@ class PheromoneConfig:
     updated every update_period_s s, with P' = (1 - eps*dt) (P + gamma*dt Laplacian(P)).
     integer: floor to integers 0..100 after each update (as the thesis) or keep floats.
     A deposit is a blob_size x blob_size Gaussian of blob_sigma_cells cells, normalised
-    to unit peak or unit sum, times the quality. Robots broadcast their local map every
-    broadcast_period_s s.
+    to unit peak or unit sum, times the quality. Robots send their local map every
+    broadcast_period_s s. merge "accumulate" (the thesis): the central node adds each
+    received map (what the robot laid since its last message) clamped, and its own map
+    evaporates; "latest": the central map is the clamped sum of the latest local maps,
+    which evaporate (taiphero.pheromone).
     """
 
     evaporation: float = _f(0.002, ge=0)
@@ -124,6 +128,7 @@ class PheromoneConfig:
     blob_sigma_cells: float = _f(1.2, gt=0)
     blob_normalization: Literal["peak", "sum"] = "peak"
     broadcast_period_s: float = _f(1.0, gt=0)
+    merge: Literal["accumulate", "latest"] = "accumulate"
 
     def _problems(self) -> Iterator[tuple[str | None, str]]:
         gamma_dt = self.diffusion * self.update_period_s
@@ -172,8 +177,10 @@ class BehaviourConfig:
 
     Levy walk (random_walk): uniform direction, step length Pareto with exponent
     levy_mu from levy_min_step_m, truncated at levy_max_step_m; each goal gets
-    walk_timeout_s. Pheromone follower (p_follower): follower_mode "nav_goal" sends a
-    goal follower_distance_m toward the strongest sector with follower_timeout_s;
+    walk_timeout_s; a goal keeps walk_wall_margin_m from obstacles (a step that ends
+    nearer is cut back along its ray). Pheromone follower (p_follower): follower_mode
+    "nav_goal" sends a goal follower_distance_m toward the strongest sector with
+    follower_timeout_s;
     "reactive" sets wheel speeds from the strongest sector. A sector sum of at least
     detection_threshold counts as pheromone seen. Driving home, a robot deposits every
     deposit_spacing_m travelled.
@@ -183,6 +190,7 @@ class BehaviourConfig:
     levy_min_step_m: float = _f(0.2, gt=0)
     levy_max_step_m: float = _f(5.0, gt=0)
     walk_timeout_s: float = _f(40.0, gt=0)
+    walk_wall_margin_m: float = _f(0.3, ge=0)
     follower_mode: Literal["nav_goal", "reactive"] = "nav_goal"
     follower_distance_m: float = _f(0.5, gt=0)
     follower_timeout_s: float = _f(10.0, gt=0)
@@ -233,6 +241,72 @@ class LocalizationConfig:
 
 
 @dataclass(frozen=True)
+class NavigationConfig:
+    """move_base as turtlebot3_navigation configures it for the Burger (2018-2020 ROS1
+    releases), in SI units; the robot's footprint is physics.FOOTPRINT.
+
+    Costmap (costmap_common_params_burger): inscribed_radius (costmap_2d derives it
+    from the footprint: the centre's distance to the nearest edge), inflation_radius,
+    cost_scaling_factor, obstacle_range, raytrace_range. DWA
+    (dwa_local_planner_params_burger): sim_time_s, vx_samples x vth_samples velocity
+    samples, max_vel_x, max_vel_theta, acc_lim_x, acc_lim_theta, xy_goal_tolerance;
+    the arc score is goal_distance_bias x (distance to the carrot) + occdist_scale x
+    (the arc's highest cost), both per 0.05 m cell as DWA scores them, plus
+    heading_bias (rad) and speed_bias (the speed deficit as a share of max_vel_x),
+    which stand for DWA's forward point and its preference for speed;
+    forward_point_distance is the carrot's distance along the path. Where
+    slow_distance_m > 0, the top speed shrinks linearly from slow_distance_m to
+    stop_distance_m of free laser range ahead (not DWA's: off by default). move_base
+    (move_base_params): planner_patience_s, oscillation_timeout_s,
+    oscillation_distance_m; no_arc_patience_s of no valid arc count as stuck; after
+    max_recoveries recoveries without progress the goal aborts.
+    """
+
+    inscribed_radius: float = _f(0.041, gt=0)
+    inflation_radius: float = _f(1.0, gt=0)
+    cost_scaling_factor: float = _f(3.0, gt=0)
+    obstacle_range: float = _f(3.0, gt=0)
+    raytrace_range: float = _f(3.5, gt=0)
+    sim_time_s: float = _f(1.5, gt=0)
+    vx_samples: int = _f(8, ge=2)
+    vth_samples: int = _f(15, ge=2)
+    max_vel_x: float = _f(0.22, gt=0, le=0.22)
+    max_vel_theta: float = _f(2.75, gt=0, le=2.84)
+    acc_lim_x: float = _f(2.5, gt=0)
+    acc_lim_theta: float = _f(3.2, gt=0)
+    xy_goal_tolerance: float = _f(0.05, gt=0)
+    goal_distance_bias: float = _f(20.0, ge=0)
+    occdist_scale: float = _f(0.02, ge=0)
+    heading_bias: float = _f(0.25, ge=0)
+    speed_bias: float = _f(0.15, ge=0)
+    forward_point_distance: float = _f(0.325, gt=0)
+    slow_distance_m: float = _f(0.0, ge=0)
+    stop_distance_m: float = _f(0.0, ge=0)
+    planner_patience_s: float = _f(5.0, gt=0)
+    oscillation_timeout_s: float = _f(10.0, gt=0)
+    oscillation_distance_m: float = _f(0.2, gt=0)
+    no_arc_patience_s: float = _f(3.0, gt=0)
+    max_recoveries: int = _f(3, ge=0)
+
+    def _problems(self) -> Iterator[tuple[str | None, str]]:
+        if self.inflation_radius <= self.inscribed_radius:
+            yield "inflation_radius", (
+                f"must be greater than inscribed_radius ({self.inscribed_radius:g}), "
+                f"got {self.inflation_radius:g}")
+        if self.raytrace_range < self.obstacle_range:
+            yield "raytrace_range", (
+                f"must be at least obstacle_range ({self.obstacle_range:g}), "
+                f"got {self.raytrace_range:g}")
+        if self.slow_distance_m > 0 and self.stop_distance_m >= self.slow_distance_m:
+            yield "stop_distance_m", (
+                f"must be less than slow_distance_m ({self.slow_distance_m:g}), "
+                f"got {self.stop_distance_m:g}")
+        if self.goal_distance_bias == 0 and self.heading_bias == 0:
+            yield "goal_distance_bias", "goal_distance_bias and heading_bias are both 0: " \
+                "nothing would steer a robot toward its goal"
+
+
+@dataclass(frozen=True)
 class Scenario:
     """A whole scenario; duration_s in s of simulated time.
 
@@ -251,6 +325,7 @@ class Scenario:
     lidar: LidarConfig
     localization: LocalizationConfig
     behaviour: BehaviourConfig
+    navigation: NavigationConfig
     description: str = ""
     source: str | None = _f(None, internal=True)
     base_dir: str | None = _f(None, internal=True)

@@ -41,7 +41,11 @@ NO_INFORMATION = 255
 
 INFLATION_RADIUS = 1.0
 COST_SCALING_FACTOR = 3.0
-INSCRIBED_RADIUS = 0.105
+# costmap_2d's inscribed radius of the Burger's footprint (x -0.105..0.041, y +-0.105):
+# the centre's distance to the nearest edge
+INSCRIBED_RADIUS = 0.041
+# static cells' neighbours (1.5 cells) where laser returns off a wall are not marked
+MARK_BLIND_M = 0.075
 
 # navfn (move_base's default global planner, used by turtlebot3_navigation)
 NEUTRAL_COST = 50.0
@@ -269,12 +273,14 @@ class Costmap:
         self._column_ok[...] = 0
         self.cost = stack.cost[b, i]  # the inflated cost
         self.cost[...] = self._costs(self._lethal, self._unknown)
-        # Where no robot centre can ever be (the static map's inscribed zones). Returns
-        # off a wall land, with range noise, in the cells just before it; those lie in
-        # this zone, where no robot can go anyway, so they are not marked: marking them
-        # would only churn the cost of every cell within the inflation radius at each
-        # scan (a departure from ObstacleLayer).
+        # Where no robot centre can ever be (the static map's inscribed zones).
         self.static_blocked = like.static_blocked if like is not None else self.cost >= INSCRIBED
+        # Returns off a wall land, with range noise, in the cells just before it: the
+        # static obstacles' neighbours (within MARK_BLIND_M) are not marked, since
+        # marking them would only churn the cost of every cell within the inflation
+        # radius at each scan (a departure from ObstacleLayer).
+        self.mark_blind = like.mark_blind if like is not None else self.cost >= cost_of_distance(
+            MARK_BLIND_M, self.inscribed_radius, self.inflation_radius, self.cost_scaling)
         self.version = 0  # +1 at every update() that changed a cost
         self._changed_at = stack.changed_at[b, i]  # version per cell
         self._changed_at[...] = 0
@@ -359,7 +365,7 @@ class Costmap:
             my = np.floor(cy0 + uy[mark] * r[mark]).astype(np.int64)
             ok = (mx >= 0) & (mx < w) & (my >= 0) & (my < h)
             mx, my = mx[ok], my[ok]
-            keep = ~self.static_blocked[my, mx]
+            keep = ~self.mark_blind[my, mx]
             self.sensed[my[keep], mx[keep]] = True
 
     def _clear_rays(self, cx0, cy0, ix0, iy0, ux, uy, r, noreturn, raytrace_range) -> None:

@@ -87,6 +87,8 @@ class DriveSim:
         self.robot_maps = list(robot_maps) if robot_maps is not None \
             else [robot_map or occ_map] * B
         self.robot_map = self.robot_maps[0]
+        nav = nav or NavParams(dt=dt)
+        self.nav_params = nav
         H, W = self.frame.shape
         self.layers = CostmapStack(B, n, (H, W))  # every robot's costmap layers
         self.planners = PlannerPool(B * n, (H, W))  # every robot's D* Lite, one pool
@@ -95,13 +97,16 @@ class DriveSim:
             first = None
             navs = []
             for i in range(n):
-                cm = Costmap(self.robot_maps[b], stack=self.layers, at=(b, i), like=first)
+                cm = Costmap(self.robot_maps[b], inscribed_radius=nav.inscribed_radius,
+                             inflation_radius=nav.inflation_radius,
+                             cost_scaling=nav.cost_scaling, stack=self.layers, at=(b, i),
+                             like=first)
                 first = first or cm
                 navs.append(Navigator(cm, nav, planner=(self.planners, b * n + i)))
             self.navs.append(navs)
         self._costmaps = [nav.costmap for navs in self.navs for nav in navs]
         self._blind = np.ascontiguousarray(
-            np.stack([nv[0].costmap.static_blocked for nv in self.navs]).astype(np.uint8))
+            np.stack([nv[0].costmap.mark_blind for nv in self.navs]).astype(np.uint8))
         self.odometries = None
         self.amcl = None
         if localization != "ground_truth":
@@ -296,12 +301,12 @@ def random_goals(occ_map: OccupancyMap, start: tuple[float, float], n: int, seed
 def goal_run(occ_map: OccupancyMap, home: tuple[float, float], n_robots: int, n_goals: int,
              seed: int, timeout_s: float = 120.0, progress=None,
              localization: str = "ground_truth", amcl: LocalizationConfig | None = None,
-             robot_map: OccupancyMap | None = None) -> list[dict]:
+             robot_map: OccupancyMap | None = None, nav: NavParams | None = None) -> list[dict]:
     """Each robot drives to n_goals random reachable goals in turn; one record per goal
     (final_error_m: true distance to the goal; estimate_error_m: true vs believed pose)."""
     start = physics.grid_start_poses(occ_map, n_robots, home)
     sim = DriveSim(occ_map, start, seed=seed, localization=localization, amcl=amcl,
-                   robot_map=robot_map)
+                   robot_map=robot_map, nav=nav)
     goals = [random_goals(sim.robot_map, tuple(start[i, :2]), n_goals, seed * 1000 + i)
              for i in range(n_robots)]
     done = [0] * n_robots

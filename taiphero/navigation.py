@@ -36,7 +36,14 @@ from typing import NamedTuple
 import numpy as np
 
 from taiphero import backend, physics
-from taiphero.costmap import INSCRIBED, Costmap, costmap_stack, step_cost
+from taiphero.costmap import (
+    INSCRIBED,
+    LETHAL,
+    Costmap,
+    cost_of_distance,
+    costmap_stack,
+    step_cost,
+)
 from taiphero.kernels import arcs as arc_kernel
 from taiphero.planner_pool import PlannerPool, PooledDStarLite
 
@@ -59,7 +66,7 @@ class NavParams:
     planner_patience_s: float = 5.0  # move_base planner_patience: retry a failed plan this long
     retry_period_s: float = 0.2  # ... at move_base's planner_frequency (5 Hz, turtlebot3)
     stray_distance_m: float = 0.5  # replan at once when this far from the path
-    lookahead_m: float = 0.35  # carrot distance along the path (DWA forward_point 0.325)
+    lookahead_m: float = 0.325  # carrot distance along the path (DWA forward_point_distance)
     sim_time_s: float = 1.5  # DWA sim_time
     rollout_points: int = 10
     obstacle_range_m: float = 3.0  # costmap_common_params_burger obstacle_range
@@ -70,8 +77,8 @@ class NavParams:
     max_w: float = 2.75  # DWA max_vel_theta
     acc_v: float = physics.ACC_V
     acc_w: float = physics.ACC_W
-    slow_distance_m: float = 0.6  # free distance ahead below which the top speed shrinks
-    stop_distance_m: float = 0.15  # ... and reaches its minimum
+    slow_distance_m: float = 0.0  # free distance ahead below which the top speed shrinks
+    stop_distance_m: float = 0.0  # ... and reaches its minimum (0, 0: no cap)
     oscillation_timeout_s: float = 10.0  # move_base oscillation_timeout
     oscillation_distance_m: float = 0.2  # move_base oscillation_distance
     patience_s: float = 3.0  # no valid arc for this long counts as stuck
@@ -79,12 +86,50 @@ class NavParams:
     rotate_speed: float = 1.0  # rad/s, in-place rotation recovery
     backoff_speed: float = 0.1  # m/s
     backoff_s: float = 1.5
+    # score weights of a rolled-out arc: distance to the carrot (per m), heading error
+    # (per rad), the arc's highest cost (per 252, the inscribed cost less one) and the
+    # speed deficit (per max_v); see from_config for DWA's
+    w_dist: float = 1.0
+    w_heading: float = 0.25
+    w_cost: float = 0.0126
+    w_speed: float = 0.15
+    # the costmap's inflation (costmap_common_params_burger; inscribed from the footprint)
+    inscribed_radius: float = 0.041
+    inflation_radius: float = 1.0
+    cost_scaling: float = 3.0
+
+    @property
+    def weights(self) -> np.ndarray:
+        return np.array([self.w_dist, self.w_heading, self.w_cost, self.w_speed])
+
+    @classmethod
+    def from_config(cls, c, dt: float = 0.1) -> NavParams:
+        """move_base's settings from a scenario's [navigation] section
+        (taiphero.config.NavigationConfig). DWA scores distances in cells (0.05 m) and
+        the cost in 0..252: its goal_distance_bias x cells + occdist_scale x cost,
+        divided by goal_distance_bias / 0.05, gives this controller's score in metres:
+        w_cost = occdist_scale x 252 x 0.05 / goal_distance_bias (0.0126 for the
+        Burger's 0.02 and 20)."""
+        per_m = c.goal_distance_bias / DWA_CELL_M
+        scale = 1.0 / per_m if per_m > 0 else 1.0
+        return cls(
+            xy_goal_tolerance=c.xy_goal_tolerance, dt=dt,
+            planner_patience_s=c.planner_patience_s, lookahead_m=c.forward_point_distance,
+            sim_time_s=c.sim_time_s, obstacle_range_m=c.obstacle_range,
+            raytrace_range_m=c.raytrace_range, v_samples=c.vx_samples,
+            w_samples=c.vth_samples, max_v=c.max_vel_x, max_w=c.max_vel_theta,
+            acc_v=c.acc_lim_x, acc_w=c.acc_lim_theta, slow_distance_m=c.slow_distance_m,
+            stop_distance_m=c.stop_distance_m, oscillation_timeout_s=c.oscillation_timeout_s,
+            oscillation_distance_m=c.oscillation_distance_m, patience_s=c.no_arc_patience_s,
+            max_recoveries=c.max_recoveries,
+            w_dist=per_m * scale if per_m > 0 else 0.0,
+            w_heading=c.heading_bias, w_cost=c.occdist_scale * 252.0 * scale,
+            w_speed=c.speed_bias, inscribed_radius=c.inscribed_radius,
+            inflation_radius=c.inflation_radius, cost_scaling=c.cost_scaling_factor)
 
 
-# score weights of a rolled-out arc (distance to carrot in m, heading error in rad,
-# cost / 252, speed deficit / max_v); chosen on the built-in arenas' goal tests
-W_DIST, W_HEADING, W_COST, W_SPEED = 1.0, 0.25, 0.6, 0.15
-_WEIGHTS = np.array([W_DIST, W_HEADING, W_COST, W_SPEED])
+# DWA's distances are in cells of the Burger's 0.05 m costmaps
+DWA_CELL_M = 0.05
 # due times are sums of control periods: a period's rounding must not skip a step
 TIME_EPS = 1e-6
 
@@ -168,12 +213,25 @@ def best_arcs(navs: list[Navigator], queries: list[ArcQuery]
     stack, which = costmap_stack([n.costmap for n in navs])
     f = nav.frame
     ox, oy, yaw = f.origin
-    frame = np.array([ox, oy, math.cos(yaw), math.sin(yaw), f.resolution, nav.p.max_v])
+    frame = np.array([ox, oy, math.cos(yaw), math.sin(yaw), f.resolution, nav.p.max_v,
+                      nav.footprint_cost])
     out = np.empty((len(queries), 3))
     trig = np.empty((len(queries), nav.p.w_samples, nav._times.size, 2))
     arc_kernel.best_arcs(stack, which, np.array([q.row for q in queries], np.float64),
-                         nav._vfrac, nav._wfrac, nav._times, frame, _WEIGHTS, out, trig)
+                         nav._vfrac, nav._wfrac, nav._times, frame, nav.p.weights,
+                         FOOTPRINT_POINTS, out, trig)
     return [(float(v), float(w)) if ok else None for v, w, ok in out.tolist()]
+
+
+def _outline(polygon: np.ndarray) -> np.ndarray:
+    """The polygon's corners and the midpoints of its edges (robot frame)."""
+    mid = 0.5 * (polygon + np.roll(polygon, -1, axis=0))
+    return np.ascontiguousarray(np.concatenate([polygon, mid]), np.float64)
+
+
+# where DWA's footprint check looks: the Burger's outline, corners and edge midpoints
+FOOTPRINT_POINTS = _outline(physics.FOOTPRINT)
+CIRCUMSCRIBED_RADIUS = float(np.hypot(*physics.FOOTPRINT.T).max())
 
 
 def beam_sectors(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -213,6 +271,11 @@ class Navigator:
         self.stuck_time_s = 0.0
         self._stuck_at_anchor = 0.0
         self._sectors = None  # (angles, front mask, rear mask) of the last scan's beams
+        # the least centre cost at which a lethal cell can touch the footprint: cells
+        # farther than the circumscribed radius plus a cell diagonal from any
+        self.footprint_cost = float(cost_of_distance(
+            CIRCUMSCRIBED_RADIUS + math.sqrt(2) * self.frame.resolution,
+            costmap.inscribed_radius, costmap.inflation_radius, costmap.cost_scaling))
         self._vfrac = np.repeat(np.linspace(0.0, 1.0, self.p.v_samples), self.p.w_samples)
         self._wfrac = np.tile(np.linspace(0.0, 1.0, self.p.w_samples), self.p.v_samples)
 
@@ -490,8 +553,11 @@ class Navigator:
         distance ahead and the distance to the goal, and the carrot to steer to."""
         x, y, _, v0, w0, _ = step
         p = self.p
-        room = (self.front_clearance - p.stop_distance_m) / (p.slow_distance_m - p.stop_distance_m)
-        v_top = p.max_v * min(max(room, 0.1), 1.0)
+        v_top = p.max_v
+        if p.slow_distance_m > 0:  # off by default: DWA's footprint check is the guard
+            room = (self.front_clearance - p.stop_distance_m) / (
+                p.slow_distance_m - p.stop_distance_m)
+            v_top *= min(max(room, 0.1), 1.0)
         dist_goal = math.hypot(self.goal[0] - x, self.goal[1] - y)
         v_top = min(v_top, max(0.6 * dist_goal, 0.03))  # arrive, don't overshoot
         v_lo = max(0.0, v0 - p.acc_v * p.dt)
@@ -522,15 +588,29 @@ class Navigator:
         wx, wy = x + c * ax - s * ay, y + s * ax + c * ay
         cost = self.costmap.cost_at(wx, wy)
         ok = (cost < limit).all(axis=1)
+        # DWA's footprint check where the centre is near enough to a lethal cell
+        near = (cost >= self.footprint_cost) & (cost < limit)
+        px, py = FOOTPRINT_POINTS[:, 0], FOOTPRINT_POINTS[:, 1]
+        if (self.costmap.cost_at(x + c * px - s * py, y + s * px + c * py) >= LETHAL).any():
+            near[...] = False  # touching a lethal cell already: escape, as the centre may
+        if near.any():
+            a = (th + ath)[near]
+            ca, sa = np.cos(a)[:, None], np.sin(a)[:, None]
+            fx = wx[near][:, None] + ca * px - sa * py
+            fy = wy[near][:, None] + sa * px + ca * py
+            hit = (self.costmap.cost_at(fx, fy) >= LETHAL).any(axis=1)
+            bad = np.zeros(cost.shape, bool)
+            bad[near] = hit
+            ok &= ~bad.any(axis=1)
         if not ok.any():
             return None
         ex, ey, eth = wx[:, -1], wy[:, -1], th + ath[:, -1]
         dist = np.hypot(cx - ex, cy - ey)
         heading = np.abs(wrap(np.arctan2(cy - ey, cx - ex) - eth))
         heading = np.where(dist < 0.05, 0.0, heading)
-        score = (W_DIST * dist + W_HEADING * heading
-                 + W_COST * np.minimum(cost, 252).max(axis=1) / 252.0
-                 + W_SPEED * (p.max_v - V) / p.max_v)
+        score = (p.w_dist * dist + p.w_heading * heading
+                 + p.w_cost * np.minimum(cost, 252).max(axis=1) / 252.0
+                 + p.w_speed * (p.max_v - V) / p.max_v)
         score[~ok] = np.inf
         k = int(np.argmin(score))
         return float(V[k]), float(Wm[k])

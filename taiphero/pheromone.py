@@ -1,11 +1,18 @@
 """p_map_publisher, central_p_map and pheromone_sensor (thesis 2.3.1): the pheromone state.
 
 `PheromoneMaps` owns the Taichi fields of B worlds with R robots each: the robots'
-local maps (deposits of one robot only), the central map (the clamped sum of the
-latest local maps) that is broadcast to the robots, and the wall mask. The grid is
-the occupancy map's (same size, resolution, origin: thesis 2.2). Local maps
-evaporate and diffuse every `update_period_s`; the central map is rebuilt and
-broadcast every `broadcast_period_s`; robots sense the map last broadcast.
+local maps (deposits of one robot only), the central map that is broadcast to the
+robots, and the wall mask. The grid is the occupancy map's (same size, resolution,
+origin: thesis 2.2). Every `broadcast_period_s` the robots send their maps and the
+central map takes them; robots sense the central map. `merge` says how:
+
+- "accumulate" (the thesis, 2.3.1): a robot's map holds what it laid since its last
+  message; the central node adds each received map, clamp_i, and its map evaporates
+  and diffuses every `update_period_s` (2.2: the node that builds a map evaporates it);
+- "latest": the central map is the clamped sum of the robots' latest local maps,
+  and the local maps evaporate and diffuse (idempotent under lost or repeated
+  messages, but each robot's map is floored on its own, so where several robots laid
+  a trail it loses a unit per robot at every update).
 """
 
 from __future__ import annotations
@@ -29,6 +36,8 @@ class PheromoneMaps:
         self.local = ti.field(ti.f32, (B, n_robots, H, W))
         self._spare = ti.field(ti.f32, (B, n_robots, H, W))
         self.central = ti.field(ti.f32, (B, 1, H, W))
+        self._central_spare = ti.field(ti.f32, (B, 1, H, W)) if cfg.merge == "accumulate" \
+            else None
         self.free = ti.field(ti.u8, (B, H, W))
         self.free.from_numpy(np.stack([m.free_mask().astype(np.uint8) for m in occ_maps]))
         self.blob = ti.field(ti.f32, (cfg.blob_size, cfg.blob_size))
@@ -42,15 +51,23 @@ class PheromoneMaps:
                   self.cfg.integer)
 
     def evaporate(self) -> None:
-        """One evaporation-diffusion update of every local map."""
+        """One evaporation-diffusion update of the maps that evaporate (see merge)."""
         c = self.cfg
+        if c.merge == "accumulate":
+            K.evaporate_diffuse(self.central, self._central_spare, self.free, c.evaporation,
+                                c.diffusion, c.update_period_s, c.integer)
+            self.central, self._central_spare = self._central_spare, self.central
+            return
         K.evaporate_diffuse(self.local, self._spare, self.free, c.evaporation, c.diffusion,
                             c.update_period_s, c.integer)
         self.local, self._spare = self._spare, self.local
 
     def broadcast(self) -> None:
-        """central_p_map: merge the latest local maps; the robots now sense this map."""
-        K.merge(self.local, self.central)
+        """central_p_map takes the robots' maps; the robots now sense the result."""
+        if self.cfg.merge == "accumulate":
+            K.accumulate(self.local, self.central, self.cfg.integer)
+        else:
+            K.merge(self.local, self.central)
 
     def sense(self, pose_cells: np.ndarray) -> np.ndarray:
         """(B, R, sectors) pheromone per sensor sector ahead of each robot."""

@@ -20,11 +20,11 @@ import numpy as np
 from taiphero import follower, levy, physics, planner_pool
 from taiphero.config import Scenario
 from taiphero.controller import State, transition
-from taiphero.costmap import INSCRIBED
+from taiphero.costmap import cost_of_distance
 from taiphero.drive import DriveSim
 from taiphero.errors import InputError, SimulationError
 from taiphero.kernels.pheromone import P_MAX
-from taiphero.navigation import Status
+from taiphero.navigation import NavParams, Status
 from taiphero.pheromone import PheromoneMaps
 from taiphero.record import Recorder
 from taiphero.resources import ResourceMap
@@ -116,8 +116,14 @@ class ForagingSim:
                      for s in self.seeds]
         self.drive = DriveSim(self.map, np.tile(start, (B, 1, 1)), lidar=scenario.lidar,
                               seeds=self.seeds, localization=scenario.localization.mode,
-                              amcl=scenario.localization, robot_maps=self.robot_maps)
+                              amcl=scenario.localization, robot_maps=self.robot_maps,
+                              nav=NavParams.from_config(scenario.navigation))
         self.n = n
+        # a walk goal keeps behaviour.walk_wall_margin_m from obstacles: the cost there
+        nav = self.drive.nav_params
+        self._walk_cost = int(cost_of_distance(scenario.behaviour.walk_wall_margin_m,
+                                               nav.inscribed_radius, nav.inflation_radius,
+                                               nav.cost_scaling))
         self.resources = ResourceMap(scenario.resources)
         self.target = int(np.argmax(self.resources.quality))  # the baseline's resource
         self.pheromone = PheromoneMaps(self.robot_maps, n, scenario.pheromone, scenario.sensor)
@@ -200,8 +206,8 @@ class ForagingSim:
         nav, bh, t = self.drive.navs[b][i], self.scenario.behaviour, self.t
         idle = nav.status is not Status.ACTIVE
         if state is State.RANDOM_WALK and idle:
-            def fits(xs, ys):  # on this robot's own costmap: its map and what it saw
-                return nav.costmap.cost_at(xs, ys) < INSCRIBED
+            def fits(xs, ys):  # on this robot's own costmap: its map and what it saw,
+                return nav.costmap.cost_at(xs, ys) < self._walk_cost  # off the walls
 
             gx, gy = levy.levy_goal(self.rngs[b], est[0], est[1], fits, bh.levy_mu,
                                     bh.levy_min_step_m, bh.levy_max_step_m,

@@ -40,15 +40,15 @@ def scenario_map(scenario: Scenario) -> OccupancyMap:
 
 
 def _check_reachable(scenario: Scenario, occ: OccupancyMap) -> None:
-    """A robot (its inscribed radius) must fit at home, and from there reach some
-    point of every resource patch through cells it fits in."""
+    """A robot (half its width, physics.ROBOT_RADIUS) must fit at home, and from there
+    reach some point of every resource patch through cells it fits in."""
     import numpy as np
     from scipy import ndimage
 
-    from taiphero.costmap import INSCRIBED_RADIUS
+    from taiphero.physics import ROBOT_RADIUS
 
     frame = occ.frame
-    room = ndimage.distance_transform_edt(occ.free_mask()) * frame.resolution > INSCRIBED_RADIUS
+    room = ndimage.distance_transform_edt(occ.free_mask()) * frame.resolution > ROBOT_RADIUS
     labels, _ = ndimage.label(room, structure=np.ones((3, 3)))
     home = scenario.home
     ys, xs = np.nonzero(room)
@@ -56,7 +56,7 @@ def _check_reachable(scenario: Scenario, occ: OccupancyMap) -> None:
     at_home = np.hypot(cx - home.x, cy - home.y) <= max(home.radius, frame.resolution)
     if not at_home.any():
         raise InputError(scenario.source, "home", f"({home.x:g}, {home.y:g}) is too close "
-                         f"to a wall for a robot ({INSCRIBED_RADIUS} m inscribed radius)")
+                         f"to a wall for a robot ({ROBOT_RADIUS} m half width)")
     reach = set(labels[ys[at_home], xs[at_home]].tolist())
     for i, r in enumerate(scenario.resources):
         on = np.hypot(cx - r.x, cy - r.y) <= max(r.radius, frame.resolution)
