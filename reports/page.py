@@ -224,6 +224,15 @@ def _finding_lines(f: dict) -> tuple[str, list[str]]:
     return f"({f['id']}) {f['title']}: {verdict}", f["lines"]
 
 
+def _findings_markdown(findings: list[dict], level: str = "##") -> str:
+    parts = [f"{level} Findings", ""]
+    for f in findings:
+        head, lines = _finding_lines(f)
+        parts += [f"**{head}.** Thesis: \"{f['thesis']}\".", ""]
+        parts += [f"- {line}" for line in lines] + [""]
+    return "\n".join(parts)
+
+
 def _markdown(results, tables, findings, versions, configs, report) -> str:
     parts = [f"# Reproduction report: {results.folder}", "",
              "Tables and figures laid out as chapter 4 of the thesis *Virtual Pheromone for "
@@ -231,11 +240,7 @@ def _markdown(results, tables, findings, versions, configs, report) -> str:
              "## Runs", "", markdown_table(_runs_table(results), ["condition", "runs",
                                                                   "seeds",
                                                                   "in the thesis's matrix"]),
-             "", "## Findings", ""]
-    for f in findings:
-        head, lines = _finding_lines(f)
-        parts += [f"**{head}.** Thesis: \"{f['thesis']}\".", ""]
-        parts += [f"- {line}" for line in lines] + [""]
+             "", _findings_markdown(findings)]
     parts += ["## Tables", "", reproduction_markdown(tables).replace("### ", "### "),
               "CSV: " + ", ".join(f"[{table_slug(t)}.csv]({table_slug(t)}.csv)"
                                   for t in tables), "", "## Figures", ""]
@@ -317,10 +322,12 @@ def write_report(results_dir, out=None) -> Report:
         if cond not in present:
             report.missing.append(f"condition {cond}: no runs")
     tables = reproduction_tables(results, report.missing)
-    (out / "tables.md").write_text(reproduction_markdown(tables))
-    report.files += [out / "tables.md", *write_csv(tables, out)]
+    report.files += write_csv(tables, out)
     densities, trajectories = _draw(results, tables, out, report)
     report.findings = _findings(results, tables, densities, trajectories)
+    (out / "tables.md").write_text(reproduction_markdown(tables) + "\n" + _findings_markdown(
+        report.findings))
+    report.files.insert(0, out / "tables.md")
     versions, configs = _versions(results), _configurations(results)
     (out / "report.md").write_text(_markdown(results, tables, report.findings, versions,
                                              configs, report))

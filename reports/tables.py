@@ -180,10 +180,18 @@ def write_csv(tables: dict[str, list[dict]], folder) -> list:
     return paths
 
 
+def _shown(row: dict) -> dict:
+    """A censored median as ">= length" for reading."""
+    if row.get("tuR censored"):
+        return {**row, "tuR (s)": ">= " + fmt(row["tuR (s)"])}
+    return row
+
+
 def reproduction_markdown(tables: dict[str, list[dict]]) -> str:
     parts = []
     for title, rows in tables.items():
-        part = f"### Table {title}\n\n" + markdown_table(rows, list(rows[0]))
+        part = f"### Table {title}\n\n" + markdown_table([_shown(r) for r in rows],
+                                                          list(rows[0]))
         if title in TABLE_NOTES:
             part += "\n\n" + TABLE_NOTES[title]
         parts.append(part)
