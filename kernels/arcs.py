@@ -15,18 +15,21 @@ cell can touch the footprint), and not at all when the footprint at the start po
 touches a lethal cell already (the escape, as ``limit`` allows for the centre).
 A valid arc's score is
 
-    W_DIST dist + W_HEADING heading + W_COST min(max cost, 252) / 252
-        + W_SPEED (max_v - V) / max_v
+    W_PATH off_path + W_DIST dist + W_HEADING heading
+        + W_COST min(max cost, 252) / 252 + W_SPEED (max_v - V) / max_v
 
-with dist and heading from the arc's end pose to the carrot (heading 0 within
-5 cm); the best is the first sample of least score (numpy's argmin). The same
-expressions as taiphero.navigation.Navigator._best_arc_numpy, the reference.
+with off_path the distance from the arc's end to the nearest of the query's path
+points ahead (DWA's path distance), dist and heading from the arc's end pose to the
+carrot (heading 0 within 5 cm); the best is the first sample of least score
+(numpy's argmin). The same expressions as
+taiphero.navigation.Navigator._best_arc_numpy, the reference.
 
 ``cost`` (M, H, W) uint8 stacks every robot's costmap; ``which[q]`` picks query q's.
 ``query`` (Q, 10) f64: x, y, theta, v_lo, v_hi, w_lo, w_hi, carrot x, carrot y, limit.
 ``frame`` (7,) f64: origin x, origin y, cos(yaw), sin(yaw), resolution, max_v,
 footprint test cost. ``footprint`` (P, 2) f64.
-``weights`` (4,) f64: W_DIST, W_HEADING, W_COST, W_SPEED. ``out`` (Q, 3) f64: v, w of
+``ahead`` (Q, K, 2) f64: path points. ``weights`` (5,) f64: W_DIST, W_HEADING,
+W_COST, W_SPEED, W_PATH. ``out`` (Q, 3) f64: v, w of
 the best arc and 1.0, or 0.0 in the last column when no arc is valid. The samples
 are a v-major grid of nw w fractions: ``wfrac[k] == wfrac[k % nw]``; ``trig``
 (Q, nw, T, 2) f64 is scratch.
@@ -67,6 +70,7 @@ def _cost_at(cost: ti.template(), m: ti.i32, x: ti.f64, y: ti.f64, frame: ti.tem
 def best_arcs(cost: ti.types.ndarray(dtype=ti.u8, ndim=3),
               which: ti.types.ndarray(dtype=ti.i32, ndim=1),
               query: ti.types.ndarray(dtype=ti.f64, ndim=2),
+              ahead: ti.types.ndarray(dtype=ti.f64, ndim=3),
               vfrac: ti.types.ndarray(dtype=ti.f64, ndim=1),
               wfrac: ti.types.ndarray(dtype=ti.f64, ndim=1),
               times: ti.types.ndarray(dtype=ti.f64, ndim=1),
@@ -137,7 +141,10 @@ def best_arcs(cost: ti.types.ndarray(dtype=ti.u8, ndim=3),
                 heading = ti.abs(_wrap(ti.atan2(gy - ey, gx - ex) - eth))
                 if dist < ti.f64(0.05):
                     heading = 0.0
-                score = (weights[0] * dist + weights[1] * heading
+                off2 = ti.f64(math.inf)
+                for k2 in range(ahead.shape[1]):
+                    off2 = ti.min(off2, (ex - ahead[q, k2, 0]) ** 2 + (ey - ahead[q, k2, 1]) ** 2)
+                score = (weights[4] * ti.sqrt(off2) + weights[0] * dist + weights[1] * heading
                          + weights[2] * ti.cast(top, ti.f64) / 252.0
                          + weights[3] * (frame[5] - v) / frame[5])
                 if score < best:

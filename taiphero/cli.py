@@ -167,7 +167,8 @@ def _cmd_batch(args) -> int:
     from taiphero import batch
 
     out = Path(args.out)
-    tasks = batch.plan(args.scenarios, _seeds(args), out, baseline=args.baseline,
+    tasks = batch.plan(args.scenarios, _seeds(args), out,
+                       baseline=args.baseline or args.baseline_only,
                        pheromone=not args.baseline_only, overrides=_run_overrides(args))
     frame = _batch(tasks, out, args.jobs, args.resume, args.no_progress, args.worlds,
                    args.scheduler)
@@ -185,6 +186,7 @@ def _cmd_batch(args) -> int:
 
 def _cmd_reproduce(args) -> int:
     from taiphero import batch
+    from taiphero.reports.results import load
     from taiphero.reports.tables import reproduction_markdown, reproduction_tables
 
     out = Path(args.out)
@@ -203,7 +205,7 @@ def _cmd_reproduce(args) -> int:
     wall = time.perf_counter() - t0
     failed = _failed(frame)
     frame = frame[frame["status"] == "ok"] if failed else frame
-    text = reproduction_markdown(reproduction_tables(frame))
+    text = reproduction_markdown(reproduction_tables(load(out)))
     (out / "tables.md").write_text(text)
     print(text)
     print(f"{len(frame)} runs, {wall:.0f} s wall with --jobs {args.jobs}; tables in "

@@ -250,8 +250,9 @@ class NavigationConfig:
     cost_scaling_factor, obstacle_range, raytrace_range. DWA
     (dwa_local_planner_params_burger): sim_time_s, vx_samples x vth_samples velocity
     samples, max_vel_x, max_vel_theta, acc_lim_x, acc_lim_theta, xy_goal_tolerance;
-    the arc score is goal_distance_bias x (distance to the carrot) + occdist_scale x
-    (the arc's highest cost), both per 0.05 m cell as DWA scores them, plus
+    the arc score is path_distance_bias x (distance from the path) +
+    goal_distance_bias x (distance to the carrot) + occdist_scale x (the arc's
+    highest cost), distances per 0.05 m cell as DWA scores them, plus
     heading_bias (rad) and speed_bias (the speed deficit as a share of max_vel_x),
     which stand for DWA's forward point and its preference for speed;
     forward_point_distance is the carrot's distance along the path. Where
@@ -275,6 +276,7 @@ class NavigationConfig:
     acc_lim_x: float = _f(2.5, gt=0)
     acc_lim_theta: float = _f(3.2, gt=0)
     xy_goal_tolerance: float = _f(0.05, gt=0)
+    path_distance_bias: float = _f(32.0, ge=0)
     goal_distance_bias: float = _f(20.0, ge=0)
     occdist_scale: float = _f(0.02, ge=0)
     heading_bias: float = _f(0.25, ge=0)

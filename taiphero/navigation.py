@@ -86,9 +86,11 @@ class NavParams:
     rotate_speed: float = 1.0  # rad/s, in-place rotation recovery
     backoff_speed: float = 0.1  # m/s
     backoff_s: float = 1.5
-    # score weights of a rolled-out arc: distance to the carrot (per m), heading error
+    # score weights of a rolled-out arc: distance from the path ahead (per m), distance
+    # to the carrot (per m), heading error
     # (per rad), the arc's highest cost (per 252, the inscribed cost less one) and the
     # speed deficit (per max_v); see from_config for DWA's
+    w_path: float = 1.6
     w_dist: float = 1.0
     w_heading: float = 0.25
     w_cost: float = 0.0126
@@ -100,18 +102,18 @@ class NavParams:
 
     @property
     def weights(self) -> np.ndarray:
-        return np.array([self.w_dist, self.w_heading, self.w_cost, self.w_speed])
+        return np.array([self.w_dist, self.w_heading, self.w_cost, self.w_speed, self.w_path])
 
     @classmethod
     def from_config(cls, c, dt: float = 0.1) -> NavParams:
         """move_base's settings from a scenario's [navigation] section
         (taiphero.config.NavigationConfig). DWA scores distances in cells (0.05 m) and
-        the cost in 0..252: its goal_distance_bias x cells + occdist_scale x cost,
-        divided by goal_distance_bias / 0.05, gives this controller's score in metres:
-        w_cost = occdist_scale x 252 x 0.05 / goal_distance_bias (0.0126 for the
-        Burger's 0.02 and 20)."""
-        per_m = c.goal_distance_bias / DWA_CELL_M
-        scale = 1.0 / per_m if per_m > 0 else 1.0
+        the cost in 0..252: its path_distance_bias x cells + goal_distance_bias x cells
+        + occdist_scale x cost, divided by the Burger's goal_distance_bias (20) / 0.05,
+        gives this controller's score in metres: w_path = 32 / 20 = 1.6 and w_dist = 1
+        for the Burger's biases, w_cost = occdist_scale x 252 x 0.05 / 20 (0.0126 for its
+        0.02)."""
+        scale = DWA_CELL_M / BURGER_GOAL_DISTANCE_BIAS  # score units per DWA unit
         return cls(
             xy_goal_tolerance=c.xy_goal_tolerance, dt=dt,
             planner_patience_s=c.planner_patience_s, lookahead_m=c.forward_point_distance,
@@ -122,7 +124,8 @@ class NavParams:
             stop_distance_m=c.stop_distance_m, oscillation_timeout_s=c.oscillation_timeout_s,
             oscillation_distance_m=c.oscillation_distance_m, patience_s=c.no_arc_patience_s,
             max_recoveries=c.max_recoveries,
-            w_dist=per_m * scale if per_m > 0 else 0.0,
+            w_path=c.path_distance_bias / DWA_CELL_M * scale,
+            w_dist=c.goal_distance_bias / DWA_CELL_M * scale,
             w_heading=c.heading_bias, w_cost=c.occdist_scale * 252.0 * scale,
             w_speed=c.speed_bias, inscribed_radius=c.inscribed_radius,
             inflation_radius=c.inflation_radius, cost_scaling=c.cost_scaling_factor)
@@ -130,6 +133,9 @@ class NavParams:
 
 # DWA's distances are in cells of the Burger's 0.05 m costmaps
 DWA_CELL_M = 0.05
+BURGER_GOAL_DISTANCE_BIAS = 20.0  # dwa_local_planner_params_burger: the score's unit
+# path points an arc's end is held to (DWA's path distance): about 1 m ahead
+PATH_AHEAD = 20
 # due times are sums of control periods: a period's rounding must not skip a step
 TIME_EPS = 1e-6
 
@@ -195,10 +201,12 @@ def plan_searches(searches: list[PlanSearch]) -> list[np.ndarray | None]:
 
 class ArcQuery(NamedTuple):
     """A control step waiting for its arc scoring: the kernel's row (x, y, theta, v_lo,
-    v_hi, w_lo, w_hi, carrot x, carrot y, limit)."""
+    v_hi, w_lo, w_hi, carrot x, carrot y, limit) and the path ahead ((PATH_AHEAD, 2)
+    world points from the one nearest to the robot, the last repeated at the end)."""
 
     step: Step
     row: tuple
+    ahead: np.ndarray
 
 
 def best_arcs(navs: list[Navigator], queries: list[ArcQuery]
@@ -217,20 +225,26 @@ def best_arcs(navs: list[Navigator], queries: list[ArcQuery]
                       nav.footprint_cost])
     out = np.empty((len(queries), 3))
     trig = np.empty((len(queries), nav.p.w_samples, nav._times.size, 2))
+    ahead = np.ascontiguousarray(np.stack([q.ahead for q in queries]), np.float64)
     arc_kernel.best_arcs(stack, which, np.array([q.row for q in queries], np.float64),
-                         nav._vfrac, nav._wfrac, nav._times, frame, nav.p.weights,
+                         ahead, nav._vfrac, nav._wfrac, nav._times, frame, nav.p.weights,
                          FOOTPRINT_POINTS, out, trig)
     return [(float(v), float(w)) if ok else None for v, w, ok in out.tolist()]
 
 
-def _outline(polygon: np.ndarray) -> np.ndarray:
-    """The polygon's corners and the midpoints of its edges (robot frame)."""
-    mid = 0.5 * (polygon + np.roll(polygon, -1, axis=0))
-    return np.ascontiguousarray(np.concatenate([polygon, mid]), np.float64)
+def _outline(polygon: np.ndarray, spacing: float) -> np.ndarray:
+    """Points along the polygon's edges at most `spacing` apart, corners included
+    (robot frame)."""
+    pts = []
+    for a, b in zip(polygon, np.roll(polygon, -1, axis=0), strict=True):
+        k = max(1, int(math.ceil(np.hypot(*(b - a)) / spacing)))
+        pts.extend(a + (b - a) * t for t in np.arange(k) / k)
+    return np.ascontiguousarray(pts, np.float64)
 
 
-# where DWA's footprint check looks: the Burger's outline, corners and edge midpoints
-FOOTPRINT_POINTS = _outline(physics.FOOTPRINT)
+# where DWA's footprint check looks: the Burger's outline every half cell or closer,
+# so that a wall's corner cannot poke between two points unseen
+FOOTPRINT_POINTS = _outline(physics.FOOTPRINT, 0.025)
 CIRCUMSCRIBED_RADIUS = float(np.hypot(*physics.FOOTPRINT.T).max())
 
 
@@ -569,8 +583,10 @@ class Navigator:
         # when the robot already stands in an inscribed cell
         limit = INSCRIBED + 1 if here >= INSCRIBED else INSCRIBED
         cx, cy = self._carrot(x, y)
+        i, _ = self._nearest(x, y)
+        ahead = self.path[np.minimum(np.arange(i, i + PATH_AHEAD), len(self.path) - 1)]
         return ArcQuery(step, (x, y, step.th, v_lo, v_hi, w_lo, w_hi, float(cx), float(cy),
-                               float(limit)))
+                               float(limit)), ahead)
 
     def _best_arc(self, query: ArcQuery) -> tuple[float, float] | None:
         """The best valid arc's (v, w), by the arc kernel on this robot alone."""
@@ -608,7 +624,9 @@ class Navigator:
         dist = np.hypot(cx - ex, cy - ey)
         heading = np.abs(wrap(np.arctan2(cy - ey, cx - ex) - eth))
         heading = np.where(dist < 0.05, 0.0, heading)
-        score = (p.w_dist * dist + p.w_heading * heading
+        off_path = np.hypot(ex[:, None] - query.ahead[None, :, 0],
+                            ey[:, None] - query.ahead[None, :, 1]).min(axis=1)
+        score = (p.w_path * off_path + p.w_dist * dist + p.w_heading * heading
                  + p.w_cost * np.minimum(cost, 252).max(axis=1) / 252.0
                  + p.w_speed * (p.max_v - V) / p.max_v)
         score[~ok] = np.inf

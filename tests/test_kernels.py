@@ -123,6 +123,31 @@ def test_merge_is_idempotent():
     assert (central.to_numpy() == 60).all()
 
 
+def test_accumulate_adds_each_robots_map_in_turn_clamped():
+    """The thesis's central_p_map: P = clamp_i(P + P_r) for each received map in robot
+    order; the robots' maps are emptied once sent."""
+    gen = np.random.default_rng(5)
+    local = gen.uniform(0, 60, (2, 3, 13, 17)).astype(np.float32)
+    start = np.floor(gen.uniform(0, 80, (2, 1, 13, 17))).astype(np.float32)
+    for integer in (True, False):
+        lf, cf = field(local.copy()), field(start.copy())
+        K.accumulate(lf, cf, integer)
+        want_local, want = local.copy(), start.copy()
+        ref.accumulate(want_local, want, integer)
+        np.testing.assert_array_equal(cf.to_numpy(), want)
+        assert not lf.to_numpy().any()
+        # by hand for one cell: clamp after each robot, not once at the end
+        v = start[1, 0, 4, 6]
+        for r in range(3):
+            v = min(max(v + local[1, r, 4, 6], 0), 100)
+            v = np.floor(v) if integer else v
+        assert cf.to_numpy()[1, 0, 4, 6] == pytest.approx(v)
+    # a message is added once: a second accumulate of the emptied maps changes nothing
+    before = cf.to_numpy()
+    K.accumulate(lf, cf, False)
+    np.testing.assert_array_equal(cf.to_numpy(), before)
+
+
 # --- evaporation and diffusion ---------------------------------------------------
 
 

@@ -67,11 +67,52 @@ def check_invariants(sim):
 def test_pheromone_run_keeps_its_invariants(pheromone_run):
     ev, s = check_invariants(pheromone_run)
     assert s["deliveries"] >= 1  # the robots found the resource and brought it home
-    local = pheromone_run.pheromone.local_numpy()[0]
     central = pheromone_run.pheromone.central_numpy()[0]
-    assert local.max() > 0  # robots laid a trail ...
-    np.testing.assert_array_equal(central, np.minimum(local.sum(axis=0), 100))  # ... merged
+    assert central.max() > 0  # robots laid a trail, and the central node took it
     assert set(ev[ev.event == "state"].state) >= {"random_walk", "drive_home"}
+
+
+def test_latest_merge_is_the_clamped_sum_of_the_local_maps(small):
+    sim = ForagingSim(load_scenario(small, ["pheromone.merge=latest"]), seed=3)
+    sim.run()
+    local = sim.pheromone.local_numpy()[0]
+    central = sim.pheromone.central_numpy()[0]
+    assert local.max() > 0
+    np.testing.assert_array_equal(central, np.minimum(local.sum(axis=0), 100))
+
+
+def test_accumulated_central_map_follows_the_schedule(small):
+    """merge "accumulate": deposits reach the central map at the broadcast after them,
+    and it evaporates (diffuses) at each update, replayed here with the numpy
+    references from the same deposits."""
+    from taiphero.kernels import reference as ref
+
+    sc = load_scenario(small, ["pheromone.update_period_s=2", "pheromone.evaporation=0.05"])
+    sim = ForagingSim(sc, seed=3)
+    pc = sim.scenario.pheromone
+    free = sim.pheromone.free.to_numpy()
+    laid = []  # the local maps just before each broadcast
+    orig_broadcast, orig_evaporate = sim.pheromone.broadcast, sim.pheromone.evaporate
+
+    def broadcast():
+        laid.append(("add", sim.pheromone.local_numpy().copy()))
+        orig_broadcast()
+
+    def evaporate():
+        laid.append(("evaporate", None))
+        orig_evaporate()
+
+    sim.pheromone.broadcast, sim.pheromone.evaporate = broadcast, evaporate
+    sim.run()
+    assert sum(kind == "add" and m.any() for kind, m in laid) >= 2  # trails were laid
+    central = np.zeros_like(sim.pheromone.central_numpy())[:, None]
+    for kind, maps in laid:
+        if kind == "add":
+            ref.accumulate(maps, central, pc.integer)
+        else:
+            central = ref.evaporate_diffuse(central, free, pc.evaporation, pc.diffusion,
+                                            pc.update_period_s, pc.integer)
+    np.testing.assert_array_equal(sim.pheromone.central_numpy(), central[:, 0])
 
 
 def test_baseline_run_keeps_its_invariants(small):
