@@ -75,7 +75,7 @@ def _cmd_drive(args) -> int:
 
     scenario = load_scenario(args.scenario, args.set)
     occ = scenario_map(scenario)
-    known = robots_map(scenario, occ, args.seed)
+    known = robots_map(scenario, occ)
     robots = args.robots or scenario.robots.count
     with tqdm(total=robots * args.goals, unit=" goal", disable=args.no_progress) as bar:
         rows = drive.goal_run(occ, (scenario.home.x, scenario.home.y), robots, args.goals,

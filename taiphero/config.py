@@ -211,7 +211,9 @@ class LocalizationConfig:
     an update (update_min_d in m, update_min_a in rad) and the initial pose's spread
     (init_sigma_xy in m, init_sigma_theta in rad). recorded_map: the robots localize
     and plan on a map recorded by a simulated mapping tour (slightly wrong, as the
-    thesis's gmapping map), while physics keeps the true walls.
+    thesis's gmapping map), while physics keeps the true walls; every run of an arena
+    uses the one map its tour with seed map_seed records, as the thesis recorded one
+    (the built-in arenas set it; a ROS map of your own is a recorded map already).
     """
 
     mode: Literal["amcl", "odometry", "ground_truth"] = "amcl"
@@ -230,6 +232,7 @@ class LocalizationConfig:
     init_sigma_xy: float = _f(0.5, ge=0)
     init_sigma_theta: float = _f(0.2618, ge=0)
     recorded_map: bool = False
+    map_seed: int = _f(0, ge=0)
 
     @property
     def alphas(self) -> tuple[float, float, float, float]:

@@ -39,6 +39,7 @@ from taiphero import backend, physics
 from taiphero.costmap import (
     INSCRIBED,
     LETHAL,
+    NO_INFORMATION,
     Costmap,
     cost_of_distance,
     costmap_stack,
@@ -579,9 +580,13 @@ class Navigator:
         w_lo = max(-p.max_w, w0 - p.acc_w * p.dt)
         w_hi = min(p.max_w, w0 + p.acc_w * p.dt)
         here = self.costmap.cost_at_point(x, y)
-        # an arc may not enter lethal, unknown or inscribed cells, except to escape
-        # when the robot already stands in an inscribed cell
-        limit = INSCRIBED + 1 if here >= INSCRIBED else INSCRIBED
+        # an arc may not enter lethal, unknown or inscribed cells, except to escape:
+        # from an inscribed cell it may cross inscribed ones; a robot that believes it
+        # stands in an obstacle (its estimate off, in a crowd that hides the walls from
+        # amcl) may drive anywhere: physics stops it where there is a wall, and amcl
+        # can find it again
+        limit = INSCRIBED if here < INSCRIBED else (
+            INSCRIBED + 1 if here == INSCRIBED else NO_INFORMATION + 1)
         cx, cy = self._carrot(x, y)
         i, _ = self._nearest(x, y)
         ahead = self.path[np.minimum(np.arange(i, i + PATH_AHEAD), len(self.path) - 1)]

@@ -104,7 +104,7 @@ class ForagingSim:
         self.worlds = B = len(self.seeds)
         self.baseline = baseline
         self.map = scenario_map(scenario)
-        self.robot_maps = [robots_map(scenario, self.map, s) for s in self.seeds]
+        self.robot_maps = [robots_map(scenario, self.map)] * B
         self.robot_map = self.robot_maps[0]
         n = robots or scenario.robots.count
         if start_poses is not None:

@@ -65,13 +65,23 @@ def _check_reachable(scenario: Scenario, occ: OccupancyMap) -> None:
                              f"({r.x:g}, {r.y:g}) cannot be reached from home by a robot")
 
 
-def robots_map(scenario: Scenario, true_map: OccupancyMap, seed: int) -> OccupancyMap:
-    """The map the robots know: the true one, or with localization.recorded_map a map
-    recorded by a simulated mapping tour from home (slightly wrong, as the thesis's
-    gmapping map)."""
+def robots_map(scenario: Scenario, true_map: OccupancyMap, seed: int | None = None
+               ) -> OccupancyMap:
+    """The map the robots know: the true one, or with localization.recorded_map the map
+    a simulated mapping tour from home recorded (slightly wrong, as the thesis's
+    gmapping map). As in the thesis, an arena has one recorded map that every run
+    uses: the tour's seed is localization.map_seed, unless `seed` says otherwise."""
     if not scenario.localization.recorded_map:
         return true_map
-    from taiphero.mapping import mapping_tour
+    tour_seed = scenario.localization.map_seed if seed is None else int(seed)
+    home = (scenario.home.x, scenario.home.y)
+    key = (true_map.data.tobytes(), true_map.frame, home, tour_seed)
+    if key not in _RECORDED:
+        from taiphero.mapping import mapping_tour
 
-    recorded, _ = mapping_tour(true_map, (scenario.home.x, scenario.home.y), seed=seed)
-    return recorded
+        _RECORDED.clear()  # one arena at a time: a process runs one condition's worlds
+        _RECORDED[key] = mapping_tour(true_map, home, seed=tour_seed)[0]
+    return _RECORDED[key]
+
+
+_RECORDED: dict = {}  # the recorded map of the arena last asked for

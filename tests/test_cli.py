@@ -97,6 +97,36 @@ def test_bad_flags_give_one_line_and_exit_2(tmp_path):
         assert "Traceback" not in out.stderr
 
 
+@pytest.mark.parametrize("args, fragment", [
+    (["batch", "one", "--seeds", "5-3"], "empty"),
+    (["batch", "one", "--seeds", "a-b"], "range like 100-130"),
+    (["batch", "one", "--seeds", "1,,2"], "range like 100-130"),
+    (["batch", "one", "--seeds", "-4"], "range like 100-130"),
+    (["reproduce", "--seeds", "0-3", "--runs", "4"], "not both"),
+])
+def test_bad_seeds_give_one_line_and_exit_2(tmp_path, args, fragment):
+    out = run_cli(*args, "--out", str(tmp_path / "b"), "--no-progress", cwd=tmp_path)
+    assert out.returncode == 2, out.stderr
+    assert len(out.stderr.strip().splitlines()) == 1 and fragment in out.stderr, out.stderr
+    assert out.stderr.startswith("taiphero: error: --seeds") and not (tmp_path / "b").exists()
+
+
+def test_seeds_name_the_runs(tmp_path):
+    from taiphero.batch import parse_seeds, plan
+
+    assert parse_seeds("100-130") == list(range(100, 131))
+    assert parse_seeds("1,5,9") == [1, 5, 9]
+    assert parse_seeds("0-2,7,1") == [0, 1, 2, 7]  # each once, in order
+    spec = tmp_path / "box.toml"
+    spec.write_text(GOOD)
+    tasks = plan([str(spec)], [7, 3], tmp_path / "b", baseline=True)
+    assert [(t.baseline, t.seed) for t in tasks] == [(False, 7), (False, 3), (True, 7),
+                                                      (True, 3)]
+    assert tasks[0].folder.endswith("box-pheromone/7")
+    only = plan([str(spec)], 2, tmp_path / "b", baseline=True, pheromone=False)
+    assert [(t.baseline, t.seed) for t in only] == [(True, 0), (True, 1)]
+
+
 def test_bench_quick_writes_json_records(tmp_path, capsys):
     target = tmp_path / "bench.json"
     assert main(["bench", "--quick", "--no-progress", "--json", str(target)]) == 0

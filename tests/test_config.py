@@ -395,6 +395,19 @@ def test_apply_overrides_copies(minimal):
         ("resources.B.quality=101", "resources.1.quality", "<= 100"),
         ("pheromone.diffusion=0.5", "pheromone.diffusion", "unstable"),
         ("map.walls=[[0,0,1]]", "map.walls.0", "4 numbers"),
+        # the navigation keys (move_base, DWA, costmap)
+        ("navigation.inflation_radus=1", "navigation.inflation_radus",
+         'did you mean "inflation_radius"'),
+        ("navigation.inflation_radius=0.02", "navigation.inflation_radius",
+         "greater than inscribed_radius"),
+        ("navigation.raytrace_range=1", "navigation.raytrace_range", "at least obstacle_range"),
+        ("navigation.vx_samples=1", "navigation.vx_samples", ">= 2"),
+        ("navigation.max_vel_x=0.5", "navigation.max_vel_x", "<= 0.22"),
+        ("navigation.occdist_scale=-1", "navigation.occdist_scale", ">= 0"),
+        ("navigation.slow_distance_m=-1", "navigation.slow_distance_m", ">= 0"),
+        ("behaviour.walk_wall_margin_m=-0.1", "behaviour.walk_wall_margin_m", ">= 0"),
+        ("pheromone.merge=sum", "pheromone.merge", "accumulate"),
+        ("localization.map_seed=-1", "localization.map_seed", ">= 0"),
     ],
 )
 def test_bad_overrides_blame_set(minimal, text, field, fragment):

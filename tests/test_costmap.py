@@ -7,9 +7,11 @@ import math
 import numpy as np
 import pytest
 
+from taiphero import physics
 from taiphero.config import load_scenario
 from taiphero.costmap import (
     INSCRIBED,
+    INSCRIBED_RADIUS,
     LETHAL,
     NO_INFORMATION,
     Costmap,
@@ -23,7 +25,7 @@ from taiphero.maps import OccupancyMap, rasterize_walls
 from taiphero.world import scenario_map
 
 
-def brute_inflate(lethal, res, r_in=0.105, r_inf=1.0, k=3.0):
+def brute_inflate(lethal, res, r_in=0.041, r_inf=1.0, k=3.0):
     """Per-cell ROS computeCost from the nearest lethal cell centre, by exhaustive search."""
     h, w = lethal.shape
     ys, xs = np.nonzero(lethal)
@@ -59,7 +61,7 @@ def test_inflation_equals_brute_force(shape, res, density, params):
     got = inflate(lethal, res, **params)
     assert got.dtype == np.uint8
     want = brute_inflate(
-        lethal, res, params.get("inscribed_radius", 0.105), params.get("inflation_radius", 1.0),
+        lethal, res, params.get("inscribed_radius", 0.041), params.get("inflation_radius", 1.0),
         params.get("cost_scaling", 3.0),
     )
     np.testing.assert_array_equal(got, want)
@@ -75,16 +77,17 @@ def test_inflation_codes_and_formula():
     lethal = np.zeros((61, 61), bool)
     lethal[30, 30] = True
     c = inflate(lethal, 0.05)
-    # (dx, dy) cells from the obstacle -> cost; 252 exp(-3 (d - 0.105)), truncated
+    # (dx, dy) cells from the obstacle -> cost; 252 exp(-3 (d - 0.041)), truncated, with
+    # costmap_2d's inscribed radius of the Burger's footprint (0.041 m, its front edge)
     expect = {
         (0, 0): 254,
-        (1, 0): 253,  # 0.05 m
-        (1, 1): 253,  # 0.071 m
-        (2, 0): 253,  # 0.100 m <= 0.105
-        (2, 1): 246,  # 0.112 m: 246.9
-        (3, 0): 220,  # 0.150 m: 220.2
-        (10, 0): 77,  # 0.500 m: 77.05
-        (20, 0): 17,  # 1.000 m: 17.19 (the inflation radius itself is inflated)
+        (1, 0): 245,  # 0.050 m: 245.3
+        (1, 1): 230,  # 0.071 m: 230.5
+        (2, 0): 211,  # 0.100 m: 211.1
+        (2, 1): 203,  # 0.112 m: 203.8
+        (3, 0): 181,  # 0.150 m: 181.7
+        (10, 0): 63,  # 0.500 m: 63.59
+        (20, 0): 14,  # 1.000 m: 14.19 (the inflation radius itself is inflated)
         (21, 0): 0,  # 1.050 m
         (15, 15): 0,  # 1.061 m
     }
@@ -93,9 +96,11 @@ def test_inflation_codes_and_formula():
         assert c[30 - dx, 30 - dy] == v, (dx, dy)
     # just past the inscribed radius: 252 * exp(-3e-7) = 251.9999 truncates to 251
     np.testing.assert_array_equal(
-        cost_of_distance([0.0, 0.05, 0.105, 0.1050001, 1.0, 1.0000001]),
-        [LETHAL, INSCRIBED, INSCRIBED, 251, 17, 0],
+        cost_of_distance([0.0, 0.03, 0.041, 0.0410001, 1.0, 1.0000001]),
+        [LETHAL, INSCRIBED, INSCRIBED, 251, 14, 0],
     )
+    # the radius is the footprint's nearest edge (costmap_2d's calculateMinAndMaxDistances)
+    assert INSCRIBED_RADIUS == pytest.approx(min(abs(physics.FOOTPRINT).min(axis=0)))
 
 
 def test_step_cost():
@@ -135,7 +140,7 @@ def test_obstacle_marked_then_seen_through(room):
     assert cm.cost[hit] == 0
     changed = cm.update()
     assert cm.cost[hit] == LETHAL
-    assert cm.cost[hit[0], hit[1] - 1] == INSCRIBED
+    assert cm.cost[hit[0], hit[1] - 1] == int(cost_of_distance(0.05))  # a cell away
     assert hit[0] * cm.frame.width + hit[1] in changed
     assert int(cm.cost_at(x + 1.02, y)) == LETHAL
 
@@ -393,7 +398,7 @@ def test_obstacle_layer_kernel_marks_and_clears_as_the_numpy_costmap(marks):
         for r in range(R):
             ref[b][r].sensed[...] = sensed[b, r]
     before = sensed.copy()
-    blind = np.stack([ref[b][0].static_blocked for b in range(B)]).astype(np.uint8)
+    blind = np.stack([ref[b][0].mark_blind for b in range(B)]).astype(np.uint8)
     cx, cy = frame.world_to_cell(poses[..., 0], poses[..., 1])
     sensor = obstacle_layer.sensor_rows(cx, cy, frame.heading_to_grid(poses[..., 2]))
     dirs = beam_directions(beams)

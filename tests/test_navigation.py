@@ -50,10 +50,10 @@ def test_reaches_50_random_goals_in_turtlebot3_world(shared_maps_dir):
 
 def test_two_robots_crossing_in_the_corridor_both_arrive():
     m = scenario_map(load_scenario("two"))
-    a, b = (4.1, 2.6, math.pi / 2), (4.1, 6.6, -math.pi / 2)  # the corridor: x 3.6..4.6
+    a, b = (3.3, 2.2, math.pi / 2), (3.3, 5.2, -math.pi / 2)  # the corridor: x 2.8..3.8
     sim = DriveSim(m, [a, b], seed=5)
-    sim.nav[0].set_goal(4.1, 6.6, 0.0, timeout_s=120)
-    sim.nav[1].set_goal(4.1, 2.6, 0.0, timeout_s=120)
+    sim.nav[0].set_goal(3.3, 5.2, 0.0, timeout_s=120)
+    sim.nav[1].set_goal(3.3, 2.2, 0.0, timeout_s=120)
     saw_other = False
     while any(n.status is Status.ACTIVE for n in sim.nav):
         sim.step()
@@ -144,17 +144,60 @@ def test_navigating_on_odometry_drifts_and_truth_does_not():
 
 def test_a_robot_in_a_walls_inflated_zone_still_plans_and_drives_out():
     m = scenario_map(load_scenario("one"))
-    nav = Navigator(Costmap(m))
+    wide = NavParams(inscribed_radius=0.105)  # an inscribed zone wider than a cell
+    nav = Navigator(Costmap(m, inscribed_radius=0.105), wide)
     pose = np.array([3.0, 0.12, math.pi / 2])  # 12 cm from the bottom wall: inscribed zone
     assert int(nav.costmap.cost_at(pose[0], pose[1])) >= 253
     nav.set_goal(3.0, 2.0, 0.0)
     v, w = nav.control(pose, (0.0, 0.0), 0.0)
     assert nav.status is Status.ACTIVE and nav.path is not None
     assert v > 0  # the escape arc: straight out, into the room
-    sim = DriveSim(m, [(3.0, 0.13, math.pi / 2)])
+    sim = DriveSim(m, [(3.0, 0.13, math.pi / 2)], nav=wide)
     sim.nav[0].set_goal(3.0, 2.0, 0.0, timeout_s=30)
     sim.run_until_done(30)
     assert sim.nav[0].status is Status.SUCCEEDED
+
+
+def test_a_robot_that_believes_it_is_in_a_wall_may_drive_out():
+    """amcl off by a few cm in a crowd: the estimate lies in a wall cell. Every arc
+    would start in a lethal cell, so none may be refused for it."""
+    m = scenario_map(load_scenario("one"))
+    nav = Navigator(Costmap(m))
+    pose = np.array([3.0, -0.01, math.pi / 2])  # the bottom wall's cells
+    assert int(nav.costmap.cost_at(pose[0], pose[1])) == 254
+    nav.set_goal(3.0, 2.0, 0.0)
+    v, _ = nav.control(pose, (0.0, 0.0), 0.0)
+    assert nav.status is Status.ACTIVE and v > 0
+
+
+def test_footprint_check_refuses_swinging_the_rear_into_a_wall():
+    """DWA's footprint check: a Burger driving along a wall with its side 2 cm off it
+    may go on straight, but not turn toward the wall on the spot (its rear corner, 0.148
+    m from the centre, would sweep into the wall); its centre's cells are free either
+    way. The kernel and the numpy scoring agree."""
+    from taiphero.navigation import Step, best_arcs
+
+    m = scenario_map(load_scenario("one"))
+    nav = Navigator(Costmap(m))
+    f = m.frame
+    ix, _ = f.cell_of(3.0, 0.0)
+    rows = np.flatnonzero(nav.costmap.static_lethal[:, int(ix)])
+    face = f.cell_center(int(ix), int(rows[rows < f.height // 2].max()))[1] + f.resolution / 2
+    y = face + 0.02 + 0.105  # the bottom wall's face, 2 cm, half the robot's width
+    nav.set_goal(5.0, y, 0.0)
+    nav.control(np.array([3.0, y, 0.0]), (0.0, 0.0), 0.0)  # plans
+    # rotation only, counter-clockwise: the rear right corner swings down into the wall
+    q = nav._query(Step(3.0, y, 0.0, 0.0, 0.0, 0.1))
+    spin = q._replace(row=(*q.row[:3], 0.0, 0.0, 1.7, 2.0, *q.row[7:]))
+    assert nav._best_arc_numpy(spin) is None and best_arcs([nav], [spin]) == [None]
+    # the same without the footprint check: the centre's cells alone allow it
+    nav.footprint_cost = 300.0
+    assert nav._best_arc_numpy(spin) is not None
+    nav.footprint_cost = Navigator(Costmap(m)).footprint_cost
+    # straight on along the wall is fine
+    ahead = q._replace(row=(*q.row[:3], 0.1, 0.2, -0.05, 0.05, *q.row[7:]))
+    got = nav._best_arc_numpy(ahead)
+    assert got is not None and got[0] > 0 and best_arcs([nav], [ahead]) == [got]
 
 
 def test_levy_goal_leaves_an_inflated_zone():
