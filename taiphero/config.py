@@ -178,7 +178,8 @@ class BehaviourConfig:
     Levy walk (random_walk): uniform direction, step length Pareto with exponent
     levy_mu from levy_min_step_m, truncated at levy_max_step_m; each goal gets
     walk_timeout_s; a goal keeps walk_wall_margin_m from obstacles (a step that ends
-    nearer is cut back along its ray). Pheromone follower (p_follower): follower_mode
+    nearer is cut back along its ray, or drawn again with walk_blocked_end "redraw").
+    Pheromone follower (p_follower): follower_mode
     "nav_goal" sends a goal follower_distance_m toward the strongest sector with
     follower_timeout_s;
     "reactive" sets wheel speeds from the strongest sector. A sector sum of at least
@@ -186,17 +187,24 @@ class BehaviourConfig:
     deposit_spacing_m travelled.
     """
 
-    levy_mu: float = _f(2.0, gt=1)
-    levy_min_step_m: float = _f(0.2, gt=0)
+    levy_mu: float = _f(1.5, gt=1)
+    levy_min_step_m: float = _f(0.11, gt=0)
     levy_max_step_m: float = _f(5.0, gt=0)
     walk_timeout_s: float = _f(40.0, gt=0)
     walk_wall_margin_m: float = _f(0.3, ge=0)
+    walk_blocked_end: Literal["pull_back", "redraw"] = "redraw"
     follower_mode: Literal["nav_goal", "reactive"] = "nav_goal"
     follower_distance_m: float = _f(0.5, gt=0)
     follower_timeout_s: float = _f(10.0, gt=0)
     detection_threshold: float = _f(100.0, gt=0)
     deposit_spacing_m: float = _f(0.1, gt=0)
     home_timeout_s: float = _f(120.0, gt=0)
+
+    def _problems(self) -> Iterator[tuple[str | None, str]]:
+        if self.levy_max_step_m <= self.levy_min_step_m:
+            yield "levy_max_step_m", (
+                f"must be greater than levy_min_step_m ({self.levy_min_step_m:g}), "
+                f"got {self.levy_max_step_m:g}")
 
 
 @dataclass(frozen=True)

@@ -26,12 +26,17 @@ def levy_step(rng: np.random.Generator, mu: float, l_min: float, l_max: float) -
 
 
 def levy_goal(rng: np.random.Generator, x: float, y: float, free_at, mu: float,
-              l_min: float, l_max: float, resolution: float) -> tuple[float, float]:
-    """A goal one Levy step from (x, y) in a uniform direction, cut back to free space.
+              l_min: float, l_max: float, resolution: float,
+              blocked_end: str = "pull_back") -> tuple[float, float]:
+    """A goal one Levy step from (x, y) in a uniform direction, in free space.
 
     free_at(xs, ys) -> bool array: where the robot fits (e.g. below the inscribed cost).
-    The first l_min of the ray may be blocked (a robot pushed against a wall stands in
-    its inflated zone); the step ends where the ray then meets blocked cells again.
+    A step whose end is blocked is, with blocked_end "pull_back", cut back along its
+    ray: the first l_min of the ray may be blocked (a robot pushed against a wall
+    stands in its inflated zone); the step ends where the ray then meets blocked cells
+    again. With "redraw" the step is drawn again (direction and length), as a robot
+    whose goal move_base cannot reach picks the next one; after 16 draws the longest
+    pulled-back step is the goal.
     """
     best, best_len = (x, y), 0.0
     for _ in range(16):  # a direction straight into a wall: draw again
@@ -44,6 +49,13 @@ def levy_goal(rng: np.random.Generator, x: float, y: float, free_at, mu: float,
             continue
         if ok[-1] and length >= l_min:  # the end is free: the planner finds the way there
             return float(xs[-1]), float(ys[-1])
+        if blocked_end == "redraw":
+            first = int(np.argmax(ok))
+            run = ok[first:]
+            end = first + (int(np.argmin(run)) if not run.all() else len(run)) - 1
+            if steps[end] > best_len:
+                best, best_len = (float(xs[end]), float(ys[end])), float(steps[end])
+            continue
         first = int(np.argmax(ok))  # blocked cells at the start: leaving an inflated zone
         if steps[first] > l_min:
             continue

@@ -211,7 +211,7 @@ class ForagingSim:
 
             gx, gy = levy.levy_goal(self.rngs[b], est[0], est[1], fits, bh.levy_mu,
                                     bh.levy_min_step_m, bh.levy_max_step_m,
-                                    self.map.frame.resolution)
+                                    self.map.frame.resolution, bh.walk_blocked_end)
             nav.set_goal(gx, gy, t, timeout_s=bh.walk_timeout_s, tolerance=0.1)
         elif state is State.FOLLOW:
             if bh.follower_mode == "reactive":

@@ -82,6 +82,31 @@ def test_levy_goals_behind_a_wall_stay_where_the_step_ends():
     assert beyond > 5 and pulled > 0  # (a step longer than 1 m toward +x: about 1 in 15)
 
 
+def test_redrawn_walk_steps_end_only_where_they_are_free():
+    """walk_blocked_end "redraw": a step whose end is blocked is drawn again, so goals
+    are whole steps (they do not pile up where steps are cut back before the wall)
+    and, with the in-room steps into the wall discarded, the other room's share of
+    goals grows."""
+    def room(xs, ys):  # two rooms side by side, a wall at x = 1 (0.95..1.05)
+        return (np.abs(ys) < 3.0) & (np.abs(xs) < 3.0) & (np.abs(xs - 1.0) > 0.05)
+
+    def goals(mode, seed):
+        gen = np.random.default_rng(seed)
+        return np.array([levy.levy_goal(gen, 0.0, 0.0, room, 1.5, 0.2, 5.0, 0.05, mode)
+                         for _ in range(2000)])
+
+    redrawn, pulled = goals("redraw", 4), goals("pull_back", 4)
+    assert room(redrawn[:, 0], redrawn[:, 1]).all()
+    def strip(g):  # the last free band before the wall, where cut-back steps end
+        return int(((0.9 < g[:, 0]) & (g[:, 0] < 0.95)).sum())
+
+    assert strip(pulled) > 40 and strip(redrawn) < strip(pulled) / 1.5
+    assert (redrawn[:, 0] > 1.05).mean() > (pulled[:, 0] > 1.05).mean()
+    # each goal lies a whole step away (a length of the distribution, not a cut one)
+    lengths = np.hypot(redrawn[:, 0], redrawn[:, 1])
+    assert lengths.min() >= 0.2 - 1e-9 and lengths.max() <= 5.0 + 1e-9
+
+
 def test_follower_turns_toward_the_strongest_sector():
     assert follower.strongest(np.array([0, 5, 5, 5, 0])) == 2  # ties go to the centre
     v, w = follower.reactive_command(np.array([0, 0, 9, 0, 0.0]), 180, 0.22, 2.84)
