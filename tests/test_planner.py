@@ -360,7 +360,8 @@ def arena_two():
     cm = Costmap(occ)
     f = occ.frame
     hx, hy = f.cell_of(0.6, 0.6)
-    bx, by = f.cell_of(6.8, 9.0)
+    sc = load_scenario("two")
+    bx, by = f.cell_of(sc.resources[0].x, sc.resources[0].y)
     return cm, (int(hy), int(hx)), (int(by), int(bx))
 
 
@@ -371,9 +372,9 @@ def test_scenario_two_home_to_resource(arena_two):
     path = assert_matches_reference(d, cost, start, goal)
     assert path is not None
     xs, ys = cm.frame.cell_center(np.array([p[1] for p in path]), np.array([p[0] for p in path]))
-    # it goes through the corridor (x in 3.6..4.6, y in 3.6..5.6), the only way up
-    in_corridor = (xs > 3.6) & (xs < 4.6) & (ys > 3.8) & (ys < 5.4)
-    assert in_corridor.sum() >= 25
+    # it goes through the corridor (x in 2.8..3.8, y in 2.9..4.5), the only way up
+    in_corridor = (xs > 2.8) & (xs < 3.8) & (ys > 3.1) & (ys < 4.3)
+    assert in_corridor.sum() >= 20
     # it never enters the inscribed zone of a wall
     assert max(int(cm.cost[p]) for p in path) < 253
 
