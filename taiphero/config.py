@@ -56,6 +56,13 @@ def _f(default: Any = MISSING, **limits: Any) -> Any:
     return field(default=default, metadata=limits)
 
 
+def _must_exceed(obj, key: str, other: str) -> Iterator[tuple[str, str]]:
+    """The check that obj.key > obj.other, as a _problems entry for key."""
+    value, bound = getattr(obj, key), getattr(obj, other)
+    if value <= bound:
+        yield key, f"must be greater than {other} ({bound:g}), got {value:g}"
+
+
 @dataclass(frozen=True)
 class Circle:
     """A disc in world coordinates: centre (x, y) in m, radius in m."""
@@ -165,10 +172,7 @@ class LidarConfig:
     rate_hz: float = _f(5.0, gt=0)
 
     def _problems(self) -> Iterator[tuple[str | None, str]]:
-        if self.range_min >= self.range_max:
-            yield "range_max", (
-                f"must be greater than range_min ({self.range_min:g}), got {self.range_max:g}"
-            )
+        yield from _must_exceed(self, "range_max", "range_min")
 
 
 @dataclass(frozen=True)
@@ -201,10 +205,7 @@ class BehaviourConfig:
     home_timeout_s: float = _f(120.0, gt=0)
 
     def _problems(self) -> Iterator[tuple[str | None, str]]:
-        if self.levy_max_step_m <= self.levy_min_step_m:
-            yield "levy_max_step_m", (
-                f"must be greater than levy_min_step_m ({self.levy_min_step_m:g}), "
-                f"got {self.levy_max_step_m:g}")
+        yield from _must_exceed(self, "levy_max_step_m", "levy_min_step_m")
 
 
 @dataclass(frozen=True)
@@ -302,10 +303,7 @@ class NavigationConfig:
     max_recoveries: int = _f(3, ge=0)
 
     def _problems(self) -> Iterator[tuple[str | None, str]]:
-        if self.inflation_radius <= self.inscribed_radius:
-            yield "inflation_radius", (
-                f"must be greater than inscribed_radius ({self.inscribed_radius:g}), "
-                f"got {self.inflation_radius:g}")
+        yield from _must_exceed(self, "inflation_radius", "inscribed_radius")
         if self.raytrace_range < self.obstacle_range:
             yield "raytrace_range", (
                 f"must be at least obstacle_range ({self.obstacle_range:g}), "

@@ -127,6 +127,33 @@ def test_seeds_name_the_runs(tmp_path):
     assert [(t.baseline, t.seed) for t in only] == [(True, 0), (True, 1)]
 
 
+def test_reproduce_plans_the_thesis_matrix(tmp_path, monkeypatch):
+    """Scenarios one and two with their baselines and three, on the seeds asked for;
+    two's baseline runs for three's 3000 s (the thesis cuts it to 2400 s for two)."""
+    from taiphero import cli
+    from taiphero.config import load_scenario
+
+    planned = []
+
+    def fake_batch(tasks, out, jobs, resume, no_progress, worlds):
+        planned.extend(tasks)
+        raise SystemExit(0)  # nothing to simulate here
+
+    monkeypatch.setattr(cli, "_batch", fake_batch)
+    with pytest.raises(SystemExit):
+        cli.main(["reproduce", "--seeds", "100-102", "--out", str(tmp_path / "r")])
+    by = {}
+    for t in planned:
+        sc = load_scenario(t.scenario, t.overrides)
+        by.setdefault((sc.name, t.baseline), []).append((t.seed, sc.duration_s))
+    assert set(by) == {("one", False), ("one", True), ("two", False), ("two", True),
+                       ("three", False)}
+    assert by[("two", True)] == [(100, 3000.0), (101, 3000.0), (102, 3000.0)]
+    assert by[("two", False)] == [(100, 2400.0), (101, 2400.0), (102, 2400.0)]
+    assert by[("one", True)] == [(100, 1800.0), (101, 1800.0), (102, 1800.0)]
+    assert [s for s, _ in by[("three", False)]] == [100, 101, 102]
+
+
 def test_bench_quick_writes_json_records(tmp_path, capsys):
     target = tmp_path / "bench.json"
     assert main(["bench", "--quick", "--no-progress", "--json", str(target)]) == 0
