@@ -14,9 +14,10 @@ the obstacles its laser sees, inflated as turtlebot3_navigation configures it):
   would otherwise make every periodic plan a large repair);
 - local control (10 Hz): velocity samples in the dynamic window the Burger's
   acceleration allows, each rolled out for `sim_time_s` as a constant-velocity arc
-  and scored by distance and heading to a carrot on the path, obstacle cost and
-  speed (DWA's trajectory scoring); arcs through lethal or inscribed cells are
-  refused; the top speed shrinks with the free distance ahead seen by the laser;
+  and scored as DWA scores them (distance from the path ahead and to a carrot on it,
+  the highest cost) plus heading and speed; arcs through lethal or inscribed cells,
+  or whose footprint outline touches a lethal cell (DWA's footprint check), are
+  refused;
 - outcome: SUCCEEDED within `xy_goal_tolerance`, ABORTED after `timeout_s`, when
   no path is found for `planner_patience_s` (the robot stands and retries at 5 Hz,
   as move_base does; other robots blocking the way often move on), or when
@@ -88,9 +89,8 @@ class NavParams:
     backoff_speed: float = 0.1  # m/s
     backoff_s: float = 1.5
     # score weights of a rolled-out arc: distance from the path ahead (per m), distance
-    # to the carrot (per m), heading error
-    # (per rad), the arc's highest cost (per 252, the inscribed cost less one) and the
-    # speed deficit (per max_v); see from_config for DWA's
+    # to the carrot (per m), heading error (per rad), the arc's highest cost (per 252,
+    # the inscribed cost less one) and the speed deficit (per max_v); see from_config
     w_path: float = 1.6
     w_dist: float = 1.0
     w_heading: float = 0.25
