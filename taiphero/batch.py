@@ -66,10 +66,8 @@ def parse_seeds(text: str, source: str = "--seeds") -> list[int]:
         if dash and int(hi) < int(lo):
             raise InputError(source, None, f"the range {part} is empty (its end is before "
                              "its start)")
-        seeds.extend(v for v in got if v not in seeds)
-    if any(v < 0 for v in seeds):  # unreachable for '-' ranges, kept for lists
-        raise InputError(source, None, f"seeds must be >= 0, not {text!r}")
-    return seeds
+        seeds.extend(got)
+    return list(dict.fromkeys(seeds))  # each once, in order
 
 
 def plan(scenarios, runs, out: Path, baseline: bool = False, pheromone: bool = True,

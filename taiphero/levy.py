@@ -49,20 +49,14 @@ def levy_goal(rng: np.random.Generator, x: float, y: float, free_at, mu: float,
             continue
         if ok[-1] and length >= l_min:  # the end is free: the planner finds the way there
             return float(xs[-1]), float(ys[-1])
-        if blocked_end == "redraw":
-            first = int(np.argmax(ok))
-            run = ok[first:]
-            end = first + (int(np.argmin(run)) if not run.all() else len(run)) - 1
-            if steps[end] > best_len:
-                best, best_len = (float(xs[end]), float(ys[end])), float(steps[end])
-            continue
         first = int(np.argmax(ok))  # blocked cells at the start: leaving an inflated zone
-        if steps[first] > l_min:
-            continue
         run = ok[first:]
         end = first + (int(np.argmin(run)) if not run.all() else len(run)) - 1
-        if steps[end] >= l_min:
-            return float(xs[end]), float(ys[end])
+        if blocked_end == "pull_back":
+            if steps[first] > l_min:
+                continue
+            if steps[end] >= l_min:
+                return float(xs[end]), float(ys[end])
         if steps[end] > best_len:  # keep the longest short step, should all be short
             best, best_len = (float(xs[end]), float(ys[end])), float(steps[end])
     return best

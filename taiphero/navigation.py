@@ -38,7 +38,10 @@ import numpy as np
 
 from taiphero import backend, physics
 from taiphero.costmap import (
+    COST_SCALING_FACTOR,
+    INFLATION_RADIUS,
     INSCRIBED,
+    INSCRIBED_RADIUS,
     LETHAL,
     NO_INFORMATION,
     Costmap,
@@ -97,9 +100,9 @@ class NavParams:
     w_cost: float = 0.0126
     w_speed: float = 0.15
     # the costmap's inflation (costmap_common_params_burger; inscribed from the footprint)
-    inscribed_radius: float = 0.041
-    inflation_radius: float = 1.0
-    cost_scaling: float = 3.0
+    inscribed_radius: float = INSCRIBED_RADIUS
+    inflation_radius: float = INFLATION_RADIUS
+    cost_scaling: float = COST_SCALING_FACTOR
 
     @property
     def weights(self) -> np.ndarray:

@@ -34,10 +34,10 @@ class PheromoneMaps:
         self.frame = occ_maps[0].frame
         B, (H, W) = len(occ_maps), self.frame.shape
         self.local = ti.field(ti.f32, (B, n_robots, H, W))
-        self._spare = ti.field(ti.f32, (B, n_robots, H, W))
         self.central = ti.field(ti.f32, (B, 1, H, W))
-        self._central_spare = ti.field(ti.f32, (B, 1, H, W)) if cfg.merge == "accumulate" \
-            else None
+        # the maps that evaporate (see merge), and their ping-pong partner
+        self._evaporating = "central" if cfg.merge == "accumulate" else "local"
+        self._spare = ti.field(ti.f32, getattr(self, self._evaporating).shape)
         self.free = ti.field(ti.u8, (B, H, W))
         self.free.from_numpy(np.stack([m.free_mask().astype(np.uint8) for m in occ_maps]))
         self.blob = ti.field(ti.f32, (cfg.blob_size, cfg.blob_size))
@@ -53,14 +53,11 @@ class PheromoneMaps:
     def evaporate(self) -> None:
         """One evaporation-diffusion update of the maps that evaporate (see merge)."""
         c = self.cfg
-        if c.merge == "accumulate":
-            K.evaporate_diffuse(self.central, self._central_spare, self.free, c.evaporation,
-                                c.diffusion, c.update_period_s, c.integer)
-            self.central, self._central_spare = self._central_spare, self.central
-            return
-        K.evaporate_diffuse(self.local, self._spare, self.free, c.evaporation, c.diffusion,
+        src = getattr(self, self._evaporating)
+        K.evaporate_diffuse(src, self._spare, self.free, c.evaporation, c.diffusion,
                             c.update_period_s, c.integer)
-        self.local, self._spare = self._spare, self.local
+        setattr(self, self._evaporating, self._spare)
+        self._spare = src
 
     def broadcast(self) -> None:
         """central_p_map takes the robots' maps; the robots now sense the result."""

@@ -65,15 +65,14 @@ def _check_reachable(scenario: Scenario, occ: OccupancyMap) -> None:
                              f"({r.x:g}, {r.y:g}) cannot be reached from home by a robot")
 
 
-def robots_map(scenario: Scenario, true_map: OccupancyMap, seed: int | None = None
-               ) -> OccupancyMap:
+def robots_map(scenario: Scenario, true_map: OccupancyMap) -> OccupancyMap:
     """The map the robots know: the true one, or with localization.recorded_map the map
     a simulated mapping tour from home recorded (slightly wrong, as the thesis's
     gmapping map). As in the thesis, an arena has one recorded map that every run
-    uses: the tour's seed is localization.map_seed, unless `seed` says otherwise."""
+    uses: the tour's seed is localization.map_seed."""
     if not scenario.localization.recorded_map:
         return true_map
-    tour_seed = scenario.localization.map_seed if seed is None else int(seed)
+    tour_seed = scenario.localization.map_seed
     home = (scenario.home.x, scenario.home.y)
     key = (true_map.data.tobytes(), true_map.frame, home, tour_seed)
     if key not in _RECORDED:
