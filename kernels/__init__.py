@@ -2,7 +2,7 @@
 
 pheromone: deposit, merge, evaporation-diffusion; sectors: the pheromone sensor;
 lidar: LDS raycasting; rng: counter-based random numbers; reference: plain numpy
-versions of every kernel, for tests and benchmarks. Call taiphero.backend.init()
+versions of every kernel, for tests and benchmarks. Call taiphero.core.backend.init()
 before the first kernel.
 """
 

@@ -15,18 +15,11 @@ other worlds' motion or the thread count.
 Only robots whose `active` flag is set are touched by an update.
 """
 
-import math
 
 import taichi as ti
 
 from taiphero.kernels import rng
-
-_TWO_PI = 2.0 * math.pi
-
-
-@ti.func
-def _wrap(a):
-    return a - ti.f64(_TWO_PI) * ti.floor((a + ti.f64(math.pi)) / ti.f64(_TWO_PI))
+from taiphero.kernels.angles import wrap
 
 
 @ti.kernel
@@ -40,7 +33,7 @@ def init_particles(particles: ti.template(), weights: ti.template(),
         for c in ti.static(range(3)):
             v = ti.cast(pose[b, r, c], ti.f64) + sigma[c] * rng.normal(rng.mix32(key + c))
             if ti.static(c == 2):
-                v = _wrap(v)
+                v = wrap(v)
             particles[b, r, i, c] = ti.cast(v, ti.f32)
         weights[b, r, i] = 1.0 / n
 
@@ -61,16 +54,16 @@ def motion(particles: ti.template(), delta: ti.types.ndarray(ndim=3),
             n2 = ti.cast(delta[b, r, 4], ti.f64)
             a1, a2, a3, a4 = alphas[0], alphas[1], alphas[2], alphas[3]
             key = rng.key4(seeds[b], counters[b, r], r, i * 4 + 1)
-            rot1_hat = _wrap(rot1 - ti.sqrt(a1 * n1 * n1 + a2 * trans * trans)
+            rot1_hat = wrap(rot1 - ti.sqrt(a1 * n1 * n1 + a2 * trans * trans)
                              * rng.normal(rng.mix32(key)))
             trans_hat = trans - ti.sqrt(a3 * trans * trans + a4 * n1 * n1 + a4 * n2 * n2) \
                 * rng.normal(rng.mix32(key + 1))
-            rot2_hat = _wrap(rot2 - ti.sqrt(a1 * n2 * n2 + a2 * trans * trans)
+            rot2_hat = wrap(rot2 - ti.sqrt(a1 * n2 * n2 + a2 * trans * trans)
                              * rng.normal(rng.mix32(key + 2)))
             th = ti.cast(particles[b, r, i, 2], ti.f64)
             particles[b, r, i, 0] += ti.cast(trans_hat * ti.cos(th + rot1_hat), ti.f32)
             particles[b, r, i, 1] += ti.cast(trans_hat * ti.sin(th + rot1_hat), ti.f32)
-            particles[b, r, i, 2] = ti.cast(_wrap(th + rot1_hat + rot2_hat), ti.f32)
+            particles[b, r, i, 2] = ti.cast(wrap(th + rot1_hat + rot2_hat), ti.f32)
 
 
 @ti.kernel
@@ -81,12 +74,12 @@ def weigh(particles: ti.template(), weights: ti.template(), lik: ti.template(),
           lik_outside: ti.f64):
     """weights *= 1 + sum over used beams of pz^3 (amcl's likelihood field model).
 
-    lik: (B, H, W) pz^3 of a beam ending in each cell (taiphero.localization's
+    lik: (B, H, W) pz^3 of a beam ending in each cell (taiphero.robot.amcl's
     `beam_likelihood` of the distance to the nearest obstacle: a table, so no exp
     per beam), lik_outside the value off the grid (pz^3 at max_dist); frame =
     (origin x, origin y, yaw, resolution) of that grid. rows: the (b, r) of the
     robots to weigh; ends[j, :counts[j]]: the used beams' end points of row j in the
-    robot frame, in cells (taiphero.localization's `beam_ends`), so a beam costs a
+    robot frame, in cells (taiphero.robot.amcl's `beam_ends`), so a beam costs a
     rotation and a lookup.
     """
     H, W = lik.shape[1], lik.shape[2]

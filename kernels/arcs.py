@@ -1,4 +1,4 @@
-"""The local planner's trajectory scoring (taiphero.navigation's DWA-style controller)
+"""The local planner's trajectory scoring (taiphero.robot.navigation's DWA-style controller)
 for many robots in one launch.
 
 Each query q is one robot's control step: its pose (x, y, theta) in the world, its
@@ -22,7 +22,7 @@ with off_path the distance from the arc's end to the nearest of the query's path
 points ahead (DWA's path distance), dist and heading from the arc's end pose to the
 carrot (heading 0 within 5 cm); the best is the first sample of least score
 (numpy's argmin). The same expressions as
-taiphero.navigation.Navigator._best_arc_numpy, the reference.
+taiphero.robot.navigation.Navigator._best_arc_numpy, the reference.
 
 ``cost`` (M, H, W) uint8 stacks every robot's costmap; ``which[q]`` picks query q's.
 ``query`` (Q, 10) f64: x, y, theta, v_lo, v_hi, w_lo, w_hi, carrot x, carrot y, limit.
@@ -39,17 +39,10 @@ import math
 
 import taichi as ti
 
+from taiphero.kernels.angles import wrap
+
 LETHAL = 254
 NO_INFORMATION = 255
-PI = math.pi
-
-
-@ti.func
-def _wrap(a: ti.f64) -> ti.f64:
-    """(a + pi) mod 2 pi - pi, the floored modulo of numpy."""
-    two_pi = ti.f64(2 * PI)
-    b = a + ti.f64(PI)
-    return b - two_pi * ti.floor(b / two_pi) - ti.f64(PI)
 
 
 @ti.func
@@ -138,7 +131,7 @@ def best_arcs(cost: ti.types.ndarray(dtype=ti.u8, ndim=3),
                 ex, ey, eth = wx, wy, th + a
             if ok:
                 dist = ti.sqrt((gx - ex) ** 2 + (gy - ey) ** 2)
-                heading = ti.abs(_wrap(ti.atan2(gy - ey, gx - ex) - eth))
+                heading = ti.abs(wrap(ti.atan2(gy - ey, gx - ex) - eth))
                 if dist < ti.f64(0.05):
                     heading = 0.0
                 off2 = ti.f64(math.inf)

@@ -1,6 +1,6 @@
 """The costmaps' obstacle layer: every robot's laser scan marked and cleared at once.
 
-The same cells as taiphero.costmap.Costmap.mark_and_clear (costmap_2d's
+The same cells as taiphero.robot.costmap.Costmap.mark_and_clear (costmap_2d's
 ObstacleLayer with raytraceLine / bresenham2D), for all robots of all worlds in
 one launch instead of one numpy pass per robot. `sensed` is (B, R, H, W) uint8,
 one obstacle layer per robot (the Costmaps' own `sensed` arrays are views of it);

@@ -1,9 +1,9 @@
-"""D* Lite compiled: the planner of taiphero.planner for many planners whose state
+"""D* Lite compiled: the planner of taiphero.robot.planner for many planners whose state
 lies side by side in arrays; `plan` runs the searches of many planners in one
 parallel launch (each search itself is serial).
 
 The algorithm, the graph, the heuristic and every float expression are those of
-taiphero.planner.DStarLite with ``seed=False`` (the paper's Initialize(), an
+taiphero.robot.planner.DStarLite with ``seed=False`` (the paper's Initialize(), an
 unbounded ComputeShortestPath), so a planner here expands the same vertices in the
 same order and ends with bit-identical g and rhs (tested). Compiled, an expansion
 costs well under a microsecond instead of ~10 us in Python, so neither the Dijkstra
@@ -258,7 +258,7 @@ def _initialize(cost: T, g: T, rhs: T, key: T, node: T, pos: T, meta: T, metaf: 
         y, x = i // wp - 1, i % wp - 1
         c = ti.f64(INF)
         if 0 <= y < h and 0 <= x < w:
-            if ti.static(costmap):  # taiphero.costmap.step_cost, the same float ops
+            if ti.static(costmap):  # taiphero.robot.costmap.step_cost, the same float ops
                 v = ti.cast(cell_cost[y, x], ti.i32)
                 if v < blocked:
                     c = (neutral + factor * ti.cast(v, ti.f64)) / neutral

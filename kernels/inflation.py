@@ -1,10 +1,10 @@
 """The costmaps' inflation layer: every robot's inflated cost, recomputed in one launch
 where its obstacle layer changed.
 
-The same costs as taiphero.costmap.Costmap.update (costmap_2d's InflationLayer on
+The same costs as taiphero.robot.costmap.Costmap.update (costmap_2d's InflationLayer on
 the exact Euclidean distance between cell centres), for all robots of all worlds at
 once instead of one OpenCV distance transform per robot. Inputs are the stacked
-layers of taiphero.costmap.CostmapStack: `sensed`, `lethal` (the mask the cost was
+layers of taiphero.robot.costmap.CostmapStack: `sensed`, `lethal` (the mask the cost was
 last computed from), `cost` and `changed_at` are (B, R, H, W), `static` and
 `unknown` (B, H, W); `box` (B, R, 4) the (y_min, y_max, x_min, x_max) of each
 robot's changed sensed cells from taiphero.kernels.costmap.mark_and_clear (y_max

@@ -1,6 +1,6 @@
 """Simulated LDS-01 laser: grid raycasting (Amanatides-Woo DDA) with range noise.
 
-Rays run in continuous cell coordinates of the occupancy grid (see taiphero.grid)
+Rays run in continuous cell coordinates of the occupancy grid (see taiphero.core.grid)
 over an obstacle field (B, H, W) uint8, 1 = blocks the beam. A beam returns the
 distance to the first blocking cell it enters or to the first other robot of
 its world it meets, plus Gaussian noise from the counter-based hash (world seed,

@@ -2,7 +2,7 @@
 
 Every pheromone map is a Taichi field of shape (B, M, H, W), float32: B worlds,
 M maps per world (the robots' local maps, or M = 1 for the central map), rows
-indexed from the bottom (see taiphero.grid). Values stay within 0..100, the ROS
+indexed from the bottom (see taiphero.core.grid). Values stay within 0..100, the ROS
 OccupancyGrid range the thesis stores them in; "integer" mode floors them as the
 thesis's integer maps do. Walls are a (B, H, W) uint8 field, 1 = free cell.
 

@@ -4,7 +4,7 @@ Pheromone density follows the thesis (4.4): the sum of every central-map snapsho
 of every run, divided by its maximum. Position density is a kernel density estimate
 of the robots' true positions sampled once a second over all runs, computed as a 2D
 histogram on the map's cells smoothed by a Gaussian kernel (scipy), also scaled to a
-maximum of 1. Both are arrays on the map's grid (row 0 = bottom, taiphero.grid).
+maximum of 1. Both are arrays on the map's grid (row 0 = bottom, taiphero.core.grid).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from scipy import ndimage
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from taiphero.maps import OccupancyMap
+from taiphero.core.maps import OccupancyMap
 
 KDE_BANDWIDTH_M = 0.25  # the kernel's standard deviation
 TRAIL_WIDTH_M = 0.5  # half-width of the corridor around the shortest home-resource path

@@ -19,7 +19,7 @@ import numpy as np  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
-from taiphero.maps import OccupancyMap  # noqa: E402
+from taiphero.core.maps import OccupancyMap  # noqa: E402
 from taiphero.reports.density import Place  # noqa: E402
 from taiphero.reports.stats import hinges  # noqa: E402
 from taiphero.reports.thesis import BASELINE_OF, DURATION_S, RESULTS  # noqa: E402

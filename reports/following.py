@@ -18,8 +18,8 @@ import numpy as np
 import pandas as pd
 from scipy import ndimage
 
-from taiphero.controller import State
-from taiphero.maps import OccupancyMap
+from taiphero.core.maps import OccupancyMap
+from taiphero.foraging.controller import State
 from taiphero.reports.density import Place, _geodesic
 from taiphero.reports.gradient import _cell
 

@@ -19,7 +19,7 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
-from taiphero.maps import OccupancyMap
+from taiphero.core.maps import OccupancyMap
 from taiphero.reports.density import Place, _geodesic, _nearest_free
 
 CORRIDOR_SLACK_M = 1.0

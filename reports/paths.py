@@ -21,7 +21,7 @@ from matplotlib.figure import Figure  # noqa: E402
 from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Circle  # noqa: E402
 
-from taiphero.maps import OccupancyMap  # noqa: E402
+from taiphero.core.maps import OccupancyMap  # noqa: E402
 from taiphero.reports.density import Place  # noqa: E402
 
 WIDTH_PX = 1400

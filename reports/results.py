@@ -1,7 +1,7 @@
 """A results folder as the report reads it: the summary frame and each run's files.
 
-The layout is taiphero.batch's: `summary.csv` and `runs/<condition>/<seed>/` with
-the files taiphero.record writes. The frame is rebuilt from the run folders'
+The layout is taiphero.runs.batch's: `summary.csv` and `runs/<condition>/<seed>/` with
+the files taiphero.runs.record writes. The frame is rebuilt from the run folders'
 summary.json (summary.csv is itself rebuilt from them after every run), so a folder
 copied half-way still reports what it holds; summary.csv alone is the fallback.
 """
@@ -16,8 +16,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from taiphero.errors import InputError
-from taiphero.maps import OccupancyMap, load_ros_map
+from taiphero.core.errors import InputError
+from taiphero.core.maps import OccupancyMap, load_ros_map
 
 
 @dataclass(frozen=True)
@@ -79,7 +79,7 @@ class Results:
 
 def load(folder) -> Results:
     """The results folder's runs; InputError when it holds none at all."""
-    from taiphero.batch import summary_rows
+    from taiphero.runs.batch import summary_rows
 
     folder = Path(folder)
     if not folder.is_dir():

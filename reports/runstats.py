@@ -3,7 +3,7 @@
 The thesis's scenario-three baseline is scenario two's, run for 3000 s; for scenario
 two it drops the values after 2400 s. A baseline run longer than the scenario it is
 compared against is therefore recomputed from its events.csv up to that scenario's
-length, with taiphero.record's definitions: total = the quality of every delivery
+length, with taiphero.runs.record's definitions: total = the quality of every delivery
 (t <= length), first detection = the first `resource_found` (t <= length, else
 none), rate after detection = total / (length - first detection).
 """

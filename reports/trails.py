@@ -21,7 +21,7 @@ import math
 import numpy as np
 from scipy import fft, ndimage
 
-from taiphero.maps import OccupancyMap
+from taiphero.core.maps import OccupancyMap
 from taiphero.reports.density import Place
 
 WEDGE_DIRECTIONS = 24  # sector directions tried per cell (every 15 degrees)
@@ -88,8 +88,8 @@ def joined(trail: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
 
 def sensor(config: dict) -> tuple[float, float, int, float]:
     """(radius_m, angle_deg, sectors, detection_threshold) of a run's config.json, the
-    simulator's defaults (taiphero.config) for what it lacks."""
-    from taiphero.config import BehaviourConfig, SensorConfig
+    simulator's defaults (taiphero.core.config) for what it lacks."""
+    from taiphero.core.config import BehaviourConfig, SensorConfig
 
     s = config["scenario"]
     sen, bh = s.get("sensor", {}), s.get("behaviour", {})

@@ -5,7 +5,7 @@ from __future__ import annotations
 from importlib.resources import files
 from pathlib import Path
 
-from taiphero.errors import InputError, did_you_mean
+from taiphero.core.errors import InputError, did_you_mean
 
 
 def names() -> list[str]:

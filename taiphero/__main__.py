@@ -1,5 +1,5 @@
 import sys
 
-from taiphero.cli import main
+from taiphero.app.cli import main
 
 sys.exit(main())

@@ -4,8 +4,8 @@ import json
 
 import pandas as pd
 
-from taiphero import batch
-from taiphero.cli import main
+from taiphero.app.cli import main
+from taiphero.runs import batch
 
 from .test_sim import SMALL
 
@@ -71,7 +71,7 @@ def test_reproduction_tables_put_ours_next_to_the_thesis():
 
 
 def test_a_failing_run_is_recorded_and_the_batch_goes_on(tmp_path, monkeypatch, capsys):
-    from taiphero import sim as sim_module
+    from taiphero.foraging import sim as sim_module
 
     spec = tmp_path / "small.toml"
     spec.write_text(SMALL)
@@ -108,7 +108,7 @@ def test_a_killed_batch_resumes_to_every_run_exactly_once(tmp_path):
     spec = tmp_path / "small.toml"
     spec.write_text(SMALL)
     out = tmp_path / "b"
-    cmd = [sys.executable, "-m", "taiphero.cli", "batch", str(spec), "--runs", "4",
+    cmd = [sys.executable, "-m", "taiphero.app.cli", "batch", str(spec), "--runs", "4",
            "--duration", "15", "--worlds", "1", "--no-progress", "--out", str(out)]
     proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL,
                             stderr=subprocess.DEVNULL)

@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from taiphero import follower, levy
-from taiphero.config import Resource
-from taiphero.controller import State, transition
-from taiphero.resources import ResourceMap
+from taiphero.core.config import Resource
+from taiphero.foraging import follower, levy
+from taiphero.foraging.controller import State, transition
+from taiphero.foraging.resources import ResourceMap
 
 S = State
 

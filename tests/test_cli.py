@@ -6,8 +6,8 @@ import sys
 
 import pytest
 
-from taiphero.cli import main
-from taiphero.maps import load_ros_map
+from taiphero.app.cli import main
+from taiphero.core.maps import load_ros_map
 
 GOOD = """
 name = "box"
@@ -112,7 +112,7 @@ def test_bad_seeds_give_one_line_and_exit_2(tmp_path, args, fragment):
 
 
 def test_seeds_name_the_runs(tmp_path):
-    from taiphero.batch import parse_seeds, plan
+    from taiphero.runs.batch import parse_seeds, plan
 
     assert parse_seeds("100-130") == list(range(100, 131))
     assert parse_seeds("1,5,9") == [1, 5, 9]
@@ -130,8 +130,8 @@ def test_seeds_name_the_runs(tmp_path):
 def test_reproduce_plans_the_thesis_matrix(tmp_path, monkeypatch):
     """Scenarios one and two with their baselines and three, on the seeds asked for;
     two's baseline runs for three's 3000 s (the thesis cuts it to 2400 s for two)."""
-    from taiphero import cli
-    from taiphero.config import load_scenario
+    from taiphero.app import cli
+    from taiphero.core.config import load_scenario
 
     planned = []
 
@@ -182,8 +182,8 @@ def test_bench_quick_writes_json_records(tmp_path, capsys):
 
 
 def test_bench_skips_a_swarm_too_large_for_memory(shared_maps_dir, monkeypatch, caplog):
-    from taiphero import bench
-    from taiphero import sim as sim_module
+    from taiphero.app import bench
+    from taiphero.foraging import sim as sim_module
 
     monkeypatch.setattr(sim_module, "_available_memory", lambda: 2 ** 30)  # 1 GiB
     records = bench.bench_swarm([10, 1000], 0.5, lambda what: None, str(shared_maps_dir))

@@ -9,8 +9,9 @@ import time
 import pandas as pd
 import pytest
 
-from taiphero import batch, cluster
-from taiphero.cli import main
+from taiphero.app.cli import main
+from taiphero.runs import batch
+from taiphero.runs import executors as cluster
 
 from .test_sim import SMALL
 

@@ -13,7 +13,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from taiphero import scenarios
-from taiphero.config import (
+from taiphero.core.config import (
     Circle,
     MapConfig,
     PheromoneConfig,
@@ -25,7 +25,7 @@ from taiphero.config import (
     parse_override,
     to_dict,
 )
-from taiphero.errors import InputError
+from taiphero.core.errors import InputError
 
 MINIMAL = {
     "name": "box",

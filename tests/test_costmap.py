@@ -7,9 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from taiphero import physics
-from taiphero.config import load_scenario
-from taiphero.costmap import (
+from taiphero.core import robot
+from taiphero.core.config import load_scenario
+from taiphero.core.grid import GridFrame
+from taiphero.core.maps import OccupancyMap, rasterize_walls
+from taiphero.kernels.lidar import beam_directions
+from taiphero.robot.costmap import (
     INSCRIBED,
     INSCRIBED_RADIUS,
     LETHAL,
@@ -19,10 +22,7 @@ from taiphero.costmap import (
     inflate,
     step_cost,
 )
-from taiphero.grid import GridFrame
-from taiphero.kernels.lidar import beam_directions
-from taiphero.maps import OccupancyMap, rasterize_walls
-from taiphero.world import scenario_map
+from taiphero.world.arena import scenario_map
 
 
 def brute_inflate(lethal, res, r_in=0.041, r_inf=1.0, k=3.0):
@@ -100,7 +100,7 @@ def test_inflation_codes_and_formula():
         [LETHAL, INSCRIBED, INSCRIBED, 251, 14, 0],
     )
     # the radius is the footprint's nearest edge (costmap_2d's calculateMinAndMaxDistances)
-    assert INSCRIBED_RADIUS == pytest.approx(min(abs(physics.FOOTPRINT).min(axis=0)))
+    assert INSCRIBED_RADIUS == pytest.approx(min(abs(robot.FOOTPRINT).min(axis=0)))
 
 
 def test_step_cost():
@@ -356,7 +356,7 @@ def test_obstacle_layer_kernel_marks_and_clears_as_the_numpy_costmap(marks):
     """kernels.costmap.mark_and_clear (all robots at once) = Costmap.mark_and_clear per robot,
     with marks all over each layer and with a few small patches of marks (the beams are
     then walked only across the patches' box), one layer without any."""
-    from taiphero import backend
+    from taiphero.core import backend
     from taiphero.kernels import costmap as obstacle_layer
 
     backend.init()
@@ -439,8 +439,8 @@ def test_inflation_kernel_updates_every_costmap_as_update_does(unknown_is_lethal
     """update_stack (kernels.inflation, all robots at once) = Costmap.update per robot:
     the same costs, changed cells and versions, for exact and loose boxes, and when a
     costmap is once updated by itself (its kernel's column distances then go stale)."""
-    from taiphero import backend
-    from taiphero.costmap import CostmapStack, update_stack
+    from taiphero.core import backend
+    from taiphero.robot.costmap import CostmapStack, update_stack
 
     backend.init()
     occ = scenario_map(load_scenario("one"))

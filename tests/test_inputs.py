@@ -9,7 +9,7 @@ import numpy as np
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from taiphero.cli import main
+from taiphero.app.cli import main
 
 from .test_sim import SMALL
 

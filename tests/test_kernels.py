@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 import taichi as ti
 
-from taiphero import backend
 from taiphero import kernels as K
+from taiphero.core import backend
 from taiphero.kernels import lidar, rng
 from taiphero.kernels import reference as ref
 

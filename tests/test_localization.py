@@ -6,12 +6,14 @@ import numpy as np
 import pytest
 import taichi as ti
 
-from taiphero import backend, physics
-from taiphero.config import LocalizationConfig, load_scenario
-from taiphero.drive import DriveSim, random_goals
+from taiphero.core import backend
+from taiphero.core.config import LocalizationConfig, load_scenario
+from taiphero.core.maps import load_ros_map, mark_outside_unknown, rasterize_walls
+from taiphero.engine.drive import DriveSim
+from taiphero.engine.goals import random_goals
 from taiphero.kernels import amcl as K
 from taiphero.kernels import reference as ref
-from taiphero.localization import (
+from taiphero.robot.amcl import (
     AMCL,
     beam_ends,
     beam_likelihood,
@@ -19,9 +21,9 @@ from taiphero.localization import (
     likelihood_field,
     odometry_delta,
 )
-from taiphero.maps import load_ros_map, mark_outside_unknown, rasterize_walls
-from taiphero.navigation import Status
-from taiphero.world import scenario_map
+from taiphero.robot.navigation import Status
+from taiphero.world import physics
+from taiphero.world.arena import scenario_map
 
 
 @pytest.fixture(scope="module", autouse=True)

@@ -1,4 +1,4 @@
-"""Occupancy-grid mapping from scans, and the simulated gmapping tour (taiphero.mapping)."""
+"""Occupancy-grid mapping from scans, and the simulated gmapping tour (taiphero.robot.gmapping)."""
 
 from __future__ import annotations
 
@@ -8,18 +8,17 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from taiphero.config import load_scenario
-from taiphero.grid import GridFrame
+from taiphero.core.config import load_scenario
+from taiphero.core.grid import GridFrame
+from taiphero.core.maps import load_ros_map, save_ros_map
+from taiphero.engine.tour import coverage_goals, mapping_tour
 from taiphero.kernels import reference as ref
-from taiphero.mapping import (
+from taiphero.robot.gmapping import (
     _traversed,
-    coverage_goals,
     log_odds_from_scans,
-    mapping_tour,
     occupancy_from_scans,
 )
-from taiphero.maps import load_ros_map, save_ros_map
-from taiphero.world import scenario_map
+from taiphero.world.arena import scenario_map
 
 
 @pytest.fixture(scope="module")

@@ -11,9 +11,9 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from taiphero.errors import InputError
-from taiphero.grid import GridFrame
-from taiphero.maps import (
+from taiphero.core.errors import InputError
+from taiphero.core.grid import GridFrame
+from taiphero.core.maps import (
     OccupancyMap,
     load_ros_map,
     mark_outside_unknown,

@@ -5,13 +5,14 @@ import math
 import numpy as np
 import pytest
 
-from taiphero import physics
-from taiphero.config import load_scenario
-from taiphero.costmap import Costmap
-from taiphero.drive import DriveSim, random_goals
-from taiphero.maps import load_ros_map
-from taiphero.navigation import Navigator, NavParams, Status, arcs
-from taiphero.world import scenario_map
+from taiphero.core.config import load_scenario
+from taiphero.core.maps import load_ros_map
+from taiphero.engine.drive import DriveSim
+from taiphero.engine.goals import random_goals
+from taiphero.robot.costmap import Costmap
+from taiphero.robot.navigation import Navigator, NavParams, Status, arcs
+from taiphero.world import physics
+from taiphero.world.arena import scenario_map
 
 
 def drive_to_goals(m, home, n_goals, seed):
@@ -126,7 +127,7 @@ def test_arcs_are_unicycle_motion():
 
 
 def test_navigating_on_odometry_drifts_and_truth_does_not():
-    from taiphero.drive import goal_run
+    from taiphero.engine.goals import goal_run
 
     sc = load_scenario("one")
     m = scenario_map(sc)
@@ -175,7 +176,7 @@ def test_footprint_check_refuses_swinging_the_rear_into_a_wall():
     may go on straight, but not turn toward the wall on the spot (its rear corner, 0.148
     m from the centre, would sweep into the wall); its centre's cells are free either
     way. The kernel and the numpy scoring agree."""
-    from taiphero.navigation import Step, best_arcs
+    from taiphero.robot.navigation import Step, best_arcs
 
     m = scenario_map(load_scenario("one"))
     nav = Navigator(Costmap(m))
@@ -201,7 +202,7 @@ def test_footprint_check_refuses_swinging_the_rear_into_a_wall():
 
 
 def test_levy_goal_leaves_an_inflated_zone():
-    from taiphero import levy
+    from taiphero.foraging import levy
 
     m = scenario_map(load_scenario("one"))
     cm = Costmap(m)
@@ -219,8 +220,8 @@ def test_arc_kernel_scores_as_numpy():
     """kernels.arcs.best_arcs (all robots in one launch) picks the same (v, w) as the
     numpy scoring for each robot, on its own costmap, with sensed obstacles, poses
     near walls and in inscribed cells, carrots anywhere and windows at any speed."""
-    from taiphero.costmap import CostmapStack, costmap_stack
-    from taiphero.navigation import Step, best_arcs
+    from taiphero.robot.costmap import CostmapStack, costmap_stack
+    from taiphero.robot.navigation import Step, best_arcs
 
     occ = scenario_map(load_scenario("two"))
     gen = np.random.default_rng(0)

@@ -13,8 +13,8 @@ ROOT = Path(__file__).resolve().parents[1]
 CHECK = """
 import pathlib, sys
 import taiphero, taiphero.kernels, taiphero.scenarios, taiphero.reports
-import taiphero.kernels.reference, taiphero.reports.tables, taiphero.cli
-from taiphero.config import load_scenario
+import taiphero.kernels.reference, taiphero.reports.tables, taiphero.app.cli
+from taiphero.core.config import load_scenario
 assert pathlib.Path(taiphero.__file__).is_relative_to(sys.argv[1]), taiphero.__file__
 assert pathlib.Path(taiphero.kernels.__file__).is_relative_to(sys.argv[1])
 names = taiphero.scenarios.names()
@@ -33,7 +33,7 @@ def test_wheel_installs_every_subpackage(tmp_path):
     wheel = next(dist.glob("taiphero-*.whl"))
     names = zipfile.ZipFile(wheel).namelist()
     for must in ("taiphero/kernels/pheromone.py", "taiphero/scenarios/one.toml",
-                 "taiphero/reports/tables.py", "taiphero/cli.py"):
+                 "taiphero/reports/tables.py", "taiphero/app/cli.py"):
         assert must in names, must
     assert not any(n.startswith(("kernels/", "scenarios/", "reports/", "tests/")) for n in names)
     target = tmp_path / "site"

@@ -1,4 +1,4 @@
-"""pymunk world of Burgers (taiphero.physics) and noisy odometry (taiphero.odometry)."""
+"""pymunk world of Burgers (taiphero.world.physics) and noisy odometry (taiphero.world.odometry)."""
 
 from __future__ import annotations
 
@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
-from taiphero import physics as ph
-from taiphero.config import load_scenario
-from taiphero.grid import GridFrame
-from taiphero.maps import OccupancyMap, load_ros_map
-from taiphero.odometry import Odometry
-from taiphero.world import scenario_map
+from taiphero.core.config import load_scenario
+from taiphero.core.grid import GridFrame
+from taiphero.core.maps import OccupancyMap, load_ros_map
+from taiphero.world import physics as ph
+from taiphero.world.arena import scenario_map
+from taiphero.world.odometry import Odometry
 
 
 @pytest.fixture(scope="module")
@@ -268,15 +268,6 @@ def test_determinism(one):
     assert np.ptp(a[:, :, 0]) > 0.3  # they did move (and collide)
 
 
-def test_measure_step_time_runs():
-    for n in (3, 100):
-        t = ph.measure_step_time(n, steps=2, warmup=1)
-        assert math.isfinite(t) and t > 0
-
-
-# --- odometry --------------------------------------------------------------------
-
-
 def _random_walk(n, steps, seed):
     rng = np.random.default_rng(seed)
     t = np.zeros((n, 3))
@@ -359,7 +350,7 @@ def test_odometry_rest_adds_no_noise_and_checks_inputs():
 def test_odometry_of_all_worlds_at_once_equals_each_world_alone():
     """update_worlds (one vectorized pass, each world's own generator) gives every
     world bit for bit the odometry of its own updates."""
-    from taiphero.odometry import update_worlds
+    from taiphero.world.odometry import update_worlds
 
     B, n = 4, 3
     walks = [list(_random_walk(n, 60, seed)) for seed in range(B)]

@@ -8,13 +8,13 @@ import math
 import numpy as np
 import pytest
 
-from taiphero.config import load_scenario
-from taiphero.costmap import Costmap
-from taiphero.planner import DStarLite, plan_path
-from taiphero.planner_pool import PlannerPool
-from taiphero.world import scenario_map
+from taiphero.core.config import load_scenario
+from taiphero.robot.costmap import Costmap
+from taiphero.robot.planner import DStarLite, plan_path
+from taiphero.robot.planner_pool import PlannerPool
+from taiphero.world.arena import scenario_map
 
-# --- an independent reference (shares no code with taiphero.planner) -----------------
+# --- an independent reference (shares no code with taiphero.robot.planner) -----------------
 
 
 def edge_cost(cost, a, b):
@@ -399,7 +399,7 @@ def test_scenario_two_replan_after_sensed_obstacle(arena_two, where):
     assert_matches_reference(d, cost, new_path[10], goal)
 
 
-# --- the compiled planner (taiphero.planner_pool) ---------------------------------------
+# --- the compiled planner (taiphero.robot.planner_pool) ---------------------------------------
 
 
 @pytest.mark.parametrize("seq", range(6))
@@ -498,7 +498,7 @@ def test_many_searches_in_one_launch_equal_one_at_a_time():
 def test_a_planner_on_a_costmap_is_the_planner_on_its_traversal_costs():
     """planner_on_costmap turns uint8 costs into cell costs in the kernel: the same
     floats as step_cost, for every cost value, hence the same searches and paths."""
-    from taiphero.costmap import step_cost
+    from taiphero.robot.costmap import step_cost
 
     gen = np.random.default_rng(8)
     costs = gen.integers(0, 253, (40, 50)).astype(np.uint8)

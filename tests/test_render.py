@@ -8,12 +8,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from taiphero import render
-from taiphero.cli import main
-from taiphero.config import load_scenario
-from taiphero.controller import State
-from taiphero.errors import InputError
-from taiphero.sim import ForagingSim
+from taiphero.app import render
+from taiphero.app.cli import main
+from taiphero.core.config import load_scenario
+from taiphero.core.errors import InputError
+from taiphero.foraging.controller import State
+from taiphero.foraging.sim import ForagingSim
 
 from .test_sim import SMALL
 
@@ -56,7 +56,7 @@ def heat_mask(img: np.ndarray) -> np.ndarray:
 
 
 def expected_size(scenario_path) -> tuple[int, int]:
-    from taiphero.world import scenario_map
+    from taiphero.world.arena import scenario_map
 
     sc = load_scenario(scenario_path)
     return render.Renderer(scenario_map(sc), sc).size

@@ -11,9 +11,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from taiphero.batch import write_summary
-from taiphero.grid import GridFrame
-from taiphero.maps import OccupancyMap, save_ros_map
+from taiphero.core.grid import GridFrame
+from taiphero.core.maps import OccupancyMap, save_ros_map
+from taiphero.runs.batch import write_summary
 
 DURATION = 40.0
 HOME = (0.5, 0.5)
@@ -35,7 +35,7 @@ def _resources(name):
 
 
 def _run(out, name, baseline, seed, deliveries, found):
-    """A run folder as taiphero.record writes it: deliveries [(t, resource)], the first
+    """A run folder as taiphero.runs.record writes it: deliveries [(t, resource)], the first
     detection at `found` (None: never); robots shuttle home -> FAR."""
     cond = f"{name}-{'baseline' if baseline else 'pheromone'}"
     folder = out / "runs" / cond / str(seed)
@@ -191,7 +191,7 @@ def test_findings_hold_with_their_numbers(full):
 
 
 def test_a_folder_lacking_conditions_reports_what_it_can(tmp_path, capsys):
-    from taiphero.cli import main
+    from taiphero.app.cli import main
 
     out = make_results(tmp_path / "res", scenarios=("one",))
     assert main(["report", str(out), "--out", str(tmp_path / "rep")]) == 0
@@ -209,7 +209,7 @@ def test_a_folder_lacking_conditions_reports_what_it_can(tmp_path, capsys):
 
 
 def test_cli_report_of_no_runs_is_one_line_error(tmp_path, capsys):
-    from taiphero.cli import main
+    from taiphero.app.cli import main
 
     assert main(["report", str(tmp_path)]) == 2
     err = capsys.readouterr().err
@@ -220,10 +220,10 @@ def test_cli_report_of_no_runs_is_one_line_error(tmp_path, capsys):
 def test_reproduce_ends_by_writing_the_report(tmp_path, monkeypatch, capsys):
     """`taiphero reproduce` writes tables.md and then the report; the simulations are
     replaced by the synthetic folder."""
-    from taiphero import cli
+    from taiphero.app import cli
 
     def fake_batch(tasks, out, jobs, resume, no_progress, worlds):
-        from taiphero.batch import summary_rows
+        from taiphero.runs.batch import summary_rows
 
         make_results(out)
         return summary_rows(out)

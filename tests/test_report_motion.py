@@ -7,8 +7,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from taiphero.grid import GridFrame
-from taiphero.maps import OccupancyMap
+from taiphero.core.grid import GridFrame
+from taiphero.core.maps import OccupancyMap
 from taiphero.reports.density import Place
 from taiphero.reports.following import FOLLOW, follow_motion, home_distance
 

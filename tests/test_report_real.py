@@ -16,7 +16,7 @@ PHEROMONE_S, BASELINE_S = 60.0, 120.0
 
 @pytest.fixture(scope="module")
 def real(tmp_path_factory):
-    from taiphero.cli import main
+    from taiphero.app.cli import main
 
     out = tmp_path_factory.mktemp("real")
     common = ["--runs", "1", "--worlds", "1", "--no-progress", "--out", str(out)]

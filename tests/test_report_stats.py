@@ -10,7 +10,6 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from taiphero.batch import write_summary
 from taiphero.reports.bootstrap import (
     censored_median,
     censored_values,
@@ -18,6 +17,7 @@ from taiphero.reports.bootstrap import (
     ratio_interval,
 )
 from taiphero.reports.runstats import figures_until
+from taiphero.runs.batch import write_summary
 
 
 def _events(found, deliveries, quality=100.0):

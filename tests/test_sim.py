@@ -6,12 +6,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from taiphero import physics
-from taiphero.cli import main
-from taiphero.config import load_scenario
-from taiphero.maps import load_ros_map
-from taiphero.planner import DStarLite
-from taiphero.sim import ForagingSim
+from taiphero.app.cli import main
+from taiphero.core.config import load_scenario
+from taiphero.core.maps import load_ros_map
+from taiphero.foraging.sim import ForagingSim
+from taiphero.robot.planner import DStarLite
+from taiphero.world import physics
 
 SMALL = """
 name = "small"
@@ -165,7 +165,8 @@ def test_skipped_work_leaves_the_run_unchanged(small, pheromone_run, monkeypatch
     changed their obstacle layer, and only where it changed, and the planner searches
     no path to a blocked goal: doing that work anyway (each costmap's whole grid in
     numpy at every scan) gives the same run."""
-    from taiphero import drive, navigation
+    from taiphero.engine import drive
+    from taiphero.robot import navigation
 
     def update_everything(stack, costmaps, box):
         for cm in costmaps:
@@ -189,7 +190,7 @@ def test_skipped_work_leaves_the_run_unchanged(small, pheromone_run, monkeypatch
 
 
 def test_a_robot_out_of_the_map_or_a_bad_pheromone_value_is_an_error(small):
-    from taiphero.errors import SimulationError
+    from taiphero.core.errors import SimulationError
 
     sim = ForagingSim(load_scenario(small), seed=1)
     sim.run(2.0)
@@ -226,7 +227,7 @@ def test_the_baseline_of_scenario_one_finds_the_resource_at_once():
 def test_a_swarm_too_large_for_memory_is_an_input_error(small, tmp_path, capsys,
                                                          monkeypatch):
     """Planners and costmaps that cannot fit are refused up front, naming robots.count."""
-    from taiphero import sim as sim_module
+    from taiphero.foraging import sim as sim_module
 
     monkeypatch.setattr(sim_module, "_available_memory", lambda: 1024)
     assert main(["run", small, "--seed", "1", "--no-progress", "--out",

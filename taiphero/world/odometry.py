@@ -60,13 +60,10 @@ import math
 
 import numpy as np
 
+from taiphero.core.geometry import angle_diff
+
 AMCL_ALPHAS = (0.1, 0.1, 0.1, 0.1)  # turtlebot3_navigation amcl.launch odom_alpha1..4
 MIN_TRANS = 0.01  # m: amcl_odom.cpp treats shorter moves as pure rotation
-
-
-def angle_diff(a, b):
-    """``a - b`` wrapped to [-pi, pi)."""
-    return (np.asarray(a) - b + math.pi) % (2.0 * math.pi) - math.pi
 
 
 class Odometry:

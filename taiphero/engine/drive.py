@@ -1,7 +1,7 @@
 """Drive-only simulation: robots that navigate to goals in one world (no pheromone).
 
 The sense -> decide -> act part of a step, without the foraging behaviour: pymunk
-physics (taiphero.physics), the LDS laser at 5 Hz seeing walls and the other
+physics (taiphero.world.physics), the LDS laser at 5 Hz seeing walls and the other
 robots (taiphero.kernels.lidar), and one move_base `Navigator` per robot on its
 own costmap. Robots navigate on an estimate of their pose: the truth
 (`ground_truth`), wheel odometry with the AMCL noise model (`odometry`), which
@@ -21,15 +21,15 @@ import time
 import numpy as np
 import taichi as ti
 
-from taiphero import backend, physics
-from taiphero.config import LidarConfig, LocalizationConfig
-from taiphero.costmap import Costmap, CostmapStack, update_stack
+from taiphero.core import backend, robot
+from taiphero.core.config import LidarConfig, LocalizationConfig
+from taiphero.core.maps import OccupancyMap
 from taiphero.kernels import RobotLayer, scan
 from taiphero.kernels import costmap as obstacle_layer
 from taiphero.kernels.lidar import beam_directions, clearance
-from taiphero.localization import AMCL
-from taiphero.maps import OccupancyMap
-from taiphero.navigation import (
+from taiphero.robot.amcl import AMCL
+from taiphero.robot.costmap import Costmap, CostmapStack, update_stack
+from taiphero.robot.navigation import (
     ArcQuery,
     Navigator,
     NavParams,
@@ -39,13 +39,14 @@ from taiphero.navigation import (
     best_arcs,
     plan_searches,
 )
-from taiphero.odometry import Odometry, update_worlds
-from taiphero.planner_pool import PlannerPool
+from taiphero.robot.planner_pool import PlannerPool
+from taiphero.world import physics
+from taiphero.world.odometry import Odometry, update_worlds
 
 LOCALIZATION = ("ground_truth", "odometry", "amcl")
 
-FOOTPRINT_BOX = (float(physics.FOOTPRINT[:, 0].min()), float(physics.FOOTPRINT[:, 0].max()),
-                 float(physics.FOOTPRINT[:, 1].min()), float(physics.FOOTPRINT[:, 1].max()))
+FOOTPRINT_BOX = (float(robot.FOOTPRINT[:, 0].min()), float(robot.FOOTPRINT[:, 0].max()),
+                 float(robot.FOOTPRINT[:, 1].min()), float(robot.FOOTPRINT[:, 1].max()))
 
 
 class DriveSim:
@@ -279,76 +280,3 @@ class DriveSim:
         end = self.t + max_time_s
         while self.t < end and any(n.status is Status.ACTIVE for nv in self.navs for n in nv):
             self.step()
-
-
-def random_goals(occ_map: OccupancyMap, start: tuple[float, float], n: int, seed: int,
-                 clearance: float = 0.35) -> np.ndarray:
-    """n goals (n, 2) at random cells at least `clearance` m from any obstacle and
-    connected to `start` through cells the robot fits in."""
-    from scipy import ndimage
-
-    cm = Costmap(occ_map)
-    dist = ndimage.distance_transform_edt(~cm.lethal()) * occ_map.frame.resolution
-    labels, _ = ndimage.label(dist > cm.inscribed_radius)
-    sx, sy = occ_map.frame.cell_of(*start)
-    iy, ix = np.nonzero((dist >= clearance) & (labels == labels[sy, sx]))
-    if len(iy) == 0:
-        raise ValueError("no free cell with that clearance is reachable from the start")
-    pick = np.random.default_rng(seed).choice(len(iy), n, replace=len(iy) < n)
-    return np.stack(occ_map.frame.cell_center(ix[pick], iy[pick]), axis=1)
-
-
-def goal_run(occ_map: OccupancyMap, home: tuple[float, float], n_robots: int, n_goals: int,
-             seed: int, timeout_s: float = 120.0, progress=None,
-             localization: str = "ground_truth", amcl: LocalizationConfig | None = None,
-             robot_map: OccupancyMap | None = None, nav: NavParams | None = None) -> list[dict]:
-    """Each robot drives to n_goals random reachable goals in turn; one record per goal
-    (final_error_m: true distance to the goal; estimate_error_m: true vs believed pose)."""
-    start = physics.grid_start_poses(occ_map, n_robots, home)
-    sim = DriveSim(occ_map, start, seed=seed, localization=localization, amcl=amcl,
-                   robot_map=robot_map, nav=nav)
-    goals = [random_goals(sim.robot_map, tuple(start[i, :2]), n_goals, seed * 1000 + i)
-             for i in range(n_robots)]
-    done = [0] * n_robots
-    began = [0.0] * n_robots
-    rows: list[dict] = []
-    for i, nav in enumerate(sim.nav):
-        nav.set_goal(*goals[i][0], 0.0, timeout_s=timeout_s)
-    while any(n.status is Status.ACTIVE for n in sim.nav):
-        sim.step()
-        poses = sim.physics.poses()
-        est = sim.estimates(poses)
-        for i, nav in enumerate(sim.nav):
-            if nav.status is Status.ACTIVE or done[i] >= n_goals:
-                continue
-            gx, gy = goals[i][done[i]]
-            rows.append({"robot": i, "goal": done[i], "goal_x": gx, "goal_y": gy,
-                         "status": nav.status.value, "reason": nav.reason,
-                         "time_s": round(sim.t - began[i], 3),
-                         "final_error_m": float(np.hypot(poses[i, 0] - gx, poses[i, 1] - gy)),
-                         "estimate_error_m": float(np.hypot(*(poses[i, :2] - est[i, :2])))})
-            done[i] += 1
-            if progress:
-                progress()
-            if done[i] < n_goals:
-                began[i] = sim.t
-                nav.set_goal(*goals[i][done[i]], sim.t, timeout_s=timeout_s)
-    return rows
-
-
-def realtime_factor(occ_map: OccupancyMap, n_robots: int, home: tuple[float, float],
-                    goals: np.ndarray, sim_s: float = 60.0, seed: int = 0) -> dict:
-    """Drive n robots between goals for sim_s seconds; simulated / wall-clock time, by phase."""
-    start = physics.grid_start_poses(occ_map, n_robots, home)
-    sim = DriveSim(occ_map, start, seed=seed)
-    k = 0
-    t0 = time.perf_counter()
-    while sim.t < sim_s:
-        for nav in sim.nav:
-            if nav.status is not Status.ACTIVE:
-                nav.set_goal(*goals[k % len(goals)], sim.t, timeout_s=60.0, tolerance=0.1)
-                k += 1
-        sim.step()
-    wall = time.perf_counter() - t0
-    return {"realtime_factor": sim.t / wall, "robot_seconds_per_s": n_robots * sim.t / wall,
-            "goals": k, **{f"{p}_s": v for p, v in sim.timing.items()}, "wall_s": wall}

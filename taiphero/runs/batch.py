@@ -1,7 +1,7 @@
 """Batches of runs: several scenarios x seeds, in worker processes, resumable.
 
 A batch folder holds `runs/<condition>/<seed>/` (one run folder each, written
-atomically by taiphero.record; a failed run's holds only `error.json`) and
+atomically by taiphero.runs.record; a failed run's holds only `error.json`) and
 `summary.csv`, one row per finished or failed run (`status` ok or error, with the
 error), rebuilt from the run folders after every group so it always matches them.
 A batch killed at any moment leaves only dot-named temporary files, removed at the
@@ -12,25 +12,24 @@ is complete are not run again.
 The runs of one condition are simulated `worlds` at a time in one process, as the
 worlds of one ForagingSim (every kernel one launch for all of them); a run's
 results are the same whatever the group it ran in. Progress is reported in
-simulated world-seconds, from the workers as they go.
+simulated world-seconds, from the workers as they go. Where the groups run is the
+executor's business (taiphero.runs.executors: here, local processes, Dask).
 """
 
 from __future__ import annotations
 
 import json
 import logging
-import multiprocessing
 import os
 import shutil
 import tempfile
 from dataclasses import dataclass
 from pathlib import Path
-from queue import Empty
 
 import pandas as pd
 
-from taiphero.config import load_scenario
-from taiphero.errors import InputError
+from taiphero.core.config import load_scenario
+from taiphero.core.errors import InputError
 
 log = logging.getLogger(__name__)
 
@@ -77,8 +76,8 @@ def plan(scenarios, runs, out: Path, baseline: bool = False, pheromone: bool = T
     seeds = list(range(runs)) if isinstance(runs, int) else [int(v) for v in runs]
     tasks = []
     kinds = ([False] if pheromone else []) + ([True] if baseline else [])
-    from taiphero.sim import start_at_home
-    from taiphero.world import scenario_map
+    from taiphero.foraging.sim import start_at_home
+    from taiphero.world.arena import scenario_map
 
     for spec in scenarios:
         scenario = load_scenario(spec, overrides)  # validated up front, not in a worker
@@ -113,8 +112,8 @@ def run_group(group: list[Task], progress=None) -> list[dict]:
     """Run one condition's tasks as the worlds of one simulation and write each run's
     folder; returns their summaries (none if it failed: each run's folder then holds
     only error.json, and the batch goes on). progress(simulated world-seconds)."""
-    from taiphero.record import write_run
-    from taiphero.sim import ForagingSim
+    from taiphero.foraging.sim import ForagingSim
+    from taiphero.runs.record import write_run
 
     first = group[0]
     try:
@@ -162,37 +161,6 @@ def clean_partial(out: Path) -> int:
     return n
 
 
-def run_task(task: Task) -> dict:
-    """Run one task alone and write its folder; returns its summary."""
-    return run_group([task])[0]
-
-
-_queue = None  # a worker's progress queue (set by _init_worker)
-
-
-def _init_worker(queue) -> None:
-    global _queue
-    _queue = queue
-    from taiphero import backend
-
-    backend.init(threads=1)  # the processes are the parallelism; threads would contend
-
-
-def _run_group_in_worker(group: list[Task]) -> int:
-    pending = [0.0]
-
-    def report(world_seconds):  # batched: a few messages per group, not one per step
-        pending[0] += world_seconds
-        if pending[0] >= 60:
-            _queue.put(pending[0])
-            pending[0] = 0.0
-
-    run_group(group, report)
-    if pending[0]:
-        _queue.put(pending[0])
-    return len(group)
-
-
 def world_seconds(tasks: list[Task]) -> float:
     """Simulated world-seconds of the tasks (the progress total)."""
     return float(sum(load_scenario(t.scenario, t.overrides).duration_s for t in tasks))
@@ -232,53 +200,25 @@ def write_summary(out: Path) -> pd.DataFrame:
     return frame
 
 
-def run_batch(tasks: list[Task], out: Path, jobs: int = 1, resume: bool = False,
-              progress=None, worlds: int = 16, scheduler: str | None = None) -> pd.DataFrame:
-    """Run the tasks (skipping finished ones with resume) on `jobs` processes, up to
-    `worlds` runs of a condition per simulation, or on the Dask cluster at `scheduler`
-    ("local": a new one of `jobs` workers). progress(simulated world-seconds)."""
+def run_batch(tasks: list[Task], out: Path, executor=None, resume: bool = False,
+              progress=None, worlds: int = 16) -> pd.DataFrame:
+    """Run the tasks (skipping finished ones with resume), up to `worlds` runs of a
+    condition per simulation, on the executor (taiphero.runs.executors; None: here,
+    one group after another). summary.csv is rebuilt after every group.
+    progress(simulated world-seconds)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     clean_partial(out)
     todo = [t for t in tasks if not (resume and is_done(t))]
     work = groups(todo, max(1, worlds))
-    if scheduler is not None:
-        from taiphero import cluster
 
-        client = cluster.connect(scheduler, jobs)
-        try:
-            def done(group):
-                write_summary(out)
-                if progress is not None:
-                    progress(world_seconds(group))
+    def done(group: list[Task]) -> None:
+        write_summary(out)
 
-            cluster.run_on_cluster(work, client, done)
-        finally:
-            cluster.close(client)
-    elif jobs <= 1 or len(work) <= 1:
+    if executor is None:
         for group in work:
             run_group(group, progress)
-            write_summary(out)
+            done(group)
     else:
-        # longest groups first, so that the processes finish together
-        work.sort(key=lambda g: -len(g) * load_scenario(g[0].scenario, g[0].overrides)
-                  .duration_s)
-        ctx = multiprocessing.get_context("spawn")  # each worker its own Taichi runtime
-        queue = ctx.Manager().Queue()
-        with ctx.Pool(min(jobs, len(work)), initializer=_init_worker, initargs=(queue,),
-                      maxtasksperchild=4) as pool:
-            pending = [pool.apply_async(_run_group_in_worker, (g,)) for g in work]
-            while pending:
-                try:
-                    seconds = queue.get(timeout=0.5)
-                    if progress is not None:
-                        progress(seconds)
-                except Empty:
-                    pass
-                for r in [r for r in pending if r.ready()]:
-                    pending.remove(r)
-                    r.get()  # a worker's error ends the batch here, finished runs kept
-                    write_summary(out)
-            while not queue.empty() and progress is not None:
-                progress(queue.get())
+        executor.run(work, done, progress)
     return write_summary(out)

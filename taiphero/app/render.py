@@ -10,7 +10,7 @@ total, robots per state). `render_video` steps a ForagingSim and writes a frame
 at each frame time, t = k * speedup / fps; `render_run_folder` re-simulates a
 recorded run from its config.json and checks it against its trajectory.csv.
 
-Image rows run top-down while grid rows run bottom-up (taiphero.grid), so the
+Image rows run top-down while grid rows run bottom-up (taiphero.core.grid), so the
 map is flipped once here and world points go through the grid frame, so a map
 origin with a yaw is drawn in the grid's own axes.
 """
@@ -30,11 +30,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from taiphero import physics
-from taiphero.config import Scenario, from_dict
-from taiphero.controller import State
-from taiphero.errors import InputError
-from taiphero.maps import OccupancyMap
+from taiphero.core import robot
+from taiphero.core.config import Scenario, from_dict
+from taiphero.core.errors import InputError
+from taiphero.core.maps import OccupancyMap
+from taiphero.foraging.controller import State
+from taiphero.world import physics
 
 #: container -> fourcc, by the output file's extension
 CODECS = {".mp4": "mp4v", ".webm": "VP80"}
@@ -246,7 +247,7 @@ class Renderer:
         est = self._fixed(physics.footprint_polygons(f.estimates))
         moved = np.hypot(*(self.to_px(f.poses[:, :2]) - self.to_px(f.estimates[:, :2])).T)
         turned = np.abs(np.angle(np.exp(1j * (f.poses[:, 2] - f.estimates[:, 2]))))
-        back, front = physics.FOOTPRINT[:, 0].min(), physics.FOOTPRINT[:, 0].max()
+        back, front = robot.FOOTPRINT[:, 0].min(), robot.FOOTPRINT[:, 0].max()
         mid = 0.5 * (back + front)  # the footprint's centre, behind the wheel axle
         for i, state in enumerate(f.states):
             color = STATE_COLORS.get(state, (0, 0, 0))
@@ -477,9 +478,10 @@ def open_source(source: str, overrides=(), seed: int | None = None, baseline: bo
                 duration_s: float | None = None):
     """(sim, duration_s, check) for a scenario (name or TOML, with overrides) or a
     recorded run folder; check is the TrajectoryCheck of a run folder, else None."""
-    from taiphero import __version__, backend
-    from taiphero.config import load_scenario
-    from taiphero.sim import ForagingSim
+    from taiphero import __version__
+    from taiphero.core import backend
+    from taiphero.core.config import load_scenario
+    from taiphero.foraging.sim import ForagingSim
 
     if not is_run_folder(source):
         if duration_s is not None:

@@ -3,7 +3,8 @@
 The thesis's robots localize with ROS amcl on the recorded map, and everything
 virtual (deposits, the pheromone and resource sensors) happens at the estimated
 pose. `AMCL` owns the particle fields and runs the kernels of taiphero.kernels.amcl
-with turtlebot3_navigation's settings (taiphero.config.LocalizationConfig). As amcl does, it filters
+with turtlebot3_navigation's settings (taiphero.core.config.LocalizationConfig). As
+amcl does, it filters
 only after a robot moved `update_min_d` or turned `update_min_a` since its last
 filter update, and in between it reports the last estimate carried forward by the
 odometry since then (amcl's map -> odom correction).
@@ -22,25 +23,22 @@ import numpy as np
 import taichi as ti
 from scipy import ndimage
 
-from taiphero import backend
-from taiphero.config import LocalizationConfig
+from taiphero.core import backend
+from taiphero.core.config import LocalizationConfig
+from taiphero.core.geometry import angle_diff
+from taiphero.core.maps import OccupancyMap
 from taiphero.kernels import amcl as K
 from taiphero.kernels.lidar import beam_directions, world_seeds
-from taiphero.maps import OccupancyMap
-
-
-def _angle_diff(a, b):
-    return (np.asarray(a) - b + math.pi) % (2 * math.pi) - math.pi
 
 
 def odometry_delta(old: np.ndarray, new: np.ndarray) -> np.ndarray:
     """(..., 5) rot1, trans, rot2 and the rotations' noise magnitudes, as amcl_odom.cpp."""
     dx, dy = new[..., 0] - old[..., 0], new[..., 1] - old[..., 1]
     trans = np.hypot(dx, dy)
-    rot1 = np.where(trans < 0.01, 0.0, _angle_diff(np.arctan2(dy, dx), old[..., 2]))
-    rot2 = _angle_diff(_angle_diff(new[..., 2], old[..., 2]), rot1)
-    n1 = np.minimum(np.abs(_angle_diff(rot1, 0.0)), np.abs(_angle_diff(rot1, math.pi)))
-    n2 = np.minimum(np.abs(_angle_diff(rot2, 0.0)), np.abs(_angle_diff(rot2, math.pi)))
+    rot1 = np.where(trans < 0.01, 0.0, angle_diff(np.arctan2(dy, dx), old[..., 2]))
+    rot2 = angle_diff(angle_diff(new[..., 2], old[..., 2]), rot1)
+    n1 = np.minimum(np.abs(angle_diff(rot1, 0.0)), np.abs(angle_diff(rot1, math.pi)))
+    n2 = np.minimum(np.abs(angle_diff(rot2, 0.0)), np.abs(angle_diff(rot2, math.pi)))
     return np.stack([rot1, trans, rot2, n1, n2], axis=-1)
 
 
@@ -51,7 +49,7 @@ def compose_correction(est: np.ndarray, odom_then: np.ndarray, odom_now: np.ndar
     rot = est[..., 2] - odom_then[..., 2]
     c, s = np.cos(rot), np.sin(rot)
     return np.stack([est[..., 0] + c * dx - s * dy, est[..., 1] + s * dx + c * dy,
-                     _angle_diff(est[..., 2] + dth, 0.0)], axis=-1)
+                     angle_diff(est[..., 2] + dth, 0.0)], axis=-1)
 
 
 def likelihood_field(occ_map: OccupancyMap, max_dist: float) -> np.ndarray:
@@ -151,7 +149,7 @@ class AMCL:
         odom = np.asarray(odom, np.float64)
         delta = odometry_delta(self.odom_at_update, odom)
         moved = (delta[..., 1] >= self.p.update_min_d) | (
-            np.abs(_angle_diff(odom[..., 2], self.odom_at_update[..., 2])) >= self.p.update_min_a)
+            np.abs(angle_diff(odom[..., 2], self.odom_at_update[..., 2])) >= self.p.update_min_a)
         if not moved.any():
             return moved
         active = moved.astype(np.uint8)

@@ -31,7 +31,7 @@ read and write goes through ``pymunk.batch`` (one native pass over all bodies,
 straight into numpy arrays); no Python loop over robots runs in :meth:`step`,
 :meth:`PhysicsWorld.poses` or :meth:`PhysicsWorld.velocities`.
 
-Units: metres, seconds, radians, kilograms; world frame as taiphero.grid.
+Units: metres, seconds, radians, kilograms; world frame as taiphero.core.grid.
 The body origin of a robot is ``base_link`` (the wheel axle centre), which is
 also its centre of gravity and the point the pivot joint drives.
 
@@ -42,27 +42,17 @@ random numbers, so the same inputs give bit-identical poses.
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pymunk
 import pymunk.batch as pmb
 
-from taiphero.grid import GridFrame
-from taiphero.maps import OccupancyMap
+from taiphero.core.geometry import wrap_angle
+from taiphero.core.grid import GridFrame
+from taiphero.core.maps import OccupancyMap
+from taiphero.core.robot import ACC_V, ACC_W, FOOTPRINT, MASS, MAX_V, MAX_W
 
-# --- TurtleBot3 Burger (DESIGN.md section 4) ---------------------------------
-
-MAX_V = 0.22  # m/s, forward and backward
-MAX_W = 2.84  # rad/s
-ACC_V = 2.5  # m/s^2
-ACC_W = 3.2  # rad/s^2
-MASS = 1.0  # kg (about 1 kg)
-#: navigation footprint in base_link coordinates (counter-clockwise)
-FOOTPRINT = np.array(
-    [(-0.105, -0.105), (0.041, -0.105), (0.041, 0.105), (-0.105, 0.105)], dtype=np.float64
-)
-ROBOT_RADIUS = 0.105
+# --- traction (the Burger's limits are taiphero.core.robot's) -------------------
 
 #: traction limit of the two wheels: mu ~ 1 on a 1 kg robot gives about 10 N,
 #: well below the XL430 motors' stall force (2 x 1.4 N m / 0.033 m ~ 85 N)
@@ -94,7 +84,7 @@ def wall_boxes(occupied: np.ndarray) -> list[tuple[int, int, int, int]]:
 
     Returns half-open cell boxes ``(ix0, iy0, ix1, iy1)``: the box covers cells
     ``ix0 <= ix < ix1``, ``iy0 <= iy < iy1``, i.e. continuous cell coordinates
-    ``[ix0, ix1] x [iy0, iy1]`` (taiphero.grid). Sorted by ``(ix0, ix1, iy0)``.
+    ``[ix0, ix1] x [iy0, iy1]`` (taiphero.core.grid). Sorted by ``(ix0, ix1, iy0)``.
     """
     occ = np.asarray(occupied, dtype=bool)
     if occ.ndim != 2:
@@ -242,10 +232,6 @@ def _raw_step(space: pymunk.Space):
     if any(not hasattr(space, q) or getattr(space, q) for q in _QUEUES):
         return None
     return step
-
-
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
 _F_ANGLE_VEL = pmb.BodyFields.ANGLE | pmb.BodyFields.VELOCITY | pmb.BodyFields.ANGULAR_VELOCITY
@@ -418,7 +404,7 @@ class PhysicsWorld:
         rec = self._get(_F_POSE, self._stride_pose)[: self.n]
         out = np.empty((self.n, 3), dtype=np.float64)
         out[:, 0:2] = rec[:, self._pose_p : self._pose_p + 2]
-        out[:, 2] = _wrap(rec[:, self._pose_a])
+        out[:, 2] = wrap_angle(rec[:, self._pose_a])
         return out
 
     def velocities(self) -> np.ndarray:
@@ -526,39 +512,3 @@ def grid_start_poses(
                          f"for {n} robots")
     sel = order[:n]
     return np.stack([gx[sel], gy[sel], np.full(n, float(theta))], axis=1)
-
-
-def measure_step_time(
-    n: int,
-    steps: int = 100,
-    warmup: int = 10,
-    scenario: str = "one",
-    dt: float = 0.1,
-    substeps: int = 10,
-    occ_map: OccupancyMap | None = None,
-) -> float:
-    """Mean wall time (s) of one control step (``step`` + ``poses``) for ``n`` robots.
-
-    Robots start on a lattice around home and drive at full speed along
-    per-robot sinusoidal turn rates (deterministic), so walls and robot-robot
-    contacts are exercised.
-    """
-    from taiphero.config import load_scenario
-    from taiphero.world import scenario_map
-
-    sc = load_scenario(scenario)
-    m = occ_map if occ_map is not None else scenario_map(sc)
-    start = grid_start_poses(m, n, (sc.home.x, sc.home.y))
-    world = PhysicsWorld(m, n, start, dt=dt, substeps=substeps)
-    phase = np.arange(n) * 0.7
-    cmd = np.empty((n, 2))
-    cmd[:, 0] = MAX_V
-    total = 0.0
-    for k in range(warmup + steps):
-        cmd[:, 1] = 1.5 * np.sin(0.05 * k + phase)
-        t0 = time.perf_counter()
-        world.step(cmd)
-        world.poses()
-        if k >= warmup:
-            total += time.perf_counter() - t0
-    return total / max(1, steps)

@@ -2,7 +2,7 @@
 
 Graph. Vertices are the cells of a float array ``cell_cost (H, W)``: the cost of
 entering / leaving a cell per cell length, ``inf`` = blocked (see
-taiphero.costmap.step_cost). The cost of the edge between 8-neighbours a and b is
+taiphero.robot.costmap.step_cost). The cost of the edge between 8-neighbours a and b is
 ``distance(a, b) * (cell_cost[a] + cell_cost[b]) / 2`` with distance 1 or sqrt(2),
 i.e. the integral of the cost along the segment between the two centres when each
 half lies in its own cell. A diagonal edge exists only when both cells it passes

@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 from taiphero import __version__
-from taiphero.errors import InputError
+from taiphero.core.errors import InputError
 
 log = logging.getLogger("taiphero")
 
@@ -26,7 +26,7 @@ class _Parser(argparse.ArgumentParser):
 
 def _cmd_scenarios(args) -> int:
     from taiphero import scenarios
-    from taiphero.config import load_scenario
+    from taiphero.core.config import load_scenario
 
     for name in scenarios.names():
         s = load_scenario(name)
@@ -35,10 +35,10 @@ def _cmd_scenarios(args) -> int:
 
 
 def _cmd_check(args) -> int:
-    from taiphero.config import load_scenario, to_dict
-    from taiphero.maps import save_ros_map
-    from taiphero.sim import start_at_home
-    from taiphero.world import scenario_map
+    from taiphero.core.config import load_scenario, to_dict
+    from taiphero.core.maps import save_ros_map
+    from taiphero.foraging.sim import start_at_home
+    from taiphero.world.arena import scenario_map
 
     scenario = load_scenario(args.scenario, args.set)
     occ = scenario_map(scenario)
@@ -68,17 +68,18 @@ def _cmd_drive(args) -> int:
 
     from tqdm import tqdm
 
-    from taiphero import drive
-    from taiphero.config import load_scenario
-    from taiphero.navigation import NavParams
-    from taiphero.world import robots_map, scenario_map
+    from taiphero.core.config import load_scenario
+    from taiphero.engine.goals import goal_run
+    from taiphero.engine.tour import robots_map
+    from taiphero.robot.navigation import NavParams
+    from taiphero.world.arena import scenario_map
 
     scenario = load_scenario(args.scenario, args.set)
     occ = scenario_map(scenario)
     known = robots_map(scenario, occ)
     robots = args.robots or scenario.robots.count
     with tqdm(total=robots * args.goals, unit=" goal", disable=args.no_progress) as bar:
-        rows = drive.goal_run(occ, (scenario.home.x, scenario.home.y), robots, args.goals,
+        rows = goal_run(occ, (scenario.home.x, scenario.home.y), robots, args.goals,
                               args.seed, args.timeout, progress=bar.update,
                               localization=args.localization or scenario.localization.mode,
                               amcl=scenario.localization, robot_map=known,
@@ -103,9 +104,9 @@ def _cmd_drive(args) -> int:
 def _cmd_run(args) -> int:
     from tqdm import tqdm
 
-    from taiphero.config import load_scenario
-    from taiphero.record import write_run
-    from taiphero.sim import ForagingSim
+    from taiphero.core.config import load_scenario
+    from taiphero.foraging.sim import ForagingSim
+    from taiphero.runs.record import write_run
 
     scenario = load_scenario(args.scenario, _run_overrides(args))
     sim = ForagingSim(scenario, seed=args.seed, baseline=args.baseline)
@@ -154,17 +155,18 @@ def _batch(tasks, out: Path, jobs: int, resume: bool, no_progress: bool, worlds:
            scheduler: str | None = None):
     from tqdm import tqdm
 
-    from taiphero import batch
+    from taiphero.runs import batch
+    from taiphero.runs.executors import executor_for
 
     todo = [t for t in tasks if not (resume and batch.is_done(t))]
     with tqdm(total=round(batch.world_seconds(todo)), unit=" world-s", unit_scale=True,
               disable=no_progress, desc=f"{len(todo)} runs") as bar:
-        return batch.run_batch(tasks, out, jobs=jobs, resume=resume, progress=bar.update,
-                               worlds=worlds, scheduler=scheduler)
+        return batch.run_batch(tasks, out, executor_for(jobs, scheduler), resume=resume,
+                               progress=bar.update, worlds=worlds)
 
 
 def _cmd_batch(args) -> int:
-    from taiphero import batch
+    from taiphero.runs import batch
 
     out = Path(args.out)
     tasks = batch.plan(args.scenarios, _seeds(args), out,
@@ -185,9 +187,9 @@ def _cmd_batch(args) -> int:
 
 
 def _cmd_reproduce(args) -> int:
-    from taiphero import batch
     from taiphero.reports.results import load
     from taiphero.reports.tables import reproduction_markdown, reproduction_tables
+    from taiphero.runs import batch
 
     out = Path(args.out)
     seeds = _seeds(args)
@@ -221,7 +223,7 @@ def _cmd_reproduce(args) -> int:
 
 def _seeds(args) -> list[int]:
     """--seeds (a range or a list), else --runs N (seeds 0..N-1, 31 by default)."""
-    from taiphero.batch import parse_seeds
+    from taiphero.runs.batch import parse_seeds
 
     if args.seeds is not None:
         if args.runs is not None:
@@ -265,10 +267,10 @@ def _cmd_report(args) -> int:
 
 
 def _cmd_map(args) -> int:
-    from taiphero.config import load_scenario
-    from taiphero.mapping import mapping_tour
-    from taiphero.maps import save_ros_map
-    from taiphero.world import scenario_map
+    from taiphero.core.config import load_scenario
+    from taiphero.core.maps import save_ros_map
+    from taiphero.engine.tour import mapping_tour
+    from taiphero.world.arena import scenario_map
 
     scenario = load_scenario(args.scenario, args.set)
     occ = scenario_map(scenario)
@@ -287,7 +289,7 @@ def _cmd_render(args) -> int:
 
     from tqdm import tqdm
 
-    from taiphero import render
+    from taiphero.app import render
 
     if args.size is not None and args.scale is not None:
         raise InputError("--size", None, "give --size or --scale, not both")
@@ -319,7 +321,7 @@ def _cmd_render(args) -> int:
 
 # the thesis ran scenario two's baseline for scenario three's 3000 s (3.2)
 THREE_BASELINE_S = 3000.0
-PARTS = ("kernels", "simulation", "swarm", "profile")  # taiphero.bench.PARTS, unimported
+PARTS = ("kernels", "simulation", "swarm", "profile")  # taiphero.app.bench.PARTS, unimported
 
 
 def _parts(text: str) -> list[str]:
@@ -361,7 +363,7 @@ def _positive_float(text: str) -> float:
 
 
 def _cmd_bench(args) -> int:
-    from taiphero import bench
+    from taiphero.app import bench
     from taiphero.reports.tables import markdown_table
 
     records = bench.run(quick=args.quick, arch=args.arch, show_progress=not args.no_progress,

@@ -11,7 +11,7 @@ Loading follows nav2_map_server's ``map_io.cpp`` (loadMapYaml / loadMapFromFile)
 - raw: round(shade * 255) when it lies in 0..100, else -1 (negate and alpha ignored).
 
 The image's first row is the map's top; arrays here have row 0 at the bottom
-(see taiphero.grid). Saving follows nav2's map_saver (trinary: 0 / 254 / 205).
+(see taiphero.core.grid). Saving follows nav2's map_saver (trinary: 0 / 254 / 205).
 """
 
 from __future__ import annotations
@@ -27,8 +27,8 @@ import numpy as np
 import yaml
 from scipy import ndimage
 
-from taiphero.errors import InputError, did_you_mean
-from taiphero.grid import GridFrame
+from taiphero.core.errors import InputError, did_you_mean
+from taiphero.core.grid import GridFrame
 
 OCCUPIED = 100
 FREE = 0

@@ -1,8 +1,8 @@
 """The foraging simulation of one world: the thesis's experiment, step by step.
 
 sense -> localize -> decide -> act -> stigmergy -> record, at the 10 Hz control rate:
-the drive-only simulation (taiphero.drive: physics, laser, amcl, move_base) senses,
-localizes and acts; here each robot's state machine (taiphero.controller) decides
+the drive-only simulation (taiphero.engine.drive: physics, laser, amcl, move_base) senses,
+localizes and acts; here each robot's state machine (taiphero.foraging.controller) decides
 from the resource sensor, the pheromone sensor and its estimated pose, the Levy
 walk and the follower choose goals, robots driving home deposit on their local
 maps, the maps evaporate and are merged and broadcast at their periods, and the
@@ -17,18 +17,22 @@ import time
 
 import numpy as np
 
-from taiphero import follower, levy, physics, planner_pool
-from taiphero.config import Scenario
-from taiphero.controller import State, transition
-from taiphero.costmap import cost_of_distance
-from taiphero.drive import DriveSim
-from taiphero.errors import InputError, SimulationError
+from taiphero.core import robot
+from taiphero.core.config import Scenario
+from taiphero.core.errors import InputError, SimulationError
+from taiphero.engine.drive import DriveSim
+from taiphero.engine.tour import robots_map
+from taiphero.foraging import follower, levy
+from taiphero.foraging.controller import State, transition
+from taiphero.foraging.pheromone import PheromoneMaps
+from taiphero.foraging.recorder import Recorder
+from taiphero.foraging.resources import ResourceMap
 from taiphero.kernels.pheromone import P_MAX
-from taiphero.navigation import NavParams, Status
-from taiphero.pheromone import PheromoneMaps
-from taiphero.record import Recorder
-from taiphero.resources import ResourceMap
-from taiphero.world import robots_map, scenario_map
+from taiphero.robot import planner_pool
+from taiphero.robot.costmap import cost_of_distance
+from taiphero.robot.navigation import NavParams, Status
+from taiphero.world import physics
+from taiphero.world.arena import scenario_map
 
 SNAPSHOT_PERIOD_S = 10.0
 
@@ -38,7 +42,7 @@ def start_at_home(scenario: Scenario, occ, n: int) -> np.ndarray:
     them apart), while their footprints fit in the home disk; a larger swarm on a
     0.35 m lattice around home, nearest first."""
     home = scenario.home
-    x, y = physics.FOOTPRINT[:, 0], physics.FOOTPRINT[:, 1]
+    x, y = robot.FOOTPRINT[:, 0], robot.FOOTPRINT[:, 1]
     area = 0.5 * abs(float(np.dot(x, np.roll(y, 1)) - np.dot(y, np.roll(x, 1))))
     if n * area <= math.pi * home.radius ** 2:
         start = np.tile([home.x, home.y, 0.0], (n, 1))
@@ -216,7 +220,7 @@ class ForagingSim:
         elif state is State.FOLLOW:
             if bh.follower_mode == "reactive":
                 return {i: follower.reactive_command(sums, self.scenario.sensor.angle_deg,
-                                                     physics.MAX_V, physics.MAX_W)}
+                                                     robot.MAX_V, robot.MAX_W)}
             if idle:
                 gx, gy = follower.goal_toward(sums, self.scenario.sensor.angle_deg, est,
                                               bh.follower_distance_m)

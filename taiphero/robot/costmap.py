@@ -19,7 +19,7 @@ recovery wipes (``clear_sensed``). ``update()`` recomputes the inflated ``cost``
 only in the window that a change of lethal cells can reach (the changed cells'
 bounding box padded by the inflation radius, as costmap_2d's update bounds) and
 returns the flat indices of the cells whose cost changed, which is what an
-incremental planner (taiphero.planner.DStarLite.update_cells) needs.
+incremental planner (taiphero.robot.planner.DStarLite.update_cells) needs.
 
 ``step_cost`` turns costs into the per-cell traversal cost the planner uses.
 """
@@ -32,7 +32,8 @@ import math
 import cv2
 import numpy as np
 
-from taiphero.maps import OccupancyMap
+from taiphero.core import robot
+from taiphero.core.maps import OccupancyMap
 
 LETHAL = 254
 INSCRIBED = 253
@@ -41,9 +42,9 @@ NO_INFORMATION = 255
 
 INFLATION_RADIUS = 1.0
 COST_SCALING_FACTOR = 3.0
-# costmap_2d's inscribed radius of the Burger's footprint (x -0.105..0.041, y +-0.105):
-# the centre's distance to the nearest edge
-INSCRIBED_RADIUS = 0.041
+# costmap_2d's inscribed radius of the Burger's footprint: the centre's distance to
+# the nearest edge
+INSCRIBED_RADIUS = robot.INSCRIBED_RADIUS
 # static cells' neighbours (1.5 cells) where laser returns off a wall are not marked
 MARK_BLIND_M = 0.075
 

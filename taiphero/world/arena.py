@@ -1,15 +1,15 @@
 """The static world of a scenario: its occupancy map, with home and resources checked.
 
 A scenario names a ROS map or gives wall segments; either way the result is one
-OccupancyMap (taiphero.maps) whose grid the pheromone maps share (thesis 2.2:
+OccupancyMap (taiphero.core.maps) whose grid the pheromone maps share (thesis 2.2:
 same size, resolution and origin as the environment map).
 """
 
 from __future__ import annotations
 
-from taiphero.config import Scenario
-from taiphero.errors import InputError
-from taiphero.maps import OccupancyMap, load_ros_map, mark_outside_unknown, rasterize_walls
+from taiphero.core.config import Scenario
+from taiphero.core.errors import InputError
+from taiphero.core.maps import OccupancyMap, load_ros_map, mark_outside_unknown, rasterize_walls
 
 
 def scenario_map(scenario: Scenario) -> OccupancyMap:
@@ -40,15 +40,15 @@ def scenario_map(scenario: Scenario) -> OccupancyMap:
 
 
 def _check_reachable(scenario: Scenario, occ: OccupancyMap) -> None:
-    """A robot (half its width, physics.ROBOT_RADIUS) must fit at home, and from there
+    """A robot (half its width, taiphero.core.robot.HALF_WIDTH) must fit at home, and from there
     reach some point of every resource patch through cells it fits in."""
     import numpy as np
     from scipy import ndimage
 
-    from taiphero.physics import ROBOT_RADIUS
+    from taiphero.core.robot import HALF_WIDTH
 
     frame = occ.frame
-    room = ndimage.distance_transform_edt(occ.free_mask()) * frame.resolution > ROBOT_RADIUS
+    room = ndimage.distance_transform_edt(occ.free_mask()) * frame.resolution > HALF_WIDTH
     labels, _ = ndimage.label(room, structure=np.ones((3, 3)))
     home = scenario.home
     ys, xs = np.nonzero(room)
@@ -56,31 +56,10 @@ def _check_reachable(scenario: Scenario, occ: OccupancyMap) -> None:
     at_home = np.hypot(cx - home.x, cy - home.y) <= max(home.radius, frame.resolution)
     if not at_home.any():
         raise InputError(scenario.source, "home", f"({home.x:g}, {home.y:g}) is too close "
-                         f"to a wall for a robot ({ROBOT_RADIUS} m half width)")
+                         f"to a wall for a robot ({HALF_WIDTH} m half width)")
     reach = set(labels[ys[at_home], xs[at_home]].tolist())
     for i, r in enumerate(scenario.resources):
         on = np.hypot(cx - r.x, cy - r.y) <= max(r.radius, frame.resolution)
         if not on.any() or not reach & set(labels[ys[on], xs[on]].tolist()):
             raise InputError(scenario.source, f"resources.{i}",
                              f"({r.x:g}, {r.y:g}) cannot be reached from home by a robot")
-
-
-def robots_map(scenario: Scenario, true_map: OccupancyMap) -> OccupancyMap:
-    """The map the robots know: the true one, or with localization.recorded_map the map
-    a simulated mapping tour from home recorded (slightly wrong, as the thesis's
-    gmapping map). As in the thesis, an arena has one recorded map that every run
-    uses: the tour's seed is localization.map_seed."""
-    if not scenario.localization.recorded_map:
-        return true_map
-    tour_seed = scenario.localization.map_seed
-    home = (scenario.home.x, scenario.home.y)
-    key = (true_map.data.tobytes(), true_map.frame, home, tour_seed)
-    if key not in _RECORDED:
-        from taiphero.mapping import mapping_tour
-
-        _RECORDED.clear()  # one arena at a time: a process runs one condition's worlds
-        _RECORDED[key] = mapping_tour(true_map, home, seed=tour_seed)[0]
-    return _RECORDED[key]
-
-
-_RECORDED: dict = {}  # the recorded map of the arena last asked for

@@ -5,8 +5,8 @@ DWA local planner, recovery behaviours) and get success or failure back. Here a
 `Navigator` does the same per robot, on the robot's own `Costmap` (static map plus
 the obstacles its laser sees, inflated as turtlebot3_navigation configures it):
 
-- global plan: a D* Lite search rooted at the goal (taiphero.planner; compiled, its
-  state in the simulation's taiphero.planner_pool), repaired
+- global plan: a D* Lite search rooted at the goal (taiphero.robot.planner; compiled, its
+  state in the simulation's taiphero.robot.planner_pool), repaired
   incrementally with the cells whose cost changed since the last plan. It replans
   when the path ahead runs into an obstacle the laser found, when the robot strays
   from the path, when no arc is valid, and every `planner_period_s` if that is set
@@ -36,8 +36,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from taiphero import backend, physics
-from taiphero.costmap import (
+from taiphero.core import backend, robot
+from taiphero.core.geometry import wrap_angle
+from taiphero.kernels import arcs as arc_kernel
+from taiphero.robot.costmap import (
     COST_SCALING_FACTOR,
     INFLATION_RADIUS,
     INSCRIBED,
@@ -49,8 +51,7 @@ from taiphero.costmap import (
     costmap_stack,
     step_cost,
 )
-from taiphero.kernels import arcs as arc_kernel
-from taiphero.planner_pool import PlannerPool, PooledDStarLite
+from taiphero.robot.planner_pool import PlannerPool, PooledDStarLite
 
 
 class Status(enum.Enum):
@@ -78,10 +79,10 @@ class NavParams:
     raytrace_range_m: float = 3.5  # ... raytrace_range
     v_samples: int = 8
     w_samples: int = 15
-    max_v: float = physics.MAX_V
+    max_v: float = robot.MAX_V
     max_w: float = 2.75  # DWA max_vel_theta
-    acc_v: float = physics.ACC_V
-    acc_w: float = physics.ACC_W
+    acc_v: float = robot.ACC_V
+    acc_w: float = robot.ACC_W
     slow_distance_m: float = 0.0  # free distance ahead below which the top speed shrinks
     stop_distance_m: float = 0.0  # ... and reaches its minimum (0, 0: no cap)
     oscillation_timeout_s: float = 10.0  # move_base oscillation_timeout
@@ -111,7 +112,7 @@ class NavParams:
     @classmethod
     def from_config(cls, c, dt: float = 0.1) -> NavParams:
         """move_base's settings from a scenario's [navigation] section
-        (taiphero.config.NavigationConfig). DWA scores distances in cells (0.05 m) and
+        (taiphero.core.config.NavigationConfig). DWA scores distances in cells (0.05 m) and
         the cost in 0..252: its path_distance_bias x cells + goal_distance_bias x cells
         + occdist_scale x cost, divided by the Burger's goal_distance_bias (20) / 0.05,
         gives this controller's score in metres: w_path = 32 / 20 = 1.6 and w_dist = 1
@@ -142,10 +143,6 @@ BURGER_GOAL_DISTANCE_BIAS = 20.0  # dwa_local_planner_params_burger: the score's
 PATH_AHEAD = 20
 # due times are sums of control periods: a period's rounding must not skip a step
 TIME_EPS = 1e-6
-
-
-def wrap(a):
-    return (np.asarray(a) + np.pi) % (2 * np.pi) - np.pi
 
 
 def arcs(v: np.ndarray, w: np.ndarray, times: np.ndarray):
@@ -248,14 +245,14 @@ def _outline(polygon: np.ndarray, spacing: float) -> np.ndarray:
 
 # where DWA's footprint check looks: the Burger's outline every half cell or closer,
 # so that a wall's corner cannot poke between two points unseen
-FOOTPRINT_POINTS = _outline(physics.FOOTPRINT, 0.025)
-CIRCUMSCRIBED_RADIUS = float(np.hypot(*physics.FOOTPRINT.T).max())
+FOOTPRINT_POINTS = _outline(robot.FOOTPRINT, 0.025)
+CIRCUMSCRIBED_RADIUS = robot.CIRCUMSCRIBED_RADIUS
 
 
 def beam_sectors(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Masks of the beams within 30 deg of straight ahead and straight behind."""
-    return (np.abs(wrap(angles)) < math.radians(30),
-            np.abs(wrap(angles - math.pi)) < math.radians(30))
+    return (np.abs(wrap_angle(angles)) < math.radians(30),
+            np.abs(wrap_angle(angles - math.pi)) < math.radians(30))
 
 
 class Navigator:
@@ -328,7 +325,7 @@ class Navigator:
     def observe(self, pose, ranges: np.ndarray, angles: np.ndarray, range_max: float) -> None:
         """One laser scan from the (estimated) pose: marks and clears the sensed layer.
 
-        (taiphero.drive marks, clears and inflates all robots' costmaps in one kernel
+        (taiphero.engine.drive marks, clears and inflates all robots' costmaps in one kernel
         launch each and calls take_scan; this is the same for a lone navigator.)"""
         x, y, th = (float(v) for v in pose)
         self.costmap.mark_and_clear(x, y, th, ranges, angles, range_max,
@@ -630,7 +627,7 @@ class Navigator:
             return None
         ex, ey, eth = wx[:, -1], wy[:, -1], th + ath[:, -1]
         dist = np.hypot(cx - ex, cy - ey)
-        heading = np.abs(wrap(np.arctan2(cy - ey, cx - ex) - eth))
+        heading = np.abs(wrap_angle(np.arctan2(cy - ey, cx - ex) - eth))
         heading = np.where(dist < 0.05, 0.0, heading)
         off_path = np.hypot(ex[:, None] - query.ahead[None, :, 0],
                             ey[:, None] - query.ahead[None, :, 1]).min(axis=1)

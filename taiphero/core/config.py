@@ -25,7 +25,8 @@ from pathlib import Path
 from typing import Any, Literal, Union, get_args, get_origin, get_type_hints
 
 from taiphero import scenarios
-from taiphero.errors import InputError, did_you_mean
+from taiphero.core import robot
+from taiphero.core.errors import InputError, did_you_mean
 
 __all__ = [
     "BehaviourConfig",
@@ -124,7 +125,7 @@ class PheromoneConfig:
     broadcast_period_s s. merge "accumulate" (the thesis): the central node adds each
     received map (what the robot laid since its last message) clamped, and its own map
     evaporates; "latest": the central map is the clamped sum of the latest local maps,
-    which evaporate (taiphero.pheromone).
+    which evaporate (taiphero.foraging.pheromone).
     """
 
     evaporation: float = _f(0.002, ge=0)
@@ -255,7 +256,7 @@ class LocalizationConfig:
 @dataclass(frozen=True)
 class NavigationConfig:
     """move_base as turtlebot3_navigation configures it for the Burger (2018-2020 ROS1
-    releases), in SI units; the robot's footprint is physics.FOOTPRINT.
+    releases), in SI units; the robot's footprint is taiphero.core.robot.FOOTPRINT.
 
     Costmap (costmap_common_params_burger): inscribed_radius (costmap_2d derives it
     from the footprint: the centre's distance to the nearest edge), inflation_radius,
@@ -275,7 +276,7 @@ class NavigationConfig:
     max_recoveries recoveries without progress the goal aborts.
     """
 
-    inscribed_radius: float = _f(0.041, gt=0)
+    inscribed_radius: float = _f(robot.INSCRIBED_RADIUS, gt=0)
     inflation_radius: float = _f(1.0, gt=0)
     cost_scaling_factor: float = _f(3.0, gt=0)
     obstacle_range: float = _f(3.0, gt=0)

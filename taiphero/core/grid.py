@@ -5,7 +5,7 @@ Conventions (used by every grid in taiphero: occupancy, pheromone, costmaps):
 - A grid is a numpy array indexed ``[iy, ix]`` with shape ``(height, width)``.
 - Row 0 is the BOTTOM row (smallest y), as in a ROS ``nav_msgs/OccupancyGrid``.
   ROS map images store the top row first, so map images are flipped vertically
-  on load and on save (see taiphero.maps).
+  on load and on save (see taiphero.core.maps).
 - ``origin = (x, y, yaw)`` is the world pose of the lower-left corner of cell
   (0, 0), exactly as map_server's ``origin``. The grid's +x axis points along
   ``yaw`` in the world; cell ``(ix, iy)`` spans ``[ix, ix+1) x [iy, iy+1)`` in

@@ -19,14 +19,17 @@ import taichi as ti
 from scipy import ndimage
 from tqdm import tqdm
 
-from taiphero import backend
 from taiphero import kernels as K
-from taiphero.config import load_scenario
-from taiphero.errors import InputError
+from taiphero.core import backend
+from taiphero.core.config import load_scenario
+from taiphero.core.errors import InputError
+from taiphero.core.maps import OccupancyMap, load_ros_map
+from taiphero.engine.drive import DriveSim
 from taiphero.kernels import lidar
 from taiphero.kernels import reference as ref
-from taiphero.maps import load_ros_map
-from taiphero.world import scenario_map
+from taiphero.robot.navigation import Status
+from taiphero.world.arena import scenario_map
+from taiphero.world.physics import grid_start_poses
 
 log = logging.getLogger(__name__)
 
@@ -228,7 +231,7 @@ def bench_sectors(robot_counts: Iterable[int], min_time: float, progress) -> lis
 def _planner_cases(maps_dir: str | None):
     """(name, costmap, start, goal): scenario two home to resource B, and, where the
     shared maps are, the depot from the swarm's home to its resource."""
-    from taiphero.costmap import Costmap
+    from taiphero.robot.costmap import Costmap
 
     cases = []
     two = load_scenario("two")
@@ -248,9 +251,9 @@ def bench_planner(min_time: float, progress, maps_dir: str | None = None) -> lis
     """D* Lite from home to a resource: the first plan and the repair after 20 cells
     next to the path turn lethal (an obstacle the laser saw) and clear again, for the
     Python planner (first search seeded by a scipy Dijkstra field) and the compiled one
-    (taiphero.planner_pool, the paper's Initialize(), as the simulation uses it)."""
-    from taiphero.planner import DStarLite
-    from taiphero.planner_pool import PlannerPool
+    (taiphero.robot.planner_pool, the paper's Initialize(), as the simulation uses it)."""
+    from taiphero.robot.planner import DStarLite
+    from taiphero.robot.planner_pool import PlannerPool
 
     out = []
     for name, cm, start, goal in _planner_cases(maps_dir):
@@ -284,7 +287,7 @@ def bench_planner(min_time: float, progress, maps_dir: str | None = None) -> lis
 def bench_amcl(robot_counts: Iterable[int], min_time: float, progress) -> list[dict]:
     """One amcl filter update (motion, likelihood field over 180 beams, estimate,
     resampling) of 500 particles for every robot at once, in scenario one."""
-    from taiphero.localization import AMCL
+    from taiphero.robot.amcl import AMCL
 
     occ = scenario_map(load_scenario("one"))
     blocked = _field(occ.occupied_mask().astype(np.uint8)[None], ti.u8)
@@ -315,7 +318,7 @@ def bench_inflation(worlds: int, min_time: float, progress) -> list[dict]:
     simulation does it (kernels.inflation, one launch for all robots) and per robot
     (Costmap.update on the changed window, OpenCV's EDT): scenario one, 3 robots per
     world, each seeing another robot's footprint appear 0.5-2 m away and vanish again."""
-    from taiphero.costmap import Costmap, CostmapStack, update_stack
+    from taiphero.robot.costmap import Costmap, CostmapStack, update_stack
 
     occ = scenario_map(load_scenario("one"))
     h, w = occ.frame.shape
@@ -356,11 +359,27 @@ def bench_inflation(worlds: int, min_time: float, progress) -> list[dict]:
     return out
 
 
+def realtime_factor(occ_map: OccupancyMap, n_robots: int, home: tuple[float, float],
+                    goals: np.ndarray, sim_s: float = 60.0, seed: int = 0) -> dict:
+    """Drive n robots between goals for sim_s seconds; simulated / wall-clock time, by phase."""
+    start = grid_start_poses(occ_map, n_robots, home)
+    sim = DriveSim(occ_map, start, seed=seed)
+    k = 0
+    t0 = time.perf_counter()
+    while sim.t < sim_s:
+        for nav in sim.nav:
+            if nav.status is not Status.ACTIVE:
+                nav.set_goal(*goals[k % len(goals)], sim.t, timeout_s=60.0, tolerance=0.1)
+                k += 1
+        sim.step()
+    wall = time.perf_counter() - t0
+    return {"realtime_factor": sim.t / wall, "robot_seconds_per_s": n_robots * sim.t / wall,
+            "goals": k, **{f"{p}_s": v for p, v in sim.timing.items()}, "wall_s": wall}
+
+
 def bench_drive(sim_s: float, progress) -> list[dict]:
     """Real-time factor of a drive-only run (physics, laser, costmaps, D* Lite, local
     control) of 3 robots shuttling between random goals in scenario one."""
-    from taiphero import drive
-
     scenario = load_scenario("one")
     occ = scenario_map(scenario)
     gen = np.random.default_rng(5)
@@ -369,7 +388,7 @@ def bench_drive(sim_s: float, progress) -> list[dict]:
     pick = gen.choice(len(iy), 64, replace=False)
     goals = np.stack(occ.frame.cell_center(ix[pick], iy[pick]), axis=1)
     progress("drive-only 3 robots")
-    res = drive.realtime_factor(occ, 3, (scenario.home.x, scenario.home.y), goals, sim_s)
+    res = realtime_factor(occ, 3, (scenario.home.x, scenario.home.y), goals, sim_s)
     out = [_record("drive-only 3 robots, scenario one", "real-time factor",
                    res["realtime_factor"], "x", sim_s=sim_s),
            _record("drive-only 3 robots, scenario one", "robot-seconds per second",
@@ -428,7 +447,7 @@ def _simulation_records(name: str, sim, sim_s: float, wall: float, robots: int,
 def bench_simulation(sim_s: float, worlds: Iterable[int], progress) -> list[dict]:
     """The whole foraging simulation (amcl on) of scenario one with 3 robots, as 1
     world and as a batch of worlds in one process; phases by share of wall time."""
-    from taiphero.sim import ForagingSim
+    from taiphero.foraging.sim import ForagingSim
 
     scenario = load_scenario("one")
     out = []
@@ -461,7 +480,7 @@ def kernel_names() -> list[str]:
 
 def _profile_worker(arch: str, sim_s: float, worlds: int) -> list[dict]:
     """bench_profile's measurement, in a process whose Taichi runs the kernel profiler."""
-    from taiphero.sim import ForagingSim
+    from taiphero.foraging.sim import ForagingSim
 
     backend.init(arch, threads=1, profile=True)
     sim = ForagingSim(load_scenario("one"), seeds=list(range(worlds)))
@@ -526,8 +545,8 @@ def bench_profile(arch: str, sim_s: float, worlds: int, progress) -> list[dict]:
 def depot_swarm(yaml: str, robots: int, folder: str):
     """A ForagingSim of `robots` Burgers on the depot map `yaml` (on a 0.35 m lattice
     around home, one resource 23 m away); its scenario file is written to folder."""
-    from taiphero import physics
-    from taiphero.sim import ForagingSim
+    from taiphero.foraging.sim import ForagingSim
+    from taiphero.world import physics
 
     path = os.path.join(folder, f"depot{robots}.toml")
     with open(path, "w") as f:
@@ -641,7 +660,7 @@ def reproduce_record(folder: str) -> list[dict]:
     """The wall time of the `taiphero reproduce` whose reproduce.json lies in folder."""
     import json
 
-    from taiphero.errors import InputError
+    from taiphero.core.errors import InputError
 
     path = os.path.join(folder, "reproduce.json")
     try:

@@ -3,7 +3,7 @@ state lies in one set of arrays, a row per planner.
 
 `PlannerPool(size, shape)` holds `size` planners for grids of `shape` (H, W);
 `pool.planner(i, cell_cost, goal)` gives planner i a new graph and goal and returns
-a `PooledDStarLite` with the interface of taiphero.planner.DStarLite (plan,
+a `PooledDStarLite` with the interface of taiphero.robot.planner.DStarLite (plan,
 update_cells, reachable, cost_to_goal), and the same results as that planner with
 ``seed=False``, bit for bit, except where a start boxed into a small pocket gets
 its answer (no path) without a search (see taiphero.kernels.dstar.plan; later paths
@@ -25,10 +25,10 @@ import math
 import numpy as np
 import taichi as ti
 
-from taiphero import backend
-from taiphero.costmap import COST_FACTOR, INSCRIBED, NEUTRAL_COST, step_cost
+from taiphero.core import backend
 from taiphero.kernels import dstar
-from taiphero.planner import _H_SHRINK, Cell, _as_cost, padded_index
+from taiphero.robot.costmap import COST_FACTOR, INSCRIBED, NEUTRAL_COST, step_cost
+from taiphero.robot.planner import _H_SHRINK, Cell, _as_cost, padded_index
 
 INF = math.inf
 _NO_CELLS = np.zeros(0, np.int32)
@@ -47,7 +47,7 @@ def pool_bytes(size: int, shape: tuple[int, int]) -> int:
 class PlannerPool:
     """State of `size` D* Lite planners on (H, W) grids. pockets: answer a start cut
     off from the goal in a small pocket without a search (False: always search, as
-    taiphero.planner.DStarLite does)."""
+    taiphero.robot.planner.DStarLite does)."""
 
     def __init__(self, size: int, shape: tuple[int, int], pockets: bool = True):
         backend.init()
@@ -151,7 +151,7 @@ class PlannerPool:
 
 
 class PooledDStarLite:
-    """One planner of a PlannerPool; see taiphero.planner.DStarLite for the interface."""
+    """One planner of a PlannerPool; see taiphero.robot.planner.DStarLite for the interface."""
 
     def __init__(self, pool: PlannerPool, index: int, cell_cost, goal: Cell,
                  costmap: np.ndarray | None = None):

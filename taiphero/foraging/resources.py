@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from taiphero.config import Resource
+from taiphero.core.config import Resource
 
 
 class ResourceMap:

@@ -20,10 +20,10 @@ from __future__ import annotations
 import numpy as np
 import taichi as ti
 
-from taiphero import backend
 from taiphero import kernels as K
-from taiphero.config import PheromoneConfig, SensorConfig
-from taiphero.maps import OccupancyMap
+from taiphero.core import backend
+from taiphero.core.config import PheromoneConfig, SensorConfig
+from taiphero.core.maps import OccupancyMap
 
 
 class PheromoneMaps:
