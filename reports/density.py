@@ -13,9 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import ndimage
-from scipy.sparse import coo_matrix
-from scipy.sparse.csgraph import dijkstra
 
+from taiphero.core.gridgraph import geodesic
 from taiphero.core.maps import OccupancyMap
 
 KDE_BANDWIDTH_M = 0.25  # the kernel's standard deviation
@@ -85,25 +84,7 @@ def position_density(runs, occ: OccupancyMap, bandwidth_m: float = KDE_BANDWIDTH
     return dens / dens.max(), samples, problems
 
 
-def _geodesic(free: np.ndarray, resolution: float, start: tuple[int, int]) -> np.ndarray:
-    """Distances (m) over 8-connected free cells from cell start = (iy, ix); inf where
-    unreachable."""
-    h, w = free.shape
-    index = np.arange(h * w).reshape(h, w)
-    rows, cols, costs = [], [], []
-    for dy, dx in ((0, 1), (1, 0), (1, 1), (1, -1)):
-        x0, x1 = max(0, -dx), w - max(0, dx)  # cells whose neighbour (+dy, +dx) exists
-        a, b = (slice(0, h - dy), slice(x0, x1)), (slice(dy, h), slice(x0 + dx, x1 + dx))
-        ok = free[a] & free[b]
-        rows.append(index[a][ok])
-        cols.append(index[b][ok])
-        costs.append(np.full(int(ok.sum()), resolution * np.hypot(dx, dy)))
-    graph = coo_matrix((np.concatenate(costs), (np.concatenate(rows), np.concatenate(cols))),
-                       shape=(h * w, h * w)).tocsr()
-    return dijkstra(graph, directed=False, indices=start[0] * w + start[1]).reshape(h, w)
-
-
-def _nearest_free(free: np.ndarray, cell: tuple[int, int]) -> tuple[int, int]:
+def nearest_free(free: np.ndarray, cell: tuple[int, int]) -> tuple[int, int]:
     if free[cell]:
         return cell
     ys, xs = np.nonzero(free)
@@ -128,11 +109,11 @@ def shortest_path(occ: OccupancyMap, a: Place, b: Place) -> np.ndarray | None:
 
     def cell(p):
         ix, iy = f.cell_of(p.x, p.y)
-        return _nearest_free(free, (int(np.clip(iy, 0, f.height - 1)),
+        return nearest_free(free, (int(np.clip(iy, 0, f.height - 1)),
                                     int(np.clip(ix, 0, f.width - 1))))
 
     ca, cb = cell(a), cell(b)
-    to_b = _geodesic(free, f.resolution, cb)
+    to_b = geodesic(free, f.resolution, cb)
     if not np.isfinite(to_b[ca]):
         return None
     padded = np.pad(to_b, 1, constant_values=np.inf)

@@ -18,10 +18,11 @@ import numpy as np
 import pandas as pd
 from scipy import ndimage
 
+from taiphero.core.gridgraph import geodesic
 from taiphero.core.maps import OccupancyMap
 from taiphero.foraging.controller import State
-from taiphero.reports.density import Place, _geodesic
-from taiphero.reports.gradient import _cell
+from taiphero.reports.density import Place
+from taiphero.reports.gradient import place_cell
 
 FOLLOW = State.FOLLOW.value
 MOVE_EPS_M = 0.05  # one cell of the built-in maps: smaller changes are no move
@@ -33,7 +34,7 @@ def home_distance(occ: OccupancyMap, home: Place) -> np.ndarray:
     """Geodesic distance (m) to home of every cell; off the free cells, the nearest free
     cell's; inf where home cannot be reached."""
     free = occ.free_mask()
-    d = _geodesic(free, occ.frame.resolution, _cell(occ, home))
+    d = geodesic(free, occ.frame.resolution, place_cell(occ, home))
     _, (iy, ix) = ndimage.distance_transform_edt(~free, return_indices=True)
     return d[iy, ix]
 

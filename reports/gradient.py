@@ -19,8 +19,9 @@ from __future__ import annotations
 import numpy as np
 from scipy import stats
 
+from taiphero.core.gridgraph import geodesic
 from taiphero.core.maps import OccupancyMap
-from taiphero.reports.density import Place, _geodesic, _nearest_free
+from taiphero.reports.density import Place, nearest_free
 
 CORRIDOR_SLACK_M = 1.0
 EXCLUDE_MARGIN_M = 0.5
@@ -28,10 +29,10 @@ BINS = 10
 TOWARD_HOME_RATIO = 1.2  # (b2) holds: home half at least 1.2 x the resource half per cell
 
 
-def _cell(occ: OccupancyMap, p: Place) -> tuple[int, int]:
+def place_cell(occ: OccupancyMap, p: Place) -> tuple[int, int]:
     f = occ.frame
     ix, iy = f.cell_of(p.x, p.y)
-    return _nearest_free(occ.free_mask(), (int(np.clip(iy, 0, f.height - 1)),
+    return nearest_free(occ.free_mask(), (int(np.clip(iy, 0, f.height - 1)),
                                            int(np.clip(ix, 0, f.width - 1))))
 
 
@@ -41,9 +42,9 @@ def path_coordinates(occ: OccupancyMap, home: Place, resource: Place,
     """(corridor cells less the two discs, s per cell in [0, 1]); None when the resource
     cannot be reached from home."""
     f, free = occ.frame, occ.free_mask()
-    from_home = _geodesic(free, f.resolution, _cell(occ, home))
-    to_res = _geodesic(free, f.resolution, _cell(occ, resource))
-    length = from_home[_cell(occ, resource)]
+    from_home = geodesic(free, f.resolution, place_cell(occ, home))
+    to_res = geodesic(free, f.resolution, place_cell(occ, resource))
+    length = from_home[place_cell(occ, resource)]
     if not np.isfinite(length):
         return None
     detour = from_home + to_res

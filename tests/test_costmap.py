@@ -12,6 +12,7 @@ from taiphero.core.config import load_scenario
 from taiphero.core.grid import GridFrame
 from taiphero.core.maps import OccupancyMap, rasterize_walls
 from taiphero.kernels.lidar import beam_directions
+from taiphero.robot import reference
 from taiphero.robot.costmap import (
     INSCRIBED,
     INSCRIBED_RADIUS,
@@ -133,7 +134,7 @@ def test_obstacle_marked_then_seen_through(room):
     x, y = 1.01, 2.01
     ranges = np.full(360, np.inf)
     ranges[0] = 1.02  # a box 1.02 m ahead
-    cm.mark_and_clear(x, y, 0.0, ranges, ANGLES, range_max=3.5)
+    reference.mark_and_clear(cm, x, y, 0.0, ranges, ANGLES, range_max=3.5)
     hit = cell(cm.frame, x + 1.02, y)
     assert cm.sensed[hit] and cm.sensed.sum() == 1
     assert bool(cm.is_lethal_at(x + 1.02, y))  # the layer, before update()
@@ -145,7 +146,7 @@ def test_obstacle_marked_then_seen_through(room):
     assert int(cm.cost_at(x + 1.02, y)) == LETHAL
 
     # the next scan sees through where the box was: every ray is a no-return
-    cm.mark_and_clear(x, y, 0.0, np.full(360, np.inf), ANGLES, range_max=3.5)
+    reference.mark_and_clear(cm, x, y, 0.0, np.full(360, np.inf), ANGLES, range_max=3.5)
     assert not cm.sensed.any()
     changed = cm.update()
     assert hit[0] * cm.frame.width + hit[1] in changed
@@ -161,7 +162,7 @@ def test_returns_in_a_walls_inscribed_zone_are_not_marked(room):
     ranges = np.full(360, np.inf)
     ranges[0] = 1.95  # the wall's inner face is at x = 4 - 0.025: lands 4 cm before it
     ranges[90] = 1.0  # a real obstacle in the open
-    cm.mark_and_clear(x, y, 0.0, ranges, ANGLES, range_max=3.5)
+    reference.mark_and_clear(cm, x, y, 0.0, ranges, ANGLES, range_max=3.5)
     near_wall = cell(cm.frame, x + 1.95, y)
     assert cm.cost[near_wall] >= INSCRIBED and not cm.sensed[near_wall]
     assert cm.sensed[cell(cm.frame, x, y + 1.0)] and cm.sensed.sum() == 1
@@ -175,17 +176,18 @@ def test_beam_rules(room):
     pre = [cell(cm.frame, x + 0.5, y), cell(cm.frame, x, y + 0.5)]
     for c in pre:
         cm.sensed[c] = True
-    cm.mark_and_clear(x, y, 0.0, [-np.inf, np.nan, np.inf, np.inf], four, range_max=3.5)
+    reference.mark_and_clear(cm, x, y, 0.0, [-np.inf, np.nan, np.inf, np.inf], four, range_max=3.5)
     assert all(cm.sensed[c] for c in pre)
     # a return beyond obstacle_range clears but does not mark; r >= range_max is no return
-    cm.mark_and_clear(x, y, 0.0, [2.5, 3.5, 0.5, 0.7], four, range_max=3.5, obstacle_range=2.0)
+    reference.mark_and_clear(cm, x, y, 0.0, [2.5, 3.5, 0.5, 0.7], four, range_max=3.5,
+                             obstacle_range=2.0)
     assert not cm.sensed[pre[0]] and not cm.sensed[pre[1]]
     assert not cm.sensed[cell(cm.frame, x + 2.5, y)]
     assert cm.sensed[cell(cm.frame, x - 0.5, y)] and cm.sensed[cell(cm.frame, x, y - 0.7)]
     assert cm.sensed.sum() == 2
     # the heading rotates the scan
     cm.clear_sensed()
-    cm.mark_and_clear(x, y, np.pi / 2, [0.8], [0.0], range_max=3.5)
+    reference.mark_and_clear(cm, x, y, np.pi / 2, [0.8], [0.0], range_max=3.5)
     assert cm.sensed[cell(cm.frame, x, y + 0.8)] and cm.sensed.sum() == 1
 
 
@@ -229,7 +231,7 @@ def test_clearing_matches_scalar_bresenham():
         ranges[rng.random(360) < 0.2] = np.inf
         ranges[rng.random(360) < 0.05] = -np.inf
         cm.sensed[:] = True
-        cm.mark_and_clear(x, y, theta, ranges, ANGLES, range_max=3.8, obstacle_range=3.0,
+        reference.mark_and_clear(cm, x, y, theta, ranges, ANGLES, range_max=3.8, obstacle_range=3.0,
                           raytrace_range=3.5)
         want = np.ones(frame.shape, bool)
         cx0, cy0 = frame.world_to_cell(x, y)
@@ -290,7 +292,8 @@ def test_update_returns_exactly_the_changed_cells(unknown_is_lethal):
             ranges = np.full(360, np.inf)
             some = rng.choice(360, size=12, replace=False)
             ranges[some] = rng.uniform(0.2, 3.4, 12)
-            cm.mark_and_clear(float(x), float(y), rng.uniform(-3, 3), ranges, ANGLES, 3.5)
+            reference.mark_and_clear(cm, float(x), float(y), rng.uniform(-3, 3), ranges,
+                                     ANGLES, 3.5)
         elif op == 2:  # a blob of sensed cells
             iy, ix = rng.integers(h), rng.integers(w)
             cm.sensed[max(iy - 3, 0) : iy + 3, max(ix - 2, 0) : ix + 4] = True
@@ -409,7 +412,7 @@ def test_obstacle_layer_kernel_marks_and_clears_as_the_numpy_costmap(marks):
     for b in range(B):
         for r in range(R):
             cm = ref[b][r]
-            cm.mark_and_clear(*poses[b, r], ranges[b, r], angles, 3.5)
+            reference.mark_and_clear(cm, *poses[b, r], ranges[b, r], angles, 3.5)
             cleared += (before[b, r] & ~cm.sensed).sum()
             np.testing.assert_array_equal(sensed[b, r], cm.sensed)
             ys, xs = np.nonzero(before[b, r] != cm.sensed)

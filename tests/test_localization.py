@@ -21,7 +21,7 @@ from taiphero.robot.amcl import (
     likelihood_field,
     odometry_delta,
 )
-from taiphero.robot.navigation import Status
+from taiphero.robot.move_base import Status
 from taiphero.world import physics
 from taiphero.world.arena import scenario_map
 

@@ -9,8 +9,11 @@ from taiphero.core.config import load_scenario
 from taiphero.core.maps import load_ros_map
 from taiphero.engine.drive import DriveSim
 from taiphero.engine.goals import random_goals
+from taiphero.robot import reference
 from taiphero.robot.costmap import Costmap
-from taiphero.robot.navigation import Navigator, NavParams, Status, arcs
+from taiphero.robot.dwa import arcs
+from taiphero.robot.move_base import Navigator, Status
+from taiphero.robot.nav_params import NavParams
 from taiphero.world import physics
 from taiphero.world.arena import scenario_map
 
@@ -91,8 +94,8 @@ def test_stuck_robot_recovers_then_aborts():
     ang = np.linspace(0, 2 * math.pi, 360, endpoint=False)
     ranges = np.full(360, 0.3)
     while nav.status is Status.ACTIVE and t < 200:
-        nav.observe(pose, ranges, ang, 3.5)
-        commands.append(nav.control(pose, (0.0, 0.0), t))
+        reference.observe(nav, pose, ranges, ang, 3.5)
+        commands.append(reference.control(nav, pose, (0.0, 0.0), t))
         t += 0.1  # the robot never moves
     cmds = np.array(commands)
     assert nav.status is Status.ABORTED and nav.reason.startswith("stuck")
@@ -111,12 +114,12 @@ def test_controller_respects_limits_and_slows_near_obstacles():
     nav.set_goal(6.0, 2.3, 0.0)
     pose = np.array([1.0, 2.3, 0.0])
     ang = np.arange(360) * (2 * math.pi / 360)
-    nav.observe(pose, np.full(360, np.inf), ang, 3.5)
-    v, w = nav.control(pose, (0.2, 0.0), 0.0)
+    reference.observe(nav, pose, np.full(360, np.inf), ang, 3.5)
+    v, w = reference.control(nav, pose, (0.2, 0.0), 0.0)
     assert 0.15 < v <= 0.22 and abs(w) <= 2.75
-    nav.observe(pose, np.where(np.abs((ang + math.pi) % (2 * math.pi) - math.pi) < 0.3, 0.25,
-                               np.inf), ang, 3.5)
-    v_near, _ = nav.control(pose, (0.2, 0.0), 0.1)
+    ahead = np.abs((ang + math.pi) % (2 * math.pi) - math.pi) < 0.3
+    reference.observe(nav, pose, np.where(ahead, 0.25, np.inf), ang, 3.5)
+    v_near, _ = reference.control(nav, pose, (0.2, 0.0), 0.1)
     assert v_near < 0.1
 
 
@@ -150,7 +153,7 @@ def test_a_robot_in_a_walls_inflated_zone_still_plans_and_drives_out():
     pose = np.array([3.0, 0.12, math.pi / 2])  # 12 cm from the bottom wall: inscribed zone
     assert int(nav.costmap.cost_at(pose[0], pose[1])) >= 253
     nav.set_goal(3.0, 2.0, 0.0)
-    v, w = nav.control(pose, (0.0, 0.0), 0.0)
+    v, w = reference.control(nav, pose, (0.0, 0.0), 0.0)
     assert nav.status is Status.ACTIVE and nav.path is not None
     assert v > 0  # the escape arc: straight out, into the room
     sim = DriveSim(m, [(3.0, 0.13, math.pi / 2)], nav=wide)
@@ -167,7 +170,7 @@ def test_a_robot_that_believes_it_is_in_a_wall_may_drive_out():
     pose = np.array([3.0, -0.01, math.pi / 2])  # the bottom wall's cells
     assert int(nav.costmap.cost_at(pose[0], pose[1])) == 254
     nav.set_goal(3.0, 2.0, 0.0)
-    v, _ = nav.control(pose, (0.0, 0.0), 0.0)
+    v, _ = reference.control(nav, pose, (0.0, 0.0), 0.0)
     assert nav.status is Status.ACTIVE and v > 0
 
 
@@ -176,7 +179,7 @@ def test_footprint_check_refuses_swinging_the_rear_into_a_wall():
     may go on straight, but not turn toward the wall on the spot (its rear corner, 0.148
     m from the centre, would sweep into the wall); its centre's cells are free either
     way. The kernel and the numpy scoring agree."""
-    from taiphero.robot.navigation import Step, best_arcs
+    from taiphero.robot.dwa import Step, best_arcs
 
     m = scenario_map(load_scenario("one"))
     nav = Navigator(Costmap(m))
@@ -186,18 +189,18 @@ def test_footprint_check_refuses_swinging_the_rear_into_a_wall():
     face = f.cell_center(int(ix), int(rows[rows < f.height // 2].max()))[1] + f.resolution / 2
     y = face + 0.02 + 0.105  # the bottom wall's face, 2 cm, half the robot's width
     nav.set_goal(5.0, y, 0.0)
-    nav.control(np.array([3.0, y, 0.0]), (0.0, 0.0), 0.0)  # plans
+    reference.control(nav, np.array([3.0, y, 0.0]), (0.0, 0.0), 0.0)  # plans
     # rotation only, counter-clockwise: the rear right corner swings down into the wall
     q = nav._query(Step(3.0, y, 0.0, 0.0, 0.0, 0.1))
     spin = q._replace(row=(*q.row[:3], 0.0, 0.0, 1.7, 2.0, *q.row[7:]))
-    assert nav._best_arc_numpy(spin) is None and best_arcs([nav], [spin]) == [None]
+    assert reference.best_arc(nav, spin) is None and best_arcs([nav], [spin]) == [None]
     # the same without the footprint check: the centre's cells alone allow it
     nav.footprint_cost = 300.0
-    assert nav._best_arc_numpy(spin) is not None
+    assert reference.best_arc(nav, spin) is not None
     nav.footprint_cost = Navigator(Costmap(m)).footprint_cost
     # straight on along the wall is fine
     ahead = q._replace(row=(*q.row[:3], 0.1, 0.2, -0.05, 0.05, *q.row[7:]))
-    got = nav._best_arc_numpy(ahead)
+    got = reference.best_arc(nav, ahead)
     assert got is not None and got[0] > 0 and best_arcs([nav], [ahead]) == [got]
 
 
@@ -221,7 +224,7 @@ def test_arc_kernel_scores_as_numpy():
     numpy scoring for each robot, on its own costmap, with sensed obstacles, poses
     near walls and in inscribed cells, carrots anywhere and windows at any speed."""
     from taiphero.robot.costmap import CostmapStack, costmap_stack
-    from taiphero.robot.navigation import Step, best_arcs
+    from taiphero.robot.dwa import Step, best_arcs
 
     occ = scenario_map(load_scenario("two"))
     gen = np.random.default_rng(0)
@@ -249,7 +252,7 @@ def test_arc_kernel_scores_as_numpy():
                                        gen.uniform(0, 0.22), gen.uniform(-2.8, 2.8), 0.0)))
         owners.append(nav)
     got = best_arcs(owners, queries)
-    want = [nav._best_arc_numpy(q) for nav, q in zip(owners, queries, strict=True)]
+    want = [reference.best_arc(nav, q) for nav, q in zip(owners, queries, strict=True)]
     assert got == want
     assert any(w is None for w in want) and sum(w is not None for w in want) > 500
 
@@ -261,12 +264,12 @@ def test_a_failed_plan_is_retried_with_patience_then_the_costmap_cleared():
     nav = Navigator(Costmap(m))
     pose = np.array([2.0, 2.0, 0.0])
     ang = np.linspace(0, 2 * math.pi, 360, endpoint=False)
-    nav.observe(pose, np.full(360, 1.0), ang, 3.5)  # a closed ring of marks 1 m around
+    reference.observe(nav, pose, np.full(360, 1.0), ang, 3.5)  # a closed ring of marks 1 m around
     nav.set_goal(5.0, 3.0, 0.0, timeout_s=1000)
     tried = []
     prepare = nav._prepare_plan  # every plan, batched or not, begins here
     nav._prepare_plan = lambda x, y, t: tried.append(t) or prepare(x, y, t)
-    cmds = [nav.control(pose, (0.0, 0.0), k / 10) for k in range(51)]  # 0 .. 5 s
+    cmds = [reference.control(nav, pose, (0.0, 0.0), k / 10) for k in range(51)]  # 0 .. 5 s
     assert all(c == (0.0, 0.0) for c in cmds[:-1]) and nav.status is Status.ACTIVE
     np.testing.assert_allclose(np.diff(tried[:-1]), 0.2)  # the retries, at 5 Hz
     assert tried[-1] == tried[-2] == 5.0  # the last retry fails, the cleared map's plan works

@@ -369,18 +369,6 @@ def test_odometry_of_all_worlds_at_once_equals_each_world_alone():
         update_worlds(together, np.zeros((B, n + 1, 3)))
 
 
-def test_stepping_chipmunk_directly_changes_nothing(one, monkeypatch):
-    """The substeps call cpSpaceStep without Space.step's bookkeeping (nothing is queued
-    in a control step): the same trajectories, collisions included, as Space.step."""
-    sc, m = one
-    starts = [[sc.home.x, sc.home.y, 0.0]] * 4 + [[1.5, 1.0, 2.0], [1.0, 1.5, -2.0]]
-    w = ph.PhysicsWorld(m, 1, [[1.0, 1.0, 0.0]])
-    w.step([[0.0, 0.0]])
-    assert ph._raw_step(w.space) is not None  # the direct path is the one in use
-    direct = _run(m, starts, 60)
-    monkeypatch.setattr(ph, "_raw_step", lambda space: None)
-    np.testing.assert_array_equal(direct, _run(m, starts, 60))
-
 
 def test_reads_follow_the_state(one):
     """Poses and velocities are read once per physics state (a step reads each twice):

@@ -166,14 +166,14 @@ def test_skipped_work_leaves_the_run_unchanged(small, pheromone_run, monkeypatch
     no path to a blocked goal: doing that work anyway (each costmap's whole grid in
     numpy at every scan) gives the same run."""
     from taiphero.engine import drive
-    from taiphero.robot import navigation
+    from taiphero.robot import move_base
 
     def update_everything(stack, costmaps, box):
         for cm in costmaps:
             cm.update()
 
     monkeypatch.setattr(drive, "update_stack", update_everything)
-    plan = navigation.Navigator._plan
+    plan = move_base.Navigator._plan
 
     def plan_always(self, x, y, t):  # search even toward a blocked goal
         goal = self._free_goal()
@@ -182,7 +182,7 @@ def test_skipped_work_leaves_the_run_unchanged(small, pheromone_run, monkeypatch
             assert dstar.plan(self._free_start(x, y)) is None
         return plan(self, x, y, t)
 
-    monkeypatch.setattr(navigation.Navigator, "_plan", plan_always)
+    monkeypatch.setattr(move_base.Navigator, "_plan", plan_always)
     sim = ForagingSim(load_scenario(small), seed=3)
     sim.run(60.0)
     ours = pheromone_run.recorder.trajectory_frame()

@@ -27,7 +27,7 @@ from taiphero.core.maps import OccupancyMap, load_ros_map
 from taiphero.engine.drive import DriveSim
 from taiphero.kernels import lidar
 from taiphero.kernels import reference as ref
-from taiphero.robot.navigation import Status
+from taiphero.robot.move_base import Status
 from taiphero.world.arena import scenario_map
 from taiphero.world.physics import grid_start_poses
 

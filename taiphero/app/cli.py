@@ -71,7 +71,7 @@ def _cmd_drive(args) -> int:
     from taiphero.core.config import load_scenario
     from taiphero.engine.goals import goal_run
     from taiphero.engine.tour import robots_map
-    from taiphero.robot.navigation import NavParams
+    from taiphero.robot.nav_params import NavParams
     from taiphero.world.arena import scenario_map
 
     scenario = load_scenario(args.scenario, args.set)

@@ -33,6 +33,7 @@ import numpy as np
 from taiphero.core import robot
 from taiphero.core.config import Scenario, from_dict
 from taiphero.core.errors import InputError
+from taiphero.core.laser import beam_kinds
 from taiphero.core.maps import OccupancyMap
 from taiphero.foraging.controller import State
 from taiphero.world import physics
@@ -227,7 +228,7 @@ class Renderer:
     def _draw_rays(self, img, f: Frame) -> None:
         """Every RAY_STEP-th beam as a faint line, and every return as a dot."""
         r = np.asarray(f.ranges, np.float64)
-        hit = np.isfinite(r) & (r > 0)
+        _, hit = beam_kinds(r, math.inf)  # every return drawn, whatever the range
         th = f.poses[:, 2, None] + np.asarray(f.angles)[None, :]
         start = np.broadcast_to(f.poses[:, None, :2], (*r.shape, 2))
         end = start + np.where(hit, r, 0.0)[..., None] * np.stack([np.cos(th), np.sin(th)], -1)

@@ -29,17 +29,10 @@ from taiphero.kernels import costmap as obstacle_layer
 from taiphero.kernels.lidar import beam_directions, clearance
 from taiphero.robot.amcl import AMCL
 from taiphero.robot.costmap import Costmap, CostmapStack, update_stack
-from taiphero.robot.navigation import (
-    ArcQuery,
-    Navigator,
-    NavParams,
-    PlanRequest,
-    Status,
-    beam_sectors,
-    best_arcs,
-    plan_searches,
-)
-from taiphero.robot.planner_pool import PlannerPool
+from taiphero.robot.dwa import ArcQuery, beam_sectors, best_arcs
+from taiphero.robot.move_base import Navigator, PlanRequest, Status
+from taiphero.robot.nav_params import NavParams
+from taiphero.robot.planner_pool import PlannerPool, plan_searches
 from taiphero.world import physics
 from taiphero.world.odometry import Odometry, update_worlds
 

@@ -10,7 +10,8 @@ from taiphero.core.maps import OccupancyMap
 from taiphero.core.reach import reachable_clear
 from taiphero.engine.drive import DriveSim
 from taiphero.robot.costmap import Costmap
-from taiphero.robot.navigation import NavParams, Status
+from taiphero.robot.move_base import Status
+from taiphero.robot.nav_params import NavParams
 from taiphero.world import physics
 
 

@@ -68,7 +68,7 @@ from taiphero.core.maps import OccupancyMap
 from taiphero.engine.drive import DriveSim
 from taiphero.engine.goals import clear_reachable
 from taiphero.robot.gmapping import occupancy_from_scans
-from taiphero.robot.navigation import Status
+from taiphero.robot.move_base import Status
 from taiphero.world.odometry import AMCL_ALPHAS, Odometry
 
 DRIFT = 0.001  # odometry alphas = DRIFT * AMCL alphas (0.1)

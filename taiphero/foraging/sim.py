@@ -30,7 +30,8 @@ from taiphero.foraging.resources import ResourceMap
 from taiphero.kernels.pheromone import P_MAX
 from taiphero.robot import planner_pool
 from taiphero.robot.costmap import cost_of_distance
-from taiphero.robot.navigation import NavParams, Status
+from taiphero.robot.move_base import Status
+from taiphero.robot.nav_params import NavParams
 from taiphero.world import physics
 from taiphero.world.arena import scenario_map
 

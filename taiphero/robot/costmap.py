@@ -124,16 +124,13 @@ def step_cost(cost, neutral_cost: float = NEUTRAL_COST, cost_factor: float = COS
 
 def costmap_stack(costmaps: list[Costmap]) -> tuple[np.ndarray, np.ndarray]:
     """(M, H, W) uint8 costs holding every costmap's, and each one's index in it: the
-    batch's stacked array itself where all costs are views of one (no copy), else a
+    costmaps' CostmapStack itself where they all live in one (no copy), else a
     stacked copy."""
-    first = costmaps[0].cost
-    base = first.base
-    if base is not None and base.flags.c_contiguous and base.dtype == np.uint8 \
-            and all(cm.cost.base is base for cm in costmaps):
-        size = first.shape[0] * first.shape[1]
-        start = base.ctypes.data
-        which = [(cm.cost.ctypes.data - start) // size for cm in costmaps]
-        return base.reshape(-1, *first.shape), np.array(which, np.int32)
+    stack = costmaps[0].stack
+    if all(cm.stack is stack for cm in costmaps):
+        robots = stack.cost.shape[1]
+        which = [b * robots + i for b, i in (cm.at for cm in costmaps)]
+        return stack.cost.reshape(-1, *stack.shape), np.array(which, np.int32)
     return np.stack([cm.cost for cm in costmaps]), np.arange(len(costmaps), dtype=np.int32)
 
 
@@ -168,7 +165,7 @@ class CostmapStack:
         """Take a costmap's inflation parameters (the same for every one of the stack)."""
         p = (cm.resolution, cm.inscribed_radius, cm.inflation_radius, cm.cost_scaling)
         if self._params is None:
-            self._params, self.lut, self.pad = p, _cost_table(*p), cm._pad
+            self._params, self.lut, self.pad = p, _cost_table(*p), cm.pad
         elif p != self._params:
             raise ValueError(f"costmaps of one stack need the same inflation parameters: "
                              f"{p} differs from {self._params}")
@@ -247,8 +244,9 @@ class Costmap:
         elif stack.shape != shape:
             raise ValueError(f"the stack holds {stack.shape} grids, not {shape}")
         b, i = at
+        self.stack, self.at = stack, (b, i)
         if like is not None:  # share its static layers (read only): a world's robots do
-            static, unknown = like.static_lethal, like._unknown
+            static, unknown = like.static_lethal, like.unknown
         else:
             static = occupancy.occupied_mask(occupied_threshold)
             unknown = occupancy.unknown_mask()
@@ -261,19 +259,19 @@ class Costmap:
             stack.static[b], stack.unknown[b] = static, unknown
         static, unknown = stack.static[b], stack.unknown[b]
         self.static_lethal = static
-        self._unknown = unknown
+        self.unknown = unknown
         # the layers are views of the stack's arrays (a simulation's robots all share
         # one stack: its kernels mark, clear and inflate every robot's at once)
         self.sensed = stack.sensed[b, i]
         self.sensed[...] = False
         # cells a lethal cell can influence: ceil(radius / resolution), plus one for safety
-        self._pad = int(math.ceil(self.inflation_radius / self.resolution)) + 1
+        self.pad = int(math.ceil(self.inflation_radius / self.resolution)) + 1
         self._lethal = stack.lethal[b, i]  # the combined lethal mask the cost was computed from
         self._lethal[...] = static
         self._column_ok = stack.column_ok[b * stack.cost.shape[1] + i:][:1]
         self._column_ok[...] = 0
         self.cost = stack.cost[b, i]  # the inflated cost
-        self.cost[...] = self._costs(self._lethal, self._unknown)
+        self.cost[...] = self._costs(self._lethal, self.unknown)
         # Where no robot centre can ever be (the static map's inscribed zones).
         self.static_blocked = like.static_blocked if like is not None else self.cost >= INSCRIBED
         # Returns off a wall land, with range noise, in the cells just before it: the
@@ -307,87 +305,6 @@ class Costmap:
         cost[unknown & (cost < INSCRIBED)] = NO_INFORMATION
         return cost
 
-    def mark_and_clear(
-        self,
-        x: float,
-        y: float,
-        theta: float,
-        ranges,
-        angles,
-        range_max: float,
-        obstacle_range: float = 3.0,
-        raytrace_range: float = 3.5,
-    ) -> None:
-        """Apply one laser scan taken from the world pose (x, y, theta) to the sensed layer.
-
-        ``angles`` are beam directions relative to ``theta`` (rad), ``ranges`` in metres
-        (REP 117: +inf = no return, -inf = too close). For every beam the cells from
-        the sensor's cell to the end cell, both included, are cleared (the cells of
-        costmap_2d's raytraceLine / bresenham2D, all beams at once in numpy), then
-        the hit cells of beams with ``range <= obstacle_range`` are marked: marking
-        wins over clearing within one scan, as in ObstacleLayer::updateBounds.
-
-        - a return at r: clear up to min(r, raytrace_range), mark if r <= obstacle_range;
-        - no return (+inf, or r >= range_max): clear along the full raytrace_range;
-        - -inf, NaN, r <= 0: the beam is skipped.
-        Static lethal cells live in their own layer and are never cleared.
-        """
-        r = np.asarray(ranges, dtype=np.float64).ravel()
-        a = np.broadcast_to(np.asarray(angles, dtype=np.float64).ravel(), r.shape)
-        noreturn = np.isposinf(r) | (np.isfinite(r) & (r >= range_max))
-        ret = np.isfinite(r) & (r > 0) & ~noreturn
-        use = noreturn | ret
-        if not use.any():
-            return
-        r, a, noreturn, ret = r[use], a[use], noreturn[use], ret[use]
-        frame = self.frame
-        h, w = frame.shape
-        res = frame.resolution
-        cx0, cy0 = frame.world_to_cell(x, y)
-        cx0, cy0 = float(cx0), float(cy0)
-        # the beam's direction turned by the heading, as kernels.costmap does
-        heading = float(frame.heading_to_grid(theta))
-        c, s, ca, sa = np.cos(heading), np.sin(heading), np.cos(a), np.sin(a)
-        ux, uy = (c * ca - s * sa) / res, (s * ca + c * sa) / res
-        ix0, iy0 = math.floor(cx0), math.floor(cy0)
-
-        # --- clearing (nothing to clear where no sensed cell lies within reach: most
-        # scans, as marks are only other robots and map errors)
-        reach = int(math.ceil(raytrace_range / res)) + 2
-        near = self.sensed[max(iy0 - reach, 0):max(iy0 + reach + 1, 0),
-                           max(ix0 - reach, 0):max(ix0 + reach + 1, 0)]
-        if near.any():
-            self._clear_rays(cx0, cy0, ix0, iy0, ux, uy, r, noreturn, raytrace_range)
-
-        # --- marking
-        mark = ret & (r <= obstacle_range)
-        if mark.any():
-            mx = np.floor(cx0 + ux[mark] * r[mark]).astype(np.int64)
-            my = np.floor(cy0 + uy[mark] * r[mark]).astype(np.int64)
-            ok = (mx >= 0) & (mx < w) & (my >= 0) & (my < h)
-            mx, my = mx[ok], my[ok]
-            keep = ~self.mark_blind[my, mx]
-            self.sensed[my[keep], mx[keep]] = True
-
-    def _clear_rays(self, cx0, cy0, ix0, iy0, ux, uy, r, noreturn, raytrace_range) -> None:
-        """Clear the cells of every beam's raytraceLine from cell (ix0, iy0)."""
-        h, w = self.frame.shape
-        length = np.where(noreturn, raytrace_range, np.minimum(r, raytrace_range))
-        ex = np.floor(cx0 + ux * length).astype(np.int64) - ix0
-        ey = np.floor(cy0 + uy * length).astype(np.int64) - iy0
-        n = np.maximum(np.abs(ex), np.abs(ey))
-        k = np.arange(int(n.max()) + 1)
-        take = k[None, :] <= n[:, None]
-        nn = np.maximum(n, 1)[:, None]
-        kk = k[None, :]
-        # costmap_2d's bresenham2D: the minor coordinate after k major steps is
-        # floor((n // 2 + k |e|) / n) = round-half-up(k |e| / n), with e's sign
-        sx = ix0 + np.sign(ex)[:, None] * ((2 * kk * np.abs(ex)[:, None] + nn) // (2 * nn))
-        sy = iy0 + np.sign(ey)[:, None] * ((2 * kk * np.abs(ey)[:, None] + nn) // (2 * nn))
-        sx, sy = sx[take], sy[take]
-        ok = (sx >= 0) & (sx < w) & (sy >= 0) & (sy < h)
-        self.sensed[sy[ok], sx[ok]] = False
-
     def clear_sensed(self) -> None:
         """move_base's "clear costmap" recovery: forget every sensed obstacle."""
         self.sensed[:] = False
@@ -419,14 +336,14 @@ class Costmap:
         self._lethal[part] = lethal_part
         self._column_ok[...] = 0  # the stack's kernel recomputes its column distances
         lethal = self._lethal
-        p = self._pad
+        p = self.pad
         # cells whose cost can change ...
         y0, y1 = max(int(ys.min()) - p, 0), min(int(ys.max()) + p + 1, h)
         x0, x1 = max(int(xs.min()) - p, 0), min(int(xs.max()) + p + 1, w)
         # ... and the lethal cells that can influence them
         oy0, oy1 = max(y0 - p, 0), min(y1 + p, h)
         ox0, ox1 = max(x0 - p, 0), min(x1 + p, w)
-        sub = self._costs(lethal[oy0:oy1, ox0:ox1], self._unknown[oy0:oy1, ox0:ox1])
+        sub = self._costs(lethal[oy0:oy1, ox0:ox1], self.unknown[oy0:oy1, ox0:ox1])
         new = sub[y0 - oy0 : y1 - oy0, x0 - ox0 : x1 - ox0]
         old = self.cost[y0:y1, x0:x1]
         cy, cx = np.nonzero(new != old)

@@ -36,6 +36,7 @@ import math
 import numpy as np
 
 from taiphero.core.grid import GridFrame
+from taiphero.core.laser import beam_kinds
 from taiphero.core.maps import FREE, OCCUPIED, UNKNOWN, OccupancyMap
 
 L_FREE = -0.4
@@ -125,8 +126,7 @@ def log_odds_from_scans(frame: GridFrame, poses, scans, range_max: float, *,
         p = poses[c0:c0 + chunk]
         r = scans[c0:c0 + chunk]
         nt = len(p)
-        noreturn = np.isposinf(r) | (np.isfinite(r) & (r >= range_max))
-        ret = np.isfinite(r) & (r > 0) & ~noreturn
+        noreturn, ret = beam_kinds(r, range_max)
         use = noreturn | ret
         if not use.any():
             continue

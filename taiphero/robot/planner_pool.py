@@ -21,6 +21,7 @@ per planner; on the depot map (307 x 604 cells) 9 MB per robot.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 import taichi as ti
@@ -291,3 +292,29 @@ class PooledDStarLite:
 
     def rhs_array(self) -> np.ndarray:
         return self._row(self.pool.rhs)[1:-1, 1:-1].copy()
+
+
+class PlanSearch(NamedTuple):
+    """A global search to run: the planner, the start cell, the flat cells whose cost
+    changed since its last search and their new costs, the goal cell."""
+
+    planner: PooledDStarLite
+    start: tuple[int, int]
+    cells: np.ndarray
+    values: np.ndarray
+    goal: tuple[int, int]
+
+
+def plan_searches(searches: list[PlanSearch]) -> list[np.ndarray | None]:
+    """Every search's path (or None), one launch per planner pool."""
+    by_pool: dict[int, list[int]] = {}
+    for k, s in enumerate(searches):
+        by_pool.setdefault(id(s.planner.pool), []).append(k)
+    out: list[np.ndarray | None] = [None] * len(searches)
+    for ks in by_pool.values():
+        pool = searches[ks[0]].planner.pool
+        paths = pool.plan_many([(s.planner, s.start, s.cells, s.values)
+                                for s in (searches[k] for k in ks)])
+        for k, path in zip(ks, paths, strict=True):
+            out[k] = path
+    return out

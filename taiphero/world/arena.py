@@ -43,13 +43,13 @@ def _check_reachable(scenario: Scenario, occ: OccupancyMap) -> None:
     """A robot (half its width, taiphero.core.robot.HALF_WIDTH) must fit at home, and from there
     reach some point of every resource patch through cells it fits in."""
     import numpy as np
-    from scipy import ndimage
 
+    from taiphero.core.reach import EIGHT, fit_regions
     from taiphero.core.robot import HALF_WIDTH
 
     frame = occ.frame
-    room = ndimage.distance_transform_edt(occ.free_mask()) * frame.resolution > HALF_WIDTH
-    labels, _ = ndimage.label(room, structure=np.ones((3, 3)))
+    _, labels = fit_regions(occ.free_mask(), frame.resolution, HALF_WIDTH, EIGHT)
+    room = labels > 0
     home = scenario.home
     ys, xs = np.nonzero(room)
     cx, cy = frame.cell_center(xs, ys)

@@ -217,23 +217,6 @@ def spawn_jitter(index: int, scale: float = 1e-3) -> tuple[float, float]:
     return r * math.cos(ang), r * math.sin(ang)
 
 
-_QUEUES = ("_bodies_to_check", "_add_later", "_remove_later", "_post_step_callbacks")
-
-
-def _raw_step(space: pymunk.Space):
-    """Chipmunk's own cpSpaceStep where pymunk's Space.step would do nothing else (no
-    body to check, nothing queued to add or remove, no post-step callback, not
-    threaded: always so in a control step), saving its Python bookkeeping on every
-    substep; None where Space.step is needed (or this pymunk lays out otherwise)."""
-    step = getattr(getattr(pymunk, "_chipmunk", None), "lib", None)
-    step = getattr(step, "cpSpaceStep", None)
-    if step is None or space.threaded or not hasattr(space, "_space"):
-        return None
-    if any(not hasattr(space, q) or getattr(space, q) for q in _QUEUES):
-        return None
-    return step
-
-
 _F_ANGLE_VEL = pmb.BodyFields.ANGLE | pmb.BodyFields.VELOCITY | pmb.BodyFields.ANGULAR_VELOCITY
 _F_VEL = pmb.BodyFields.VELOCITY | pmb.BodyFields.ANGULAR_VELOCITY
 _F_POSE = pmb.BodyFields.ANGLE | pmb.BodyFields.POSITION
@@ -456,12 +439,8 @@ class PhysicsWorld:
             pmb.set_space_bodies(self.space, _F_VEL, self._write)
         self._reads.clear()
         space, h = self.space, self.h
-        raw = _raw_step(space)
         for _ in range(self.substeps):
-            if raw is None:
-                space.step(h)
-            else:
-                raw(space._space, h)
+            space.step(h)
         self.time += self.dt
 
     def set_pose(self, i: int, x: float, y: float, theta: float) -> None:

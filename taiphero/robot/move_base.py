@@ -1,4 +1,4 @@
-"""move_base for one robot: global D* Lite plan, a DWA-style local controller, recoveries.
+"""move_base for one robot: the goal's lifecycle, the global plan, DWA, recoveries.
 
 The thesis's robots reach every goal through ROS move_base (navfn global planner,
 DWA local planner, recovery behaviours) and get success or failure back. Here a
@@ -31,27 +31,18 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 
-from taiphero.core import backend, robot
-from taiphero.core.geometry import wrap_angle
-from taiphero.kernels import arcs as arc_kernel
-from taiphero.robot.costmap import (
-    COST_SCALING_FACTOR,
-    INFLATION_RADIUS,
-    INSCRIBED,
-    INSCRIBED_RADIUS,
-    LETHAL,
-    NO_INFORMATION,
-    Costmap,
-    cost_of_distance,
-    costmap_stack,
-    step_cost,
-)
-from taiphero.robot.planner_pool import PlannerPool, PooledDStarLite
+from taiphero.robot.costmap import INSCRIBED, NO_INFORMATION, Costmap, cost_of_distance, step_cost
+from taiphero.robot.dwa import CIRCUMSCRIBED_RADIUS, PATH_AHEAD, ArcQuery, Step, best_arcs
+from taiphero.robot.nav_params import NavParams
+from taiphero.robot.planner_pool import PlannerPool, PlanSearch, PooledDStarLite, plan_searches
+
+# due times are sums of control periods: a period's rounding must not skip a step
+TIME_EPS = 1e-6
+
 
 
 class Status(enum.Enum):
@@ -61,123 +52,6 @@ class Status(enum.Enum):
     ABORTED = "aborted"
 
 
-@dataclass(frozen=True)
-class NavParams:
-    """move_base / DWA settings (turtlebot3_navigation values where it has them)."""
-
-    xy_goal_tolerance: float = 0.05  # m (dwa_local_planner_params_burger)
-    timeout_s: float = 120.0  # default goal timeout; callers usually set their own
-    dt: float = 0.1  # controller period, s (controller_frequency 10 Hz)
-    planner_period_s: float = 0.0  # periodic global replanning, s (0: only when needed)
-    planner_patience_s: float = 5.0  # move_base planner_patience: retry a failed plan this long
-    retry_period_s: float = 0.2  # ... at move_base's planner_frequency (5 Hz, turtlebot3)
-    stray_distance_m: float = 0.5  # replan at once when this far from the path
-    lookahead_m: float = 0.325  # carrot distance along the path (DWA forward_point_distance)
-    sim_time_s: float = 1.5  # DWA sim_time
-    rollout_points: int = 10
-    obstacle_range_m: float = 3.0  # costmap_common_params_burger obstacle_range
-    raytrace_range_m: float = 3.5  # ... raytrace_range
-    v_samples: int = 8
-    w_samples: int = 15
-    max_v: float = robot.MAX_V
-    max_w: float = 2.75  # DWA max_vel_theta
-    acc_v: float = robot.ACC_V
-    acc_w: float = robot.ACC_W
-    slow_distance_m: float = 0.0  # free distance ahead below which the top speed shrinks
-    stop_distance_m: float = 0.0  # ... and reaches its minimum (0, 0: no cap)
-    oscillation_timeout_s: float = 10.0  # move_base oscillation_timeout
-    oscillation_distance_m: float = 0.2  # move_base oscillation_distance
-    patience_s: float = 3.0  # no valid arc for this long counts as stuck
-    max_recoveries: int = 3
-    rotate_speed: float = 1.0  # rad/s, in-place rotation recovery
-    backoff_speed: float = 0.1  # m/s
-    backoff_s: float = 1.5
-    # score weights of a rolled-out arc: distance from the path ahead (per m), distance
-    # to the carrot (per m), heading error (per rad), the arc's highest cost (per 252,
-    # the inscribed cost less one) and the speed deficit (per max_v); see from_config
-    w_path: float = 1.6
-    w_dist: float = 1.0
-    w_heading: float = 0.25
-    w_cost: float = 0.0126
-    w_speed: float = 0.15
-    # the costmap's inflation (costmap_common_params_burger; inscribed from the footprint)
-    inscribed_radius: float = INSCRIBED_RADIUS
-    inflation_radius: float = INFLATION_RADIUS
-    cost_scaling: float = COST_SCALING_FACTOR
-
-    @property
-    def weights(self) -> np.ndarray:
-        return np.array([self.w_dist, self.w_heading, self.w_cost, self.w_speed, self.w_path])
-
-    @classmethod
-    def from_config(cls, c, dt: float = 0.1) -> NavParams:
-        """move_base's settings from a scenario's [navigation] section
-        (taiphero.core.config.NavigationConfig). DWA scores distances in cells (0.05 m) and
-        the cost in 0..252: its path_distance_bias x cells + goal_distance_bias x cells
-        + occdist_scale x cost, divided by the Burger's goal_distance_bias (20) / 0.05,
-        gives this controller's score in metres: w_path = 32 / 20 = 1.6 and w_dist = 1
-        for the Burger's biases, w_cost = occdist_scale x 252 x 0.05 / 20 (0.0126 for its
-        0.02)."""
-        scale = DWA_CELL_M / BURGER_GOAL_DISTANCE_BIAS  # score units per DWA unit
-        return cls(
-            xy_goal_tolerance=c.xy_goal_tolerance, dt=dt,
-            planner_patience_s=c.planner_patience_s, lookahead_m=c.forward_point_distance,
-            sim_time_s=c.sim_time_s, obstacle_range_m=c.obstacle_range,
-            raytrace_range_m=c.raytrace_range, v_samples=c.vx_samples,
-            w_samples=c.vth_samples, max_v=c.max_vel_x, max_w=c.max_vel_theta,
-            acc_v=c.acc_lim_x, acc_w=c.acc_lim_theta, slow_distance_m=c.slow_distance_m,
-            stop_distance_m=c.stop_distance_m, oscillation_timeout_s=c.oscillation_timeout_s,
-            oscillation_distance_m=c.oscillation_distance_m, patience_s=c.no_arc_patience_s,
-            max_recoveries=c.max_recoveries,
-            w_path=c.path_distance_bias / DWA_CELL_M * scale,
-            w_dist=c.goal_distance_bias / DWA_CELL_M * scale,
-            w_heading=c.heading_bias, w_cost=c.occdist_scale * 252.0 * scale,
-            w_speed=c.speed_bias, inscribed_radius=c.inscribed_radius,
-            inflation_radius=c.inflation_radius, cost_scaling=c.cost_scaling_factor)
-
-
-# DWA's distances are in cells of the Burger's 0.05 m costmaps
-DWA_CELL_M = 0.05
-BURGER_GOAL_DISTANCE_BIAS = 20.0  # dwa_local_planner_params_burger: the score's unit
-# path points an arc's end is held to (DWA's path distance): about 1 m ahead
-PATH_AHEAD = 20
-# due times are sums of control periods: a period's rounding must not skip a step
-TIME_EPS = 1e-6
-
-
-def arcs(v: np.ndarray, w: np.ndarray, times: np.ndarray):
-    """Robot-frame (x, y, theta) after each time of constant-velocity arcs; (S, T) each."""
-    v, w, t = v[:, None], w[:, None], times[None, :]
-    th = w * t
-    small = np.abs(w) < 1e-6
-    safe_w = np.where(small, 1.0, w)
-    x = np.where(small, v * t, v / safe_w * np.sin(th))
-    y = np.where(small, 0.0, v / safe_w * (1.0 - np.cos(th)))
-    return x, y, th
-
-
-class PlanSearch(NamedTuple):
-    """A global search to run: the planner, the start cell, the flat cells whose cost
-    changed since its last search and their new costs, the goal cell."""
-
-    planner: PooledDStarLite
-    start: tuple[int, int]
-    cells: np.ndarray
-    values: np.ndarray
-    goal: tuple[int, int]
-
-
-class Step(NamedTuple):
-    """Where a control step began: the (estimated) pose, the velocity, the time."""
-
-    x: float
-    y: float
-    th: float
-    v0: float
-    w0: float
-    t: float
-
-
 class PlanRequest(NamedTuple):
     """A control step waiting for its global search (None: no search can succeed)."""
 
@@ -185,78 +59,12 @@ class PlanRequest(NamedTuple):
     search: PlanSearch | None
 
 
-def plan_searches(searches: list[PlanSearch]) -> list[np.ndarray | None]:
-    """Every search's path (or None), one launch per planner pool."""
-    by_pool: dict[int, list[int]] = {}
-    for k, s in enumerate(searches):
-        by_pool.setdefault(id(s.planner.pool), []).append(k)
-    out: list[np.ndarray | None] = [None] * len(searches)
-    for ks in by_pool.values():
-        pool = searches[ks[0]].planner.pool
-        paths = pool.plan_many([(s.planner, s.start, s.cells, s.values)
-                                for s in (searches[k] for k in ks)])
-        for k, path in zip(ks, paths, strict=True):
-            out[k] = path
-    return out
-
-
-class ArcQuery(NamedTuple):
-    """A control step waiting for its arc scoring: the kernel's row (x, y, theta, v_lo,
-    v_hi, w_lo, w_hi, carrot x, carrot y, limit) and the path ahead ((PATH_AHEAD, 2)
-    world points from the one nearest to the robot, the last repeated at the end)."""
-
-    step: Step
-    row: tuple
-    ahead: np.ndarray
-
-
-def best_arcs(navs: list[Navigator], queries: list[ArcQuery]
-              ) -> list[tuple[float, float] | None]:
-    """Each query's best valid arc (v, w), or None, on its navigator's costmap: one
-    kernel launch for all (taiphero.kernels.arcs). Costs are read in place where the
-    costmaps are views of one stacked array, as a simulation's are (see costmap_stack)."""
-    if not queries:
-        return []
-    backend.init()
-    nav = navs[0]
-    stack, which = costmap_stack([n.costmap for n in navs])
-    f = nav.frame
-    ox, oy, yaw = f.origin
-    frame = np.array([ox, oy, math.cos(yaw), math.sin(yaw), f.resolution, nav.p.max_v,
-                      nav.footprint_cost])
-    out = np.empty((len(queries), 3))
-    trig = np.empty((len(queries), nav.p.w_samples, nav._times.size, 2))
-    ahead = np.ascontiguousarray(np.stack([q.ahead for q in queries]), np.float64)
-    arc_kernel.best_arcs(stack, which, np.array([q.row for q in queries], np.float64),
-                         ahead, nav._vfrac, nav._wfrac, nav._times, frame, nav.p.weights,
-                         FOOTPRINT_POINTS, out, trig)
-    return [(float(v), float(w)) if ok else None for v, w, ok in out.tolist()]
-
-
-def _outline(polygon: np.ndarray, spacing: float) -> np.ndarray:
-    """Points along the polygon's edges at most `spacing` apart, corners included
-    (robot frame)."""
-    pts = []
-    for a, b in zip(polygon, np.roll(polygon, -1, axis=0), strict=True):
-        k = max(1, int(math.ceil(np.hypot(*(b - a)) / spacing)))
-        pts.extend(a + (b - a) * t for t in np.arange(k) / k)
-    return np.ascontiguousarray(pts, np.float64)
-
-
-# where DWA's footprint check looks: the Burger's outline every half cell or closer,
-# so that a wall's corner cannot poke between two points unseen
-FOOTPRINT_POINTS = _outline(robot.FOOTPRINT, 0.025)
-CIRCUMSCRIBED_RADIUS = robot.CIRCUMSCRIBED_RADIUS
-
-
-def beam_sectors(angles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Masks of the beams within 30 deg of straight ahead and straight behind."""
-    return (np.abs(wrap_angle(angles)) < math.radians(30),
-            np.abs(wrap_angle(angles - math.pi)) < math.radians(30))
-
-
 class Navigator:
-    """One robot's move_base: `set_goal`, then `observe` each scan and `control` each step.
+    """One robot's move_base: `set_goal`; then `take_scan` after each scan reached the
+    costmap, and each control step `begin_control`, the global search it may ask for
+    (`resume_control`) and the arc scoring (`end_control`). A simulation batches the
+    searches and the scorings of all its robots; taiphero.robot.reference.control runs
+    one whole step for a lone navigator.
 
     planner: (pool, index), the row of a PlannerPool that holds this robot's global
     planner (a simulation shares one pool among all its robots); default a pool of one.
@@ -285,7 +93,6 @@ class Navigator:
         # progress that ended in a recovery
         self.stuck_time_s = 0.0
         self._stuck_at_anchor = 0.0
-        self._sectors = None  # (angles, front mask, rear mask) of the last scan's beams
         # the least centre cost at which a lethal cell can touch the footprint: cells
         # farther than the circumscribed radius plus a cell diagonal from any
         self.footprint_cost = float(cost_of_distance(
@@ -321,22 +128,6 @@ class Navigator:
         return 0.0, 0.0
 
     # --- sensing ------------------------------------------------------------------------
-
-    def observe(self, pose, ranges: np.ndarray, angles: np.ndarray, range_max: float) -> None:
-        """One laser scan from the (estimated) pose: marks and clears the sensed layer.
-
-        (taiphero.engine.drive marks, clears and inflates all robots' costmaps in one kernel
-        launch each and calls take_scan; this is the same for a lone navigator.)"""
-        x, y, th = (float(v) for v in pose)
-        self.costmap.mark_and_clear(x, y, th, ranges, angles, range_max,
-                                    self.p.obstacle_range_m, self.p.raytrace_range_m)
-        r = np.where(np.isneginf(ranges), 0.0, ranges)
-        if self._sectors is None or self._sectors[0] is not angles:
-            self._sectors = (angles, *beam_sectors(angles))
-        _, front, rear = self._sectors
-        self.costmap.update()
-        self.take_scan(float(r[front].min()) if front.any() else math.inf,
-                       float(r[rear].min()) if rear.any() else math.inf)
 
     def take_scan(self, front_clearance: float, rear_clearance: float) -> None:
         """A scan's effect on the controller, after the costmap took it: the free
@@ -463,15 +254,6 @@ class Navigator:
 
     # --- control ------------------------------------------------------------------------
 
-    def control(self, pose, velocity, t: float) -> tuple[float, float]:
-        """(v, w) for this control step from the (estimated) pose and current velocity."""
-        step = self.begin_control(pose, velocity, t)
-        if isinstance(step, PlanRequest):
-            step = self.resume_control(step, plan_searches([step.search])[0])
-        if isinstance(step, ArcQuery):
-            return self.end_control(step, self._best_arc(step))
-        return step
-
     def begin_control(self, pose, velocity, t: float
                       ) -> tuple[float, float] | PlanRequest | ArcQuery:
         """The control step up to the global plan and the arc scoring: a command, a
@@ -596,47 +378,6 @@ class Navigator:
     def _best_arc(self, query: ArcQuery) -> tuple[float, float] | None:
         """The best valid arc's (v, w), by the arc kernel on this robot alone."""
         return best_arcs([self], [query])[0]
-
-    def _best_arc_numpy(self, query: ArcQuery) -> tuple[float, float] | None:
-        """The same scoring in numpy: the kernel's reference (tests)."""
-        p = self.p
-        x, y, th, v_lo, v_hi, w_lo, w_hi, cx, cy, limit = query.row
-        # the (v, w) grid, v-major: linspace(v_lo, v_hi) x linspace(w_lo, w_hi)
-        V = v_lo + (v_hi - v_lo) * self._vfrac
-        Wm = w_lo + (w_hi - w_lo) * self._wfrac
-        ax, ay, ath = arcs(V, Wm, self._times)
-        c, s = math.cos(th), math.sin(th)
-        wx, wy = x + c * ax - s * ay, y + s * ax + c * ay
-        cost = self.costmap.cost_at(wx, wy)
-        ok = (cost < limit).all(axis=1)
-        # DWA's footprint check where the centre is near enough to a lethal cell
-        near = (cost >= self.footprint_cost) & (cost < limit)
-        px, py = FOOTPRINT_POINTS[:, 0], FOOTPRINT_POINTS[:, 1]
-        if (self.costmap.cost_at(x + c * px - s * py, y + s * px + c * py) >= LETHAL).any():
-            near[...] = False  # touching a lethal cell already: escape, as the centre may
-        if near.any():
-            a = (th + ath)[near]
-            ca, sa = np.cos(a)[:, None], np.sin(a)[:, None]
-            fx = wx[near][:, None] + ca * px - sa * py
-            fy = wy[near][:, None] + sa * px + ca * py
-            hit = (self.costmap.cost_at(fx, fy) >= LETHAL).any(axis=1)
-            bad = np.zeros(cost.shape, bool)
-            bad[near] = hit
-            ok &= ~bad.any(axis=1)
-        if not ok.any():
-            return None
-        ex, ey, eth = wx[:, -1], wy[:, -1], th + ath[:, -1]
-        dist = np.hypot(cx - ex, cy - ey)
-        heading = np.abs(wrap_angle(np.arctan2(cy - ey, cx - ex) - eth))
-        heading = np.where(dist < 0.05, 0.0, heading)
-        off_path = np.hypot(ex[:, None] - query.ahead[None, :, 0],
-                            ey[:, None] - query.ahead[None, :, 1]).min(axis=1)
-        score = (p.w_path * off_path + p.w_dist * dist + p.w_heading * heading
-                 + p.w_cost * np.minimum(cost, 252).max(axis=1) / 252.0
-                 + p.w_speed * (p.max_v - V) / p.max_v)
-        score[~ok] = np.inf
-        k = int(np.argmin(score))
-        return float(V[k]), float(Wm[k])
 
     # --- recoveries ---------------------------------------------------------------------
 
