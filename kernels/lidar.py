@@ -31,6 +31,8 @@ import numpy as np
 import taichi as ti
 
 from taiphero.kernels import rng
+from taiphero.kernels.angles import beam_directions
+from taiphero.kernels.rng import world_seeds
 
 _BIG = 1e30
 _NONE = 1 << 30  # 'no robot' in the smallest-id grid
@@ -430,26 +432,3 @@ def scan(occ, pose, out, resolution: float, range_min: float = 0.12, range_max: 
     _scan(clear if skip else occ, hi, lo, box, pose, rot, beam_directions(out.shape[2], angle0),
           out, resolution, range_min, range_max, sigma, seeds, counter & 0xFFFFFFFF, reach,
           mode, skip, serial)
-
-
-@functools.lru_cache(maxsize=16)
-def _directions(n: int, angle0: float) -> np.ndarray:
-    a = angle0 + np.arange(n) * (2.0 * math.pi / n)
-    d = np.stack([np.cos(a), np.sin(a)], axis=1)
-    d.flags.writeable = False
-    return d
-
-
-def beam_directions(n: int, angle0: float = 0.0) -> np.ndarray:
-    """(n, 2) float64 unit vectors of the beams relative to the heading."""
-    return _directions(int(n), float(angle0))
-
-
-def world_seeds(n_worlds: int, seeds=None) -> np.ndarray:
-    """uint32 (n_worlds,) seeds: zeros by default, else the given ones (masked to 32 bits)."""
-    if seeds is None:
-        return np.zeros(n_worlds, np.uint32)
-    seeds = np.asarray(seeds, dtype=np.uint64) & np.uint64(0xFFFFFFFF)
-    if seeds.shape != (n_worlds,):
-        raise ValueError(f"need one seed per world: shape ({n_worlds},), not {seeds.shape}")
-    return seeds.astype(np.uint32)

@@ -8,8 +8,9 @@ import math
 import numpy as np
 
 from taiphero.kernels import rng
-from taiphero.kernels.lidar import beam_directions, world_seeds
+from taiphero.kernels.angles import beam_directions
 from taiphero.kernels.pheromone import P_MAX
+from taiphero.kernels.rng import world_seeds
 from taiphero.kernels.sectors import ANGLE_EPS, sector_bounds, sector_params
 
 _BIG = 1e30

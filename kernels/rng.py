@@ -77,3 +77,13 @@ def normal_np(key):
     u1 = uniform01_np(mix32_np(key ^ np.uint32(0x9E3779B9)))
     u2 = uniform01_np(mix32_np(key ^ np.uint32(0x85EBCA6B)))
     return np.sqrt(-2.0 * np.log(u1)) * np.cos(2.0 * np.pi * u2)
+
+
+def world_seeds(n_worlds: int, seeds=None) -> np.ndarray:
+    """uint32 (n_worlds,) seeds: zeros by default, else the given ones (masked to 32 bits)."""
+    if seeds is None:
+        return np.zeros(n_worlds, np.uint32)
+    seeds = np.asarray(seeds, dtype=np.uint64) & np.uint64(0xFFFFFFFF)
+    if seeds.shape != (n_worlds,):
+        raise ValueError(f"need one seed per world: shape ({n_worlds},), not {seeds.shape}")
+    return seeds.astype(np.uint32)

@@ -130,7 +130,7 @@ def test_seeds_name_the_runs(tmp_path):
 def test_reproduce_plans_the_thesis_matrix(tmp_path, monkeypatch):
     """Scenarios one and two with their baselines and three, on the seeds asked for;
     two's baseline runs for three's 3000 s (the thesis cuts it to 2400 s for two)."""
-    from taiphero.app import cli
+    from taiphero.app import cli, commands
     from taiphero.core.config import load_scenario
 
     planned = []
@@ -139,7 +139,7 @@ def test_reproduce_plans_the_thesis_matrix(tmp_path, monkeypatch):
         planned.extend(tasks)
         raise SystemExit(0)  # nothing to simulate here
 
-    monkeypatch.setattr(cli, "_batch", fake_batch)
+    monkeypatch.setattr(commands, "_batch", fake_batch)
     with pytest.raises(SystemExit):
         cli.main(["reproduce", "--seeds", "100-102", "--out", str(tmp_path / "r")])
     by = {}

@@ -11,7 +11,7 @@ from taiphero.core import robot
 from taiphero.core.config import load_scenario
 from taiphero.core.grid import GridFrame
 from taiphero.core.maps import OccupancyMap, rasterize_walls
-from taiphero.kernels.lidar import beam_directions
+from taiphero.kernels.angles import beam_directions
 from taiphero.robot import reference
 from taiphero.robot.costmap import (
     INSCRIBED,

@@ -22,7 +22,7 @@ from taiphero.robot.amcl import (
     odometry_delta,
 )
 from taiphero.robot.move_base import Status
-from taiphero.world import physics
+from taiphero.world import starts
 from taiphero.world.arena import scenario_map
 
 
@@ -151,7 +151,7 @@ def test_resampling_follows_the_weights():
 
 def drive_errors(m, home, duration_s, seed, localization="amcl", initial=None):
     """(errors sampled at 1 Hz, sim) of one robot driving to random goals."""
-    start = physics.grid_start_poses(m, 1, home)
+    start = starts.grid_start_poses(m, 1, home)
     sim = DriveSim(m, start, seed=seed, localization=localization)
     if initial is not None:
         sim.amcl.p = LocalizationConfig(init_sigma_xy=0.05, init_sigma_theta=0.05)

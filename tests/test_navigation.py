@@ -14,12 +14,12 @@ from taiphero.robot.costmap import Costmap
 from taiphero.robot.dwa import arcs
 from taiphero.robot.move_base import Navigator, Status
 from taiphero.robot.nav_params import NavParams
-from taiphero.world import physics
+from taiphero.world import starts, walls
 from taiphero.world.arena import scenario_map
 
 
 def drive_to_goals(m, home, n_goals, seed):
-    start = physics.grid_start_poses(m, 1, home)
+    start = starts.grid_start_poses(m, 1, home)
     sim = DriveSim(m, start, seed=seed)
     goals = random_goals(m, tuple(start[0, :2]), n_goals, seed)
     reached, deepest = 0, False
@@ -27,7 +27,7 @@ def drive_to_goals(m, home, n_goals, seed):
         sim.nav[0].set_goal(gx, gy, sim.t, timeout_s=120)
         while sim.nav[0].status is Status.ACTIVE:
             sim.step()
-            deepest |= bool(physics.penetrates_wall(m, sim.physics.poses()).any())
+            deepest |= bool(walls.penetrates_wall(m, sim.physics.poses()).any())
         pose = sim.physics.poses()[0]
         if sim.nav[0].status is Status.SUCCEEDED:
             assert math.hypot(pose[0] - gx, pose[1] - gy) <= 0.05 + 1e-9
@@ -62,7 +62,7 @@ def test_two_robots_crossing_in_the_corridor_both_arrive():
     while any(n.status is Status.ACTIVE for n in sim.nav):
         sim.step()
         p = sim.physics.poses()
-        assert not physics.penetrates_wall(m, p).any()
+        assert not walls.penetrates_wall(m, p).any()
         gap = math.hypot(*(p[0, :2] - p[1, :2]))
         if sim.steps % sim.scan_every == 1 and gap < 2.0:
             # robot 0's beam toward robot 1 ends near robot 1, not at a wall behind it

@@ -11,6 +11,7 @@ from taiphero.core.config import load_scenario
 from taiphero.core.grid import GridFrame
 from taiphero.core.maps import OccupancyMap, load_ros_map
 from taiphero.world import physics as ph
+from taiphero.world import walls
 from taiphero.world.arena import scenario_map
 from taiphero.world.odometry import Odometry
 
@@ -30,7 +31,7 @@ def _paint(boxes, shape):
 
 
 def _assert_exact_cover(mask):
-    boxes = ph.wall_boxes(mask)
+    boxes = walls.wall_boxes(mask)
     count = _paint(boxes, mask.shape)
     assert count.max(initial=0) <= 1, "boxes overlap"
     np.testing.assert_array_equal(count.astype(bool), mask)
@@ -42,8 +43,8 @@ def _walls(m):
     return m.occupied_mask() | m.unknown_mask()
 
 
-_footprint_points = ph.footprint_points
-_in_wall = ph.in_wall
+_footprint_points = walls.footprint_points
+_in_wall = walls.in_wall
 
 
 def _overlap_depth(pa, pb):
@@ -60,7 +61,7 @@ def _overlap_depth(pa, pb):
 
 
 def _max_pair_overlap(poses):
-    polys = ph.footprint_polygons(poses)
+    polys = walls.footprint_polygons(poses)
     n = len(polys)
     return max(
         (_overlap_depth(polys[i], polys[j]) for i in range(n) for j in range(i + 1, n)),
@@ -112,9 +113,9 @@ def test_wall_rects_are_the_cells_in_world_coordinates():
     data = np.zeros((4, 6), dtype=np.int8)
     data[1:3, 2:5] = 100
     m = OccupancyMap(data, GridFrame(6, 4, 0.5, (10.0, -2.0, 0.0)))
-    rects = ph.wall_rects(m, border=0.0)
+    rects = walls.wall_rects(m, border=0.0)
     np.testing.assert_allclose(rects, [[11.0, -1.5, 12.5, -0.5]])
-    assert len(ph.wall_rects(m, border=1.0)) == 5
+    assert len(walls.wall_rects(m, border=1.0)) == 5
 
 
 def test_rotated_maps_are_refused():
@@ -194,7 +195,7 @@ def test_pushing_into_a_wall_does_not_penetrate(one, theta, v):
         w.step([[v, 0.0]])
         p = w.poses()
         # analytic depth into the right wall (its face is at x = 6.95)
-        worst = max(worst, float(ph.footprint_polygons(p)[0, :, 0].max()) - 6.95)
+        worst = max(worst, float(walls.footprint_polygons(p)[0, :, 0].max()) - 6.95)
         assert not _in_wall(m, _footprint_points(p, inset=0.02)).any()
     assert 0.0 < worst < 0.02
     assert w.poses()[0, 0] < 6.95  # did not pass through

@@ -10,7 +10,7 @@ import pytest
 
 from taiphero.core.config import load_scenario
 from taiphero.robot.costmap import Costmap
-from taiphero.robot.planner import DStarLite, plan_path
+from taiphero.robot.dstar_lite import DStarLite, plan_path
 from taiphero.robot.planner_pool import PlannerPool
 from taiphero.world.arena import scenario_map
 
@@ -82,7 +82,7 @@ def assert_matches_reference(planner, cost, start, goal):
     path = planner.plan(start)
     if isinstance(path, np.ndarray):  # the compiled planner's (L, 2) cells
         path = [(int(y), int(x)) for y, x in path]
-    assert planner.fallbacks == 0, "plan() had to recover from an inconsistent state"
+    assert getattr(planner, "fallbacks", 0) == 0, "plan() had to recover from an inconsistent state"
     if ref == math.inf:
         assert path is None
         assert not planner.reachable

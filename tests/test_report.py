@@ -220,7 +220,7 @@ def test_cli_report_of_no_runs_is_one_line_error(tmp_path, capsys):
 def test_reproduce_ends_by_writing_the_report(tmp_path, monkeypatch, capsys):
     """`taiphero reproduce` writes tables.md and then the report; the simulations are
     replaced by the synthetic folder."""
-    from taiphero.app import cli
+    from taiphero.app import cli, commands
 
     def fake_batch(tasks, out, jobs, resume, no_progress, worlds):
         from taiphero.runs.batch import summary_rows
@@ -228,7 +228,7 @@ def test_reproduce_ends_by_writing_the_report(tmp_path, monkeypatch, capsys):
         make_results(out)
         return summary_rows(out)
 
-    monkeypatch.setattr(cli, "_batch", fake_batch)
+    monkeypatch.setattr(commands, "_batch", fake_batch)
     out = tmp_path / "repro"
     assert cli.main(["reproduce", "--runs", "1", "--jobs", "1", "--out", str(out)]) == 0
     assert (out / "tables.md").is_file() and (out / "report" / "report.html").is_file()

@@ -10,8 +10,8 @@ from taiphero.app.cli import main
 from taiphero.core.config import load_scenario
 from taiphero.core.maps import load_ros_map
 from taiphero.foraging.sim import ForagingSim
-from taiphero.robot.planner import DStarLite
-from taiphero.world import physics
+from taiphero.robot.dstar_lite import DStarLite
+from taiphero.world import walls
 
 SMALL = """
 name = "small"
@@ -58,7 +58,7 @@ def check_invariants(sim):
         assert s["time_to_first_detection_s"] == pytest.approx(found.t.min())
     traj = sim.recorder.trajectory_frame()
     poses = traj[["x", "y", "theta"]].to_numpy()
-    assert not physics.penetrates_wall(sim.map, poses).any()
+    assert not walls.penetrates_wall(sim.map, poses).any()
     ix, iy = sim.map.frame.cell_of(traj.x.to_numpy(), traj.y.to_numpy())
     assert not sim.map.occupied_mask()[iy, ix].any()
     return ev, s

@@ -7,8 +7,8 @@ home, each robot's footprint and heading coloured by its FSM state with its
 estimated pose as an outline where that differs from the truth, optionally laser
 rays, AMCL particles and planned paths, and a heads-up line (time, collected
 total, robots per state). `render_video` steps a ForagingSim and writes a frame
-at each frame time, t = k * speedup / fps; `render_run_folder` re-simulates a
-recorded run from its config.json and checks it against its trajectory.csv.
+at each frame time, t = k * speedup / fps; a recorded run is re-simulated and
+checked against its trajectory.csv by taiphero.app.replay.
 
 Image rows run top-down while grid rows run bottom-up (taiphero.core.grid), so the
 map is flipped once here and world points go through the grid frame, so a map
@@ -18,8 +18,6 @@ origin with a yaw is drawn in the grid's own axes.
 from __future__ import annotations
 
 import contextlib
-import csv
-import json
 import math
 import os
 import sys
@@ -31,12 +29,12 @@ import cv2
 import numpy as np
 
 from taiphero.core import robot
-from taiphero.core.config import Scenario, from_dict
+from taiphero.core.config import Scenario
 from taiphero.core.errors import InputError
 from taiphero.core.laser import beam_kinds
 from taiphero.core.maps import OccupancyMap
 from taiphero.foraging.controller import State
-from taiphero.world import physics
+from taiphero.world import walls
 
 #: container -> fourcc, by the output file's extension
 CODECS = {".mp4": "mp4v", ".webm": "VP80"}
@@ -244,8 +242,8 @@ class Renderer:
         img[px[ok, 1], px[ok, 0]] = (0, 60, 255)
 
     def _draw_robots(self, img, f: Frame) -> None:
-        true = self._fixed(physics.footprint_polygons(f.poses))
-        est = self._fixed(physics.footprint_polygons(f.estimates))
+        true = self._fixed(walls.footprint_polygons(f.poses))
+        est = self._fixed(walls.footprint_polygons(f.estimates))
         moved = np.hypot(*(self.to_px(f.poses[:, :2]) - self.to_px(f.estimates[:, :2])).T)
         turned = np.abs(np.angle(np.exp(1j * (f.poses[:, 2] - f.estimates[:, 2]))))
         back, front = robot.FOOTPRINT[:, 0].min(), robot.FOOTPRINT[:, 0].max()
@@ -396,115 +394,3 @@ def render_video(sim, duration_s: float, out, renderer: Renderer, fps: float = 3
         render_s += time.perf_counter() - t0
     return {"frames": video.frames, "sim_time_s": round(sim.t, 3),
             "render_wall_s": round(render_s, 3)}
-
-
-# --- recorded runs --------------------------------------------------------------------------
-
-
-def is_run_folder(path) -> bool:
-    p = Path(path)
-    return p.is_dir() and (p / "config.json").is_file()
-
-
-def load_run_folder(folder) -> tuple[Scenario, dict, float]:
-    """(scenario, config, duration_s) of a run folder written by `taiphero run`."""
-    folder = Path(folder)
-    src = str(folder / "config.json")
-    try:
-        config = json.loads((folder / "config.json").read_text())
-        duration = float(json.loads((folder / "summary.json").read_text())["sim_time_s"])
-    except (json.JSONDecodeError, KeyError, TypeError, ValueError) as e:
-        raise InputError(str(folder), None, f"not a readable run folder ({e})") from None
-    for key in ("scenario", "seed", "baseline", "robots"):
-        if key not in config:
-            raise InputError(src, key, "missing; was this folder written by `taiphero run`?")
-    if not (folder / "trajectory.csv").is_file():
-        raise InputError(str(folder), None, "no trajectory.csv to check the re-simulation by")
-    return from_dict(config["scenario"], src), config, duration
-
-
-class TrajectoryCheck:
-    """Compares the re-simulated 1 Hz trajectory, row by row as it is recorded, with
-    a recorded trajectory.csv, at the 4 decimals it was written with; raises
-    InputError at the first difference."""
-
-    def __init__(self, path, until_s: float):
-        self.path = str(path)
-        with open(path, newline="") as fh:
-            reader = csv.reader(fh)
-            self.header = next(reader, [])
-            try:
-                self.rows = [r for r in reader if r and float(r[0]) <= until_s + 1e-6]
-            except ValueError as e:
-                raise InputError(self.path, f"line {reader.line_num}", f"bad time: {e}") \
-                    from None
-        self.done = 0
-        self.backend_note = ""
-
-    def __call__(self, sim) -> None:
-        rows = sim.recorder.rows
-        while self.done < len(rows):
-            self._compare(self.done, rows[self.done])
-            self.done += 1
-
-    def _compare(self, k: int, row: tuple) -> None:
-        if k >= len(self.rows):
-            return  # the recording ended (a --duration beyond it is refused earlier)
-        now = [f"{v:.4f}" if isinstance(v, float) else str(v) for v in row]
-        rec = self.rows[k]
-        if len(rec) != len(now) or len(self.header) != len(now):
-            raise InputError(self.path, f"row {k + 2}", f"expected {len(now)} columns "
-                             f"({', '.join(self.header)}), found {len(rec)}")
-        for name, a, b in zip(self.header, rec, now, strict=True):
-            if a != b and not _same_number(a, b):
-                raise InputError(self.path, f"t={rec[0]} robot {rec[1]}",
-                                 f"the re-simulated run differs from the recording ({name} "
-                                 f"{a} recorded, {b} now), so the video would not show "
-                                 f"this run{self.backend_note}")
-
-    def finish(self) -> None:
-        if self.done < len(self.rows):
-            raise InputError(self.path, None, f"the re-simulation stopped after {self.done} "
-                             f"of {len(self.rows)} recorded rows")
-
-
-def _same_number(a: str, b: str) -> bool:
-    try:
-        return float(a) == float(b)  # "0.0000" and "-0.0000", "1" and "1.0000"
-    except ValueError:
-        return False
-
-
-def open_source(source: str, overrides=(), seed: int | None = None, baseline: bool = False,
-                duration_s: float | None = None):
-    """(sim, duration_s, check) for a scenario (name or TOML, with overrides) or a
-    recorded run folder; check is the TrajectoryCheck of a run folder, else None."""
-    from taiphero import __version__
-    from taiphero.core import backend
-    from taiphero.core.config import load_scenario
-    from taiphero.foraging.sim import ForagingSim
-
-    if not is_run_folder(source):
-        if duration_s is not None:
-            overrides = [*overrides, f"duration_s={duration_s}"]
-        scenario = load_scenario(source, overrides)
-        sim = ForagingSim(scenario, seed=0 if seed is None else seed, baseline=baseline)
-        return sim, scenario.duration_s, None
-    if overrides or seed is not None or baseline:
-        raise InputError(source, None, "a run folder fixes its scenario, seed and kind; "
-                         "drop --set, --seed, --baseline and --robots")
-    scenario, config, recorded = load_run_folder(source)
-    duration = recorded if duration_s is None else duration_s
-    if duration > recorded + 1e-6:
-        raise InputError("--duration", None, f"{duration:g} s is longer than the recorded "
-                         f"run ({recorded:g} s)")
-    sim = ForagingSim(scenario, seed=int(config["seed"]), baseline=bool(config["baseline"]),
-                      robots=int(config["robots"]))
-    check = TrajectoryCheck(Path(source) / "trajectory.csv", duration)
-    then = config.get("versions", {})
-    now = {"taiphero": __version__, "backend": backend.current()}
-    changed = [f"{k} {then[k]} then, {v} now" for k, v in now.items()
-               if k in then and then[k] != v]
-    if changed:
-        check.backend_note = f" ({'; '.join(changed)})"
-    return sim, duration, check

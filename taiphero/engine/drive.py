@@ -26,7 +26,8 @@ from taiphero.core.config import LidarConfig, LocalizationConfig
 from taiphero.core.maps import OccupancyMap
 from taiphero.kernels import RobotLayer, scan
 from taiphero.kernels import costmap as obstacle_layer
-from taiphero.kernels.lidar import beam_directions, clearance
+from taiphero.kernels.angles import beam_directions
+from taiphero.kernels.lidar import clearance
 from taiphero.robot.amcl import AMCL
 from taiphero.robot.costmap import Costmap, CostmapStack, update_stack
 from taiphero.robot.dwa import ArcQuery, beam_sectors, best_arcs

@@ -12,7 +12,7 @@ from taiphero.engine.drive import DriveSim
 from taiphero.robot.costmap import Costmap
 from taiphero.robot.move_base import Status
 from taiphero.robot.nav_params import NavParams
-from taiphero.world import physics
+from taiphero.world import starts
 
 
 def clear_reachable(occ_map: OccupancyMap, start, clearance: float) -> np.ndarray:
@@ -44,7 +44,7 @@ def goal_run(occ_map: OccupancyMap, home: tuple[float, float], n_robots: int, n_
              robot_map: OccupancyMap | None = None, nav: NavParams | None = None) -> list[dict]:
     """Each robot drives to n_goals random reachable goals in turn; one record per goal
     (final_error_m: true distance to the goal; estimate_error_m: true vs believed pose)."""
-    start = physics.grid_start_poses(occ_map, n_robots, home)
+    start = starts.grid_start_poses(occ_map, n_robots, home)
     sim = DriveSim(occ_map, start, seed=seed, localization=localization, amcl=amcl,
                    robot_map=robot_map, nav=nav)
     goals = [random_goals(sim.robot_map, tuple(start[i, :2]), n_goals, seed * 1000 + i)

@@ -32,7 +32,7 @@ from taiphero.robot import planner_pool
 from taiphero.robot.costmap import cost_of_distance
 from taiphero.robot.move_base import Status
 from taiphero.robot.nav_params import NavParams
-from taiphero.world import physics
+from taiphero.world import starts
 from taiphero.world.arena import scenario_map
 
 SNAPSHOT_PERIOD_S = 10.0
@@ -50,7 +50,7 @@ def start_at_home(scenario: Scenario, occ, n: int) -> np.ndarray:
         start[:, 2] = np.linspace(0, 2 * math.pi, n, endpoint=False)
         return start
     try:
-        return physics.grid_start_poses(occ, n, (home.x, home.y))
+        return starts.grid_start_poses(occ, n, (home.x, home.y))
     except ValueError as e:
         raise InputError(scenario.source, "robots.count", f"{n} robots do not fit in the "
                          f"map's free space ({e})") from None

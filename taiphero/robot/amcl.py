@@ -28,7 +28,8 @@ from taiphero.core.config import LocalizationConfig
 from taiphero.core.geometry import angle_diff
 from taiphero.core.maps import OccupancyMap
 from taiphero.kernels import amcl as K
-from taiphero.kernels.lidar import beam_directions, world_seeds
+from taiphero.kernels.angles import beam_directions
+from taiphero.kernels.rng import world_seeds
 
 
 def odometry_delta(old: np.ndarray, new: np.ndarray) -> np.ndarray:

@@ -29,7 +29,7 @@ import taichi as ti
 from taiphero.core import backend
 from taiphero.kernels import dstar
 from taiphero.robot.costmap import COST_FACTOR, INSCRIBED, NEUTRAL_COST, step_cost
-from taiphero.robot.planner import _H_SHRINK, Cell, _as_cost, padded_index
+from taiphero.robot.planner import H_SHRINK, Cell, as_cost, padded_index
 
 INF = math.inf
 _NO_CELLS = np.zeros(0, np.int32)
@@ -162,7 +162,7 @@ class PooledDStarLite:
         self.s_goal = self._index(goal)
         self.s_start = self.s_goal
         if costmap is None:
-            cost = _as_cost(cell_cost)
+            cost = as_cost(cell_cost)
             if cost.shape != pool.shape:
                 raise ValueError(f"cell_cost has shape {cost.shape}, the pool {pool.shape}")
             finite = cost[np.isfinite(cost)]
@@ -177,17 +177,16 @@ class PooledDStarLite:
             least = costmap.min(keepdims=True).reshape(1)
             self._hmin = float(step_cost(least)[0]) if least[0] < INSCRIBED else 1.0
             dstar.initialize_costmap(*self.pool.state(), self.index, costmap, self.s_goal,
-                                     self._hmin * _H_SHRINK, NEUTRAL_COST, COST_FACTOR,
+                                     self._hmin * H_SHRINK, NEUTRAL_COST, COST_FACTOR,
                                      INSCRIBED)
         self.expanded = 0  # expansions of the last plan()
         self.reseeds = 0  # restarts from scratch (a cost below the heuristic's scale)
-        self.fallbacks = 0  # none: an inconsistent state raises (never seen)
         self._rhs_start = INF
         self._found = False
 
     def _reset(self, cost: np.ndarray) -> None:
         dstar.initialize(*self.pool.state(), self.index, np.ascontiguousarray(cost),
-                         self.s_goal, self._hmin * _H_SHRINK)
+                         self.s_goal, self._hmin * H_SHRINK)
 
     def _index(self, cell: Cell) -> int:
         return padded_index(cell, self.shape)
