@@ -81,7 +81,7 @@ def test_a_failing_run_is_recorded_and_the_batch_goes_on(tmp_path, monkeypatch, 
     run = sim_module.ForagingSim.run
 
     def failing(self, *a, **k):
-        if self.seed == 1:
+        if self.seeds[0] == 1:
             raise RuntimeError("boom")
         return run(self, *a, **k)
 

@@ -24,12 +24,12 @@ def drive_to_goals(m, home, n_goals, seed):
     goals = random_goals(m, tuple(start[0, :2]), n_goals, seed)
     reached, deepest = 0, False
     for gx, gy in goals:
-        sim.nav[0].set_goal(gx, gy, sim.t, timeout_s=120)
-        while sim.nav[0].status is Status.ACTIVE:
+        sim.navs[0][0].set_goal(gx, gy, sim.t, timeout_s=120)
+        while sim.navs[0][0].status is Status.ACTIVE:
             sim.step()
-            deepest |= bool(walls.penetrates_wall(m, sim.physics.poses()).any())
-        pose = sim.physics.poses()[0]
-        if sim.nav[0].status is Status.SUCCEEDED:
+            deepest |= bool(walls.penetrates_wall(m, sim.worlds_physics[0].poses()).any())
+        pose = sim.worlds_physics[0].poses()[0]
+        if sim.navs[0][0].status is Status.SUCCEEDED:
             assert math.hypot(pose[0] - gx, pose[1] - gy) <= 0.05 + 1e-9
             reached += 1
     return reached, deepest
@@ -56,12 +56,12 @@ def test_two_robots_crossing_in_the_corridor_both_arrive():
     m = scenario_map(load_scenario("two"))
     a, b = (3.3, 2.2, math.pi / 2), (3.3, 5.2, -math.pi / 2)  # the corridor: x 2.8..3.8
     sim = DriveSim(m, [a, b], seed=5)
-    sim.nav[0].set_goal(3.3, 5.2, 0.0, timeout_s=120)
-    sim.nav[1].set_goal(3.3, 2.2, 0.0, timeout_s=120)
+    sim.navs[0][0].set_goal(3.3, 5.2, 0.0, timeout_s=120)
+    sim.navs[0][1].set_goal(3.3, 2.2, 0.0, timeout_s=120)
     saw_other = False
-    while any(n.status is Status.ACTIVE for n in sim.nav):
+    while any(n.status is Status.ACTIVE for n in sim.navs[0]):
         sim.step()
-        p = sim.physics.poses()
+        p = sim.worlds_physics[0].poses()
         assert not walls.penetrates_wall(m, p).any()
         gap = math.hypot(*(p[0, :2] - p[1, :2]))
         if sim.steps % sim.scan_every == 1 and gap < 2.0:
@@ -69,19 +69,19 @@ def test_two_robots_crossing_in_the_corridor_both_arrive():
             bearing = math.atan2(p[1, 1] - p[0, 1], p[1, 0] - p[0, 0]) - p[0, 2]
             k = round((bearing % (2 * math.pi)) / (2 * math.pi) * 360) % 360
             saw_other |= abs(float(sim.ranges[0, 0, k]) - gap) < 0.15
-    assert [n.status for n in sim.nav] == [Status.SUCCEEDED, Status.SUCCEEDED]
+    assert [n.status for n in sim.navs[0]] == [Status.SUCCEEDED, Status.SUCCEEDED]
     assert saw_other
 
 
 def test_unreachable_goal_and_timeout_are_reported():
     m = scenario_map(load_scenario("one"))
     sim = DriveSim(m, [(0.6, 0.6, 0.0)])
-    sim.nav[0].set_goal(3.0, 0.0, 0.0)  # on the bottom wall
+    sim.navs[0][0].set_goal(3.0, 0.0, 0.0)  # on the bottom wall
     sim.run_until_done(10)
-    assert sim.nav[0].status is Status.ABORTED and sim.nav[0].reason == "no path"
-    sim.nav[0].set_goal(6.0, 3.5, sim.t, timeout_s=3.0)  # far: 3 s are not enough
+    assert sim.navs[0][0].status is Status.ABORTED and sim.navs[0][0].reason == "no path"
+    sim.navs[0][0].set_goal(6.0, 3.5, sim.t, timeout_s=3.0)  # far: 3 s are not enough
     sim.run_until_done(10)
-    assert sim.nav[0].status is Status.ABORTED and sim.nav[0].reason == "timeout"
+    assert sim.navs[0][0].status is Status.ABORTED and sim.navs[0][0].reason == "timeout"
     assert sim.t == pytest.approx(10 * 0.1 + 3.0, abs=0.25) or sim.t < 4.5
 
 
@@ -157,9 +157,9 @@ def test_a_robot_in_a_walls_inflated_zone_still_plans_and_drives_out():
     assert nav.status is Status.ACTIVE and nav.path is not None
     assert v > 0  # the escape arc: straight out, into the room
     sim = DriveSim(m, [(3.0, 0.13, math.pi / 2)], nav=wide)
-    sim.nav[0].set_goal(3.0, 2.0, 0.0, timeout_s=30)
+    sim.navs[0][0].set_goal(3.0, 2.0, 0.0, timeout_s=30)
     sim.run_until_done(30)
-    assert sim.nav[0].status is Status.SUCCEEDED
+    assert sim.navs[0][0].status is Status.SUCCEEDED
 
 
 def test_a_robot_that_believes_it_is_in_a_wall_may_drive_out():

@@ -110,6 +110,6 @@ def test_the_report_of_a_real_folder(real):
     t, maps = run.pheromone()
     home, (res,) = places(run.config())
     share, n = joined_share(t, maps, run.config(), run.map(), home, res,
-                            run.summary()["time_to_first_detection_s"], PHEROMONE_S)
+                            run.summary(0)["time_to_first_detection_s"], PHEROMONE_S)
     assert (share is None and n == 0) or (0.0 <= share <= 1.0 and n > 0)
     assert np.all(np.diff(t) > 0)

@@ -47,8 +47,8 @@ def pheromone_run(small):
 
 
 def check_invariants(sim):
-    ev = sim.recorder.events_frame()
-    s = sim.summary()
+    ev = sim.recorders[0].events_frame()
+    s = sim.summary(0)
     delivered = ev[ev.event == "delivered"]
     assert s["total_collected"] == pytest.approx(delivered.quality.sum())
     assert s["deliveries"] == len(delivered)
@@ -56,7 +56,7 @@ def check_invariants(sim):
     if len(delivered):
         assert found.t.min() < delivered.t.min()
         assert s["time_to_first_detection_s"] == pytest.approx(found.t.min())
-    traj = sim.recorder.trajectory_frame()
+    traj = sim.recorders[0].trajectory_frame()
     poses = traj[["x", "y", "theta"]].to_numpy()
     assert not walls.penetrates_wall(sim.map, poses).any()
     ix, iy = sim.map.frame.cell_of(traj.x.to_numpy(), traj.y.to_numpy())
@@ -126,11 +126,11 @@ def test_baseline_run_keeps_its_invariants(small):
 def test_same_seed_same_run(small, pheromone_run):
     again = ForagingSim(load_scenario(small), seed=3)
     again.run()
-    a, b = pheromone_run.summary(), again.summary()
+    a, b = pheromone_run.summary(0), again.summary(0)
     a.pop("wall_time_s"), b.pop("wall_time_s")
     assert a == b
-    pd.testing.assert_frame_equal(pheromone_run.recorder.trajectory_frame(),
-                                  again.recorder.trajectory_frame())
+    pd.testing.assert_frame_equal(pheromone_run.recorders[0].trajectory_frame(),
+                                  again.recorders[0].trajectory_frame())
 
 
 def test_run_command_writes_the_run_folder(small, tmp_path, capsys):
@@ -185,8 +185,8 @@ def test_skipped_work_leaves_the_run_unchanged(small, pheromone_run, monkeypatch
     monkeypatch.setattr(move_base.Navigator, "_plan", plan_always)
     sim = ForagingSim(load_scenario(small), seed=3)
     sim.run(60.0)
-    ours = pheromone_run.recorder.trajectory_frame()
-    pd.testing.assert_frame_equal(sim.recorder.trajectory_frame(), ours[ours.t <= 60.0])
+    ours = pheromone_run.recorders[0].trajectory_frame()
+    pd.testing.assert_frame_equal(sim.recorders[0].trajectory_frame(), ours[ours.t <= 60.0])
 
 
 def test_a_robot_out_of_the_map_or_a_bad_pheromone_value_is_an_error(small):
@@ -194,8 +194,8 @@ def test_a_robot_out_of_the_map_or_a_bad_pheromone_value_is_an_error(small):
 
     sim = ForagingSim(load_scenario(small), seed=1)
     sim.run(2.0)
-    assert sim.summary()["status"] == "ok" and sim.summary()["stuck_time_s"] >= 0
-    sim.drive.physics.set_pose(1, 50.0, 1.0, 0.0)  # tunnelled far out of the 3.2 m room
+    assert sim.summary(0)["status"] == "ok" and sim.summary(0)["stuck_time_s"] >= 0
+    sim.drive.worlds_physics[0].set_pose(1, 50.0, 1.0, 0.0)  # tunnelled far out of the 3.2 m room
     with pytest.raises(SimulationError, match="robot 1 left the map at t = 3"):
         sim.run(4.0)  # caught at the next 1 Hz sample
     central = sim.pheromone.central_numpy()
@@ -209,7 +209,7 @@ def test_each_builtin_scenario_runs_briefly(name):
     sim = ForagingSim(load_scenario(name), seed=0)
     sim.run(30.0)
     check_invariants(sim)
-    traj = sim.recorder.trajectory_frame()
+    traj = sim.recorders[0].trajectory_frame()
     home = sim.scenario.home
     away = np.hypot(traj.x - home.x, traj.y - home.y).groupby(traj.robot).max()
     assert (away > 0.5).all()  # every robot left home on its random walk
@@ -220,7 +220,7 @@ def test_the_baseline_of_scenario_one_finds_the_resource_at_once():
     sim = ForagingSim(load_scenario("one"), seed=0, baseline=True)
     sim.run(60.0)
     check_invariants(sim)
-    first = sim.summary()["time_to_first_detection_s"]
+    first = sim.summary(0)["time_to_first_detection_s"]
     assert first is not None and first < 60  # thesis: median 36 s
 
 

@@ -52,7 +52,7 @@ def realtime_factor(occ_map: OccupancyMap, n_robots: int, home: tuple[float, flo
     k = 0
     t0 = time.perf_counter()
     while sim.t < sim_s:
-        for nav in sim.nav:
+        for nav in sim.navs[0]:
             if nav.status is not Status.ACTIVE:
                 nav.set_goal(*goals[k % len(goals)], sim.t, timeout_s=60.0, tolerance=0.1)
                 k += 1

@@ -102,10 +102,10 @@ def cmd_run(args) -> int:
     sim = ForagingSim(scenario, seed=args.seed, baseline=args.baseline)
     with tqdm(total=int(scenario.duration_s), unit=" sim-s", disable=args.no_progress) as bar:
         sim.run(progress=bar.update)
-    summary = sim.summary()
+    summary = sim.summary(0)
     kind = "baseline" if args.baseline else "pheromone"
     out = Path(args.out) if args.out else Path("results") / f"{scenario.name}-{kind}-{args.seed}"
-    write_run(out, sim.recorder, summary, scenario, sim.robot_map)
+    write_run(out, sim.recorders[0], summary, scenario, sim.robot_maps[0])
     first = summary["time_to_first_detection_s"]
     print(f"{scenario.name} ({kind}, seed {args.seed}): collected {summary['total_collected']:g} "
           f"in {summary['deliveries']} deliveries; first resource found at "
@@ -280,7 +280,7 @@ def cmd_render(args) -> int:
         check.finish()
     wall = time.perf_counter() - t0
     w, h = renderer.size
-    what = "matches its trajectory.csv" if check is not None else f"seed {sim.seed}"
+    what = "matches its trajectory.csv" if check is not None else f"seed {sim.seeds[0]}"
     print(f"{args.out}: {info['frames']} frames {w}x{h} at {args.fps:g} fps for "
           f"{info['sim_time_s']:g} s simulated ({what}); {wall:.1f} s wall, of which "
           f"{info['render_wall_s']:.1f} s drawing and encoding")

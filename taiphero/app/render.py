@@ -76,17 +76,17 @@ class Frame:
 
 def frame_of(sim, rays: bool = False, particles: bool = False, paths: bool = False) -> Frame:
     """The Frame of a ForagingSim now (read-only: copies of its state)."""
-    poses = sim.drive.physics.poses()
-    collected = sum(e["quality"] for e in sim.recorder.events if e["event"] == "delivered")
+    poses = sim.drive.worlds_physics[0].poses()
+    collected = sum(e["quality"] for e in sim.recorders[0].events if e["event"] == "delivered")
     f = Frame(t=sim.t, poses=poses, estimates=sim.drive.estimates(poses),
-              states=list(sim.states), pheromone=sim.pheromone.central_numpy()[0],
+              states=list(sim.world_states[0]), pheromone=sim.pheromone.central_numpy()[0],
               collected=float(collected))
     if rays:
         f.ranges, f.angles = sim.drive.ranges[0].copy(), sim.drive.angles
     if particles and sim.drive.amcl is not None:
         f.particles = sim.drive.amcl.particles.to_numpy()[0]
     if paths:
-        f.paths = [nav.path if nav.goal is not None else None for nav in sim.drive.nav]
+        f.paths = [nav.path if nav.goal is not None else None for nav in sim.drive.navs[0]]
     return f
 
 

@@ -53,7 +53,7 @@ class TrajectoryCheck:
         self.backend_note = ""
 
     def __call__(self, sim) -> None:
-        rows = sim.recorder.rows
+        rows = sim.recorders[0].rows
         while self.done < len(rows):
             self._compare(self.done, rows[self.done])
             self.done += 1

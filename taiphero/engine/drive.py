@@ -51,7 +51,6 @@ class DriveSim:
     start_poses: (n, 3) for one world, or (B, n, 3); seeds: one per world (default
     [seed]); robot_maps: the map the robots of each world know (default robot_map,
     or the true map). A world's results do not depend on the others in its batch.
-    The single-world accessors (physics, nav, odometry) are world 0's.
     """
 
     def __init__(self, occ_map: OccupancyMap, start_poses, lidar: LidarConfig | None = None,
@@ -81,7 +80,6 @@ class DriveSim:
         # physics and the laser keep the true walls
         self.robot_maps = list(robot_maps) if robot_maps is not None \
             else [robot_map or occ_map] * B
-        self.robot_map = self.robot_maps[0]
         nav = nav or NavParams(dt=dt)
         self.nav_params = nav
         H, W = self.frame.shape
@@ -132,24 +130,6 @@ class DriveSim:
         # wall seconds by phase; "sense" includes "localize" (amcl), measured inside it
         self.timing = {"sense": 0.0, "localize": 0.0, "decide": 0.0, "plan+control": 0.0,
                        "act": 0.0}
-
-    # --- world 0, for single-world callers --------------------------------------------
-
-    @property
-    def physics(self) -> physics.PhysicsWorld:
-        return self.worlds_physics[0]
-
-    @property
-    def nav(self) -> list[Navigator]:
-        return self.navs[0]
-
-    @property
-    def odometry(self) -> Odometry | None:
-        return None if self.odometries is None else self.odometries[0]
-
-    @odometry.setter
-    def odometry(self, value: Odometry) -> None:
-        self.odometries[0] = value
 
     # --- state ----------------------------------------------------------------------------
 

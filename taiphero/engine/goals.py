@@ -47,18 +47,18 @@ def goal_run(occ_map: OccupancyMap, home: tuple[float, float], n_robots: int, n_
     start = starts.grid_start_poses(occ_map, n_robots, home)
     sim = DriveSim(occ_map, start, seed=seed, localization=localization, amcl=amcl,
                    robot_map=robot_map, nav=nav)
-    goals = [random_goals(sim.robot_map, tuple(start[i, :2]), n_goals, seed * 1000 + i)
+    goals = [random_goals(sim.robot_maps[0], tuple(start[i, :2]), n_goals, seed * 1000 + i)
              for i in range(n_robots)]
     done = [0] * n_robots
     began = [0.0] * n_robots
     rows: list[dict] = []
-    for i, nav in enumerate(sim.nav):
+    for i, nav in enumerate(sim.navs[0]):
         nav.set_goal(*goals[i][0], 0.0, timeout_s=timeout_s)
-    while any(n.status is Status.ACTIVE for n in sim.nav):
+    while any(n.status is Status.ACTIVE for n in sim.navs[0]):
         sim.step()
-        poses = sim.physics.poses()
+        poses = sim.worlds_physics[0].poses()
         est = sim.estimates(poses)
-        for i, nav in enumerate(sim.nav):
+        for i, nav in enumerate(sim.navs[0]):
             if nav.status is Status.ACTIVE or done[i] >= n_goals:
                 continue
             gx, gy = goals[i][done[i]]

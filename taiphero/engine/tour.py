@@ -156,8 +156,8 @@ def mapping_tour(occ_map: OccupancyMap, start, seed: int = 0, duration_s: float 
     if localization == "odometry":
         alphas = tuple(drift * a for a in AMCL_ALPHAS)
         rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
-        sim.odometry = Odometry(1, alphas=alphas, rng=rng)
-        sim.odometry.reset(sim.physics.poses())
+        sim.odometries[0] = Odometry(1, alphas=alphas, rng=rng)
+        sim.odometries[0].reset(sim.worlds_physics[0].poses())
 
     if goals is None:
         goals = coverage_goals(occ_map, start, n_goals)
@@ -168,8 +168,8 @@ def mapping_tour(occ_map: OccupancyMap, start, seed: int = 0, duration_s: float 
     believed, truth, scans = [], [], []
     reached = 0
     length = 0.0
-    last = sim.physics.poses()[0, :2].copy()
-    nav = sim.nav[0]
+    last = sim.worlds_physics[0].poses()[0, :2].copy()
+    nav = sim.navs[0][0]
     end = sim.t + duration_s
     for gx, gy in goals:
         if sim.t >= end:
@@ -178,13 +178,13 @@ def mapping_tour(occ_map: OccupancyMap, start, seed: int = 0, duration_s: float 
         while nav.status is Status.ACTIVE and sim.t < end:
             scanned = sim.steps % sim.scan_every == 0
             if scanned:
-                true_pose = sim.physics.poses()
+                true_pose = sim.worlds_physics[0].poses()
                 believed.append(np.array(sim.estimates(true_pose)[0], dtype=np.float64))
                 truth.append(true_pose[0].copy())
             sim.step()
             if scanned:
                 scans.append(sim.ranges[0, 0].copy())
-            now = sim.physics.poses()[0, :2]
+            now = sim.worlds_physics[0].poses()[0, :2]
             length += float(np.hypot(*(now - last)))
             last = now.copy()
         reached += nav.status is Status.SUCCEEDED
@@ -195,7 +195,7 @@ def mapping_tour(occ_map: OccupancyMap, start, seed: int = 0, duration_s: float 
     t_map = time.perf_counter()
     recorded = occupancy_from_scans(occ_map.frame, believed, scans, sim.lidar.range_max,
                                     angles=sim.angles, **model)
-    final_true = sim.physics.poses()
+    final_true = sim.worlds_physics[0].poses()
     final_est = np.asarray(sim.estimates(final_true))
     err = np.hypot(*(believed[:, :2] - truth[:, :2]).T) if len(believed) else np.zeros(1)
     dth = angle_diff(final_est[0, 2], final_true[0, 2])

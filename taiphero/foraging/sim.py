@@ -98,19 +98,17 @@ class ForagingSim:
     """The foraging experiment in B worlds at once: one scenario and kind (pheromone
     or baseline), one seed per world (`seeds`, default [seed]). Each world has its
     own robots, random streams and recorder, and its results are the same whether it
-    runs alone or in a batch. The single-world accessors (seed, recorder, states,
-    robot_map, summary()) are world 0's."""
+    runs alone or in a batch. Per-world state is indexed by world: seeds[b],
+    recorders[b], world_states[b], robot_maps[b], summary(b)."""
 
     def __init__(self, scenario: Scenario, seed: int = 0, baseline: bool = False,
                  robots: int | None = None, seeds=None, start_poses=None):
         self.scenario = scenario
         self.seeds = [int(v) for v in (seeds if seeds is not None else [seed])]
-        self.seed = self.seeds[0]
         self.worlds = B = len(self.seeds)
         self.baseline = baseline
         self.map = scenario_map(scenario)
         self.robot_maps = [robots_map(scenario, self.map)] * B
-        self.robot_map = self.robot_maps[0]
         n = robots or scenario.robots.count
         if start_poses is not None:
             start = np.asarray(start_poses, np.float64).reshape(n, 3)
@@ -146,14 +144,6 @@ class ForagingSim:
     @property
     def t(self) -> float:
         return self.drive.t
-
-    @property
-    def recorder(self) -> Recorder:
-        return self.recorders[0]
-
-    @property
-    def states(self) -> list[State]:
-        return self.world_states[0]
 
     # --- decide -------------------------------------------------------------------------
 
@@ -310,7 +300,7 @@ class ForagingSim:
                 last = int(self.t)
         self.wall_time_s += time.perf_counter() - t0
 
-    def summary(self, world: int = 0) -> dict:
+    def summary(self, world: int) -> dict:
         """The run figures of one world (wall_time_s: its share of the batch's)."""
         s = self.recorders[world].summary(self.t, self.wall_time_s / self.worlds,
                                           self.scenario, self.seeds[world], self.baseline,
