@@ -75,12 +75,12 @@ def bench_drive(sim_s: float, progress) -> list[dict]:
     progress("drive-only 3 robots")
     res = realtime_factor(occ, 3, (scenario.home.x, scenario.home.y), goals, sim_s)
     out = [entry("drive-only 3 robots, scenario one", "real-time factor",
-                   res["realtime_factor"], "x", sim_s=sim_s),
+                 res["realtime_factor"], "x", sim_s=sim_s),
            entry("drive-only 3 robots, scenario one", "robot-seconds per second",
-                   res["robot_seconds_per_s"], "robot-s/s")]
+                 res["robot_seconds_per_s"], "robot-s/s")]
     for phase in ("sense", "plan+control", "act"):
         out.append(entry("drive-only 3 robots, scenario one", f"{phase} share",
-                           100 * res[f"{phase}_s"] / res["wall_s"], "%"))
+                         100 * res[f"{phase}_s"] / res["wall_s"], "%"))
     return out
 
 
@@ -115,15 +115,14 @@ def _simulation_records(name: str, sim, sim_s: float, wall: float, robots: int,
                         **extra) -> list[dict]:
     worlds = sim.worlds
     out = [entry(name, "robot-seconds per second", robots * worlds * sim_s / wall,
-                   "robot-s/s", sim_s=sim_s, worlds=worlds, robots=robots, **extra),
+                 "robot-s/s", sim_s=sim_s, worlds=worlds, robots=robots, **extra),
            entry(name, "real-time factor per world", sim_s / wall, "x", sim_s=sim_s,
-                   worlds=worlds, robots=robots, **extra)]
+                 worlds=worlds, robots=robots, **extra)]
     timing = sim.drive.timing
-    total = sum(v for k, v in timing.items() if k != "localize")  # sense includes it
+    total = sum(timing.values())  # the phases are timed apart
     for phase in PHASES:
-        share = timing.get(phase, 0.0) - (timing["localize"] if phase == "sense" else 0.0)
-        out.append(entry(name, f"{phase} share", 100 * share / total, "%", worlds=worlds,
-                           robots=robots))
+        out.append(entry(name, f"{phase} share", 100 * timing.get(phase, 0.0) / total, "%",
+                         worlds=worlds, robots=robots))
     return out
 
 
@@ -190,25 +189,25 @@ def _profile_worker(arch: str, sim_s: float, worlds: int) -> list[dict]:
     own = kernels_s - sum(t for *_, t in rows)  # Taichi's own: copies, fills
     took = {kernel: (launches, t) for kernel, launches, t in rows}
     out = [entry(name, "robot-seconds per second", robot_s / wall, "robot-s/s",
-                   worlds=worlds, sim_s=sim_s)]
+                 worlds=worlds, sim_s=sim_s)]
     for kernel, launches, t in sorted(rows, key=lambda r: -r[2]):
         out.append(entry(name, f"kernel {kernel}", 1e6 * t / robot_s, "us per robot-s",
-                           share_pct=round(100 * t / wall, 1), launches=launches))
+                         share_pct=round(100 * t / wall, 1), launches=launches))
     out.append(entry(name, "Taichi's own kernels (copies, fills)", 1e6 * own / robot_s,
-                       "us per robot-s", share_pct=round(100 * own / wall, 1)))
+                     "us per robot-s", share_pct=round(100 * own / wall, 1)))
     out.append(entry(name, "all kernels", 1e6 * kernels_s / robot_s, "us per robot-s",
-                       share_pct=round(100 * kernels_s / wall, 1)))
+                     share_pct=round(100 * kernels_s / wall, 1)))
     out.append(entry(name, "the rest (Python, pymunk, kernel launches)",
-                       1e6 * (wall - kernels_s) / robot_s, "us per robot-s",
-                       share_pct=round(100 * (wall - kernels_s) / wall, 1)))
+                     1e6 * (wall - kernels_s) / robot_s, "us per robot-s",
+                     share_pct=round(100 * (wall - kernels_s) / wall, 1)))
     # unit costs: amcl's weighing per particle and beam, the laser per ray
     if weighed and "weigh" in took:
         out.append(entry(name, "amcl weighing, a particle and beam", 1e9 * took["weigh"][1]
-                           / weighed, "ns", per_robot_s=round(weighed / robot_s)))
+                         / weighed, "ns", per_robot_s=round(weighed / robot_s)))
     if "_scan" in took:
         rays = took["_scan"][0] * worlds * sim.n * sim.drive.lidar.beams
         out.append(entry(name, "laser, a ray", 1e9 * took["_scan"][1] / rays, "ns",
-                           per_robot_s=round(rays / robot_s)))
+                         per_robot_s=round(rays / robot_s)))
     return out
 
 
@@ -331,7 +330,7 @@ def reproduce_record(folder: str) -> list[dict]:
     try:
         info = json.loads(open(path).read())
         return [entry("taiphero reproduce", "wall time", float(info["wall_s"]), "s",
-                        runs=info["runs"], jobs=info["jobs"], worlds=info["worlds"])]
+                      runs=info["runs"], jobs=info["jobs"], worlds=info["worlds"])]
     except FileNotFoundError:
         raise InputError(path, None, "no reproduce.json: run `taiphero reproduce` first") \
             from None

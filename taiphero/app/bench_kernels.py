@@ -80,9 +80,9 @@ def bench_bandwidth(min_time: float) -> list[dict]:
     gbs = COPY_BYTES * n / 1e9
     return [
         entry("memory copy bandwidth", "taichi", best_rate(lambda: _copy(fa, fb), gbs, min_time),
-                "GB/s"),
+              "GB/s"),
         entry("memory copy bandwidth", "numpy", best_rate(lambda: np.copyto(b, a), gbs,
-                                                            min_time), "GB/s"),
+                                                          min_time), "GB/s"),
     ]
 
 
@@ -141,7 +141,7 @@ def bench_stencil(cases, min_time: float, progress) -> list[dict]:
             t = min_time if impl in ("taichi", "cv2") else min_time / 2
             rate = best_rate(fn, cells / 1e9, t)
             out.append(entry(f"stencil {label}", impl, rate, "Gcell/s", cells=cells,
-                               walls=impl in ("taichi", "numpy")))
+                             walls=impl in ("taichi", "numpy")))
     return out
 
 
@@ -180,7 +180,7 @@ def bench_raycast(robot_counts: Iterable[int], min_time: float, progress,
         name = f"raycast {n} robots"
         out.append(entry(name, "taichi", rate, "Mray/s", robots=n, threads=threads))
         out.append(entry(name, "taichi per core", rate / threads, "Mray/s", robots=n,
-                           threads=threads))
+                         threads=threads))
 
         def jumping_scan():
             counter[0] += 1
@@ -274,7 +274,7 @@ def bench_planner(min_time: float, progress, maps_dir: str | None = None) -> lis
                 planner.plan(start)
 
             out.append(entry(f"D* Lite replan after a local change, {name}", impl,
-                               1e3 / best_rate(replan, 1.0, min_time), "ms"))
+                             1e3 / best_rate(replan, 1.0, min_time), "ms"))
     return out
 
 
@@ -303,7 +303,7 @@ def bench_amcl(robot_counts: Iterable[int], min_time: float, progress) -> list[d
         progress(f"amcl {n} robots")
         ms = 1e3 / best_rate(update, 1.0, min_time)
         out.append(entry(f"amcl update {n} robots", "taichi", ms, "ms", robots=n,
-                           particles=filt.p.particles))
+                         particles=filt.p.particles))
     return out
 
 
@@ -349,7 +349,7 @@ def bench_inflation(worlds: int, min_time: float, progress) -> list[dict]:
         progress(f"inflation {n} robots {impl}")
         rate = best_rate(fn, 2 * n / 1e3, min_time)
         out.append(entry(f"inflation of {n} changed costmaps", impl, rate,
-                           "k updates/s", robots=n))
+                         "k updates/s", robots=n))
     return out
 
 
@@ -367,5 +367,5 @@ def bandwidth_bound(records: list[dict]) -> list[dict]:
             bound = copy / STENCIL_BYTES
             out.append(entry("stencil 2048x2048 bandwidth bound", "taichi", bound, "Gcell/s"))
             out.append(entry("stencil 2048x2048 share of bound", "taichi",
-                               100 * r["value"] / bound, "%"))
+                             100 * r["value"] / bound, "%"))
     return out

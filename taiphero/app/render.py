@@ -152,9 +152,6 @@ class Renderer:
         """World points -> int32 pixel coordinates with _SHIFT fractional bits."""
         return np.round(self.to_px(xy) * (1 << _SHIFT)).astype(np.int32)
 
-    def _heading_px(self, theta) -> np.ndarray:
-        return np.asarray(theta) - self.frame.yaw  # the image's x axis is the grid's
-
     # --- the static layer ---------------------------------------------------------------
 
     def _draw_background(self) -> np.ndarray:

@@ -127,7 +127,8 @@ class DriveSim:
         self.angles = np.arange(self.lidar.beams) * (2 * math.pi / self.lidar.beams)
         self._dirs = beam_directions(self.lidar.beams)  # the same angles' (cos, sin)
         self._front, self._rear = beam_sectors(self.angles)
-        # wall seconds by phase; "sense" includes "localize" (amcl), measured inside it
+        # wall seconds by phase, each apart: "sense" is the laser and the costmaps,
+        # "localize" amcl and the estimates
         self.timing = {"sense": 0.0, "localize": 0.0, "decide": 0.0, "plan+control": 0.0,
                        "act": 0.0}
 
@@ -203,6 +204,7 @@ class DriveSim:
         their navigators.
         """
         t0 = time.perf_counter()
+        localized = self.timing["localize"]
         poses = self.poses()
         if self.steps % self.scan_every == 0:
             self.sense(poses)
@@ -244,7 +246,7 @@ class DriveSim:
         self.steps += 1
         self.t = self.steps * self.dt  # no drift from summing dt
         t3 = time.perf_counter()
-        self.timing["sense"] += td - t0
+        self.timing["sense"] += td - t0 - (self.timing["localize"] - localized)
         self.timing["decide"] += t1 - td
         self.timing["plan+control"] += t2 - t1
         self.timing["act"] += t3 - t2
