@@ -1,4 +1,4 @@
-"""The local planner's trajectory scoring (taiphero.robot.navigation's DWA-style controller)
+"""The local planner's trajectory scoring (taiphero.robot.dwa, DWA)
 for many robots in one launch.
 
 Each query q is one robot's control step: its pose (x, y, theta) in the world, its
@@ -22,7 +22,7 @@ with off_path the distance from the arc's end to the nearest of the query's path
 points ahead (DWA's path distance), dist and heading from the arc's end pose to the
 carrot (heading 0 within 5 cm); the best is the first sample of least score
 (numpy's argmin). The same expressions as
-taiphero.robot.navigation.Navigator._best_arc_numpy, the reference.
+taiphero.robot.reference.best_arc, the reference.
 
 ``cost`` (M, H, W) uint8 stacks every robot's costmap; ``which[q]`` picks query q's.
 ``query`` (Q, 10) f64: x, y, theta, v_lo, v_hi, w_lo, w_hi, carrot x, carrot y, limit.

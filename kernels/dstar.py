@@ -1,9 +1,9 @@
-"""D* Lite compiled: the planner of taiphero.robot.planner for many planners whose state
+"""D* Lite compiled, on the graph of taiphero.robot.planner, for many planners whose state
 lies side by side in arrays; `plan` runs the searches of many planners in one
 parallel launch (each search itself is serial).
 
 The algorithm, the graph, the heuristic and every float expression are those of
-taiphero.robot.planner.DStarLite with ``seed=False`` (the paper's Initialize(), an
+taiphero.robot.dstar_lite.DStarLite with ``seed=False`` (the paper's Initialize(), an
 unbounded ComputeShortestPath), so a planner here expands the same vertices in the
 same order and ends with bit-identical g and rhs (tested). Compiled, an expansion
 costs well under a microsecond instead of ~10 us in Python, so neither the Dijkstra

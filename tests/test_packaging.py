@@ -14,6 +14,7 @@ CHECK = """
 import pathlib, sys
 import taiphero, taiphero.kernels, taiphero.scenarios, taiphero.reports
 import taiphero.kernels.reference, taiphero.reports.tables, taiphero.app.cli
+import taiphero.foraging.sim, taiphero.runs.executors, taiphero.engine.tour
 from taiphero.core.config import load_scenario
 assert pathlib.Path(taiphero.__file__).is_relative_to(sys.argv[1]), taiphero.__file__
 assert pathlib.Path(taiphero.kernels.__file__).is_relative_to(sys.argv[1])
@@ -33,7 +34,10 @@ def test_wheel_installs_every_subpackage(tmp_path):
     wheel = next(dist.glob("taiphero-*.whl"))
     names = zipfile.ZipFile(wheel).namelist()
     for must in ("taiphero/kernels/pheromone.py", "taiphero/scenarios/one.toml",
-                 "taiphero/reports/tables.py", "taiphero/app/cli.py"):
+                 "taiphero/reports/tables.py", "taiphero/app/cli.py", "taiphero/core/config.py",
+                 "taiphero/world/physics.py", "taiphero/robot/move_base.py",
+                 "taiphero/engine/drive.py", "taiphero/foraging/sim.py",
+                 "taiphero/runs/batch.py"):
         assert must in names, must
     assert not any(n.startswith(("kernels/", "scenarios/", "reports/", "tests/")) for n in names)
     target = tmp_path / "site"

@@ -178,6 +178,29 @@ def build_parser() -> argparse.ArgumentParser:
     _add_arch(s)
     s.set_defaults(func=commands.cmd_batch)
 
+    s = sub.add_parser("sweep", help="a grid of scenario values x seeds, and its report",
+                       description="Run every point of SPEC (a TOML sweep spec, or a built-in "
+                       "study: see --list) for its scenarios, kinds and seeds through the batch "
+                       "machinery; OUT/summary.csv gets a row per run with a column per swept "
+                       "key, OUT/report.md and OUT/report.html a figure per metric against "
+                       "each key. The spec is checked whole before anything runs.")
+    s.add_argument("spec", nargs="?", metavar="SPEC")
+    s.add_argument("--list", action="store_true", help="list the built-in studies")
+    s.add_argument("--out", default=None, help="sweep folder (results/sweeps/NAME)")
+    s.add_argument("--jobs", type=_positive_int, default=max(1, os.cpu_count() or 1),
+                   help="worker processes (default: the CPU count)")
+    _add_worlds(s)
+    s.add_argument("--resume", action="store_true", help="skip runs already finished")
+    s.add_argument("--scheduler", metavar="ADDRESS", help="run on the Dask cluster at "
+                   "ADDRESS, or 'local' for a new cluster of --jobs workers")
+    s.add_argument("--seeds", metavar="SEEDS", default=None,
+                   help="the seeds instead of the spec's: a range (0-3) or a list (1,5,9)")
+    s.add_argument("--duration", type=_positive_float, default=None,
+                   help="simulated seconds instead of the spec's or the scenarios'")
+    _add_progress(s)
+    _add_arch(s)
+    s.set_defaults(func=commands.cmd_sweep)
+
     s = sub.add_parser("reproduce", help="the thesis's experiment matrix and its tables",
                        description="Scenarios one and two with their baselines and scenario "
                        "three (whose baseline is two's, run for 3000 s, as in the thesis), "

@@ -130,7 +130,7 @@ def _run_overrides(args) -> list[str]:
 
 
 def _batch(tasks, out: Path, jobs: int, resume: bool, no_progress: bool, worlds: int,
-           scheduler: str | None = None):
+           scheduler: str | None = None, columns: dict | None = None):
     from tqdm import tqdm
 
     from taiphero.runs import batch
@@ -140,7 +140,7 @@ def _batch(tasks, out: Path, jobs: int, resume: bool, no_progress: bool, worlds:
     with tqdm(total=round(batch.world_seconds(todo)), unit=" world-s", unit_scale=True,
               disable=no_progress, desc=f"{len(todo)} runs") as bar:
         return batch.run_batch(tasks, out, executor_for(jobs, scheduler), resume=resume,
-                               progress=bar.update, worlds=worlds)
+                               progress=bar.update, worlds=worlds, columns=columns)
 
 
 def cmd_batch(args) -> int:
@@ -193,6 +193,45 @@ def cmd_reproduce(args) -> int:
          else ",".join(map(str, seeds)),
          "jobs": args.jobs, "worlds": args.worlds, "resumed": args.resume}, indent=1) + "\n")
     _write_report(out, out / "report")
+    return 1 if failed else 0
+
+
+def cmd_sweep(args) -> int:
+    import time
+
+    from taiphero.reports.sweep import write_report
+    from taiphero.runs import sweep
+
+    if args.list:
+        for name in sweep.studies():
+            first = sweep.locate(name).read_text().splitlines()[0].lstrip("# ")
+            print(f"{name:12s} {first}")
+        return 0
+    if args.spec is None:
+        raise InputError("SPEC", None, "give a sweep spec (a TOML file) or the name of a "
+                         "built-in study (see --list)")
+    spec = sweep.load_spec(args.spec, args.seeds, args.duration)
+    out = Path(args.out or Path("results") / "sweeps" / spec.name)
+    tasks, columns = sweep.plan(spec, out)
+    known = out / "points.json"
+    if args.resume and known.is_file():
+        try:
+            before = json.loads(known.read_text()).get("conditions")
+        except json.JSONDecodeError:
+            before = None
+        if before != json.loads(json.dumps(columns)):
+            raise InputError(str(known), None, "this folder holds another sweep (other points); "
+                             "give another --out, or drop --resume to run this one afresh")
+    sweep.write_points(spec, out, columns)
+    t0 = time.perf_counter()
+    frame = _batch(tasks, out, args.jobs, args.resume, args.no_progress, args.worlds,
+                   args.scheduler, columns)
+    wall = time.perf_counter() - t0
+    failed = _failed(frame)
+    files = write_report(out)
+    points = len(columns) // max(1, len(spec.kinds))
+    print(f"{spec.name}: {points} points x {len(spec.seeds)} seeds, {len(frame)} runs in "
+          f"{wall:.0f} s wall with --jobs {args.jobs}; {out / 'summary.csv'}, {files[1]}")
     return 1 if failed else 0
 
 

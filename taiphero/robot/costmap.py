@@ -19,7 +19,7 @@ recovery wipes (``clear_sensed``). ``update()`` recomputes the inflated ``cost``
 only in the window that a change of lethal cells can reach (the changed cells'
 bounding box padded by the inflation radius, as costmap_2d's update bounds) and
 returns the flat indices of the cells whose cost changed, which is what an
-incremental planner (taiphero.robot.planner.DStarLite.update_cells) needs.
+incremental planner (taiphero.robot.dstar_lite.DStarLite.update_cells) needs.
 
 ``step_cost`` turns costs into the per-cell traversal cost the planner uses.
 """

@@ -5,14 +5,15 @@ DWA local planner, recovery behaviours) and get success or failure back. Here a
 `Navigator` does the same per robot, on the robot's own `Costmap` (static map plus
 the obstacles its laser sees, inflated as turtlebot3_navigation configures it):
 
-- global plan: a D* Lite search rooted at the goal (taiphero.robot.planner; compiled, its
-  state in the simulation's taiphero.robot.planner_pool), repaired
+- global plan: a D* Lite search rooted at the goal on navfn's graph
+  (taiphero.robot.planner), compiled, its state in the simulation's
+  taiphero.robot.planner_pool, repaired
   incrementally with the cells whose cost changed since the last plan. It replans
   when the path ahead runs into an obstacle the laser found, when the robot strays
   from the path, when no arc is valid, and every `planner_period_s` if that is set
   (move_base's planner_frequency; 0 by default, since other robots' passing marks
   would otherwise make every periodic plan a large repair);
-- local control (10 Hz): velocity samples in the dynamic window the Burger's
+- local control (10 Hz, taiphero.robot.dwa): velocity samples in the dynamic window the Burger's
   acceleration allows, each rolled out for `sim_time_s` as a constant-velocity arc
   and scored as DWA scores them (distance from the path ahead and to a carrot on it,
   the highest cost) plus heading and speed; arcs through lethal or inscribed cells,

@@ -3,7 +3,7 @@ state lies in one set of arrays, a row per planner.
 
 `PlannerPool(size, shape)` holds `size` planners for grids of `shape` (H, W);
 `pool.planner(i, cell_cost, goal)` gives planner i a new graph and goal and returns
-a `PooledDStarLite` with the interface of taiphero.robot.planner.DStarLite (plan,
+a `PooledDStarLite` with the interface of taiphero.robot.dstar_lite.DStarLite (plan,
 update_cells, reachable, cost_to_goal), and the same results as that planner with
 ``seed=False``, bit for bit, except where a start boxed into a small pocket gets
 its answer (no path) without a search (see taiphero.kernels.dstar.plan; later paths
@@ -48,7 +48,7 @@ def pool_bytes(size: int, shape: tuple[int, int]) -> int:
 class PlannerPool:
     """State of `size` D* Lite planners on (H, W) grids. pockets: answer a start cut
     off from the goal in a small pocket without a search (False: always search, as
-    taiphero.robot.planner.DStarLite does)."""
+    taiphero.robot.dstar_lite.DStarLite does)."""
 
     def __init__(self, size: int, shape: tuple[int, int], pockets: bool = True):
         backend.init()
@@ -152,7 +152,7 @@ class PlannerPool:
 
 
 class PooledDStarLite:
-    """One planner of a PlannerPool; see taiphero.robot.planner.DStarLite for the interface."""
+    """One planner of a PlannerPool; see taiphero.robot.dstar_lite.DStarLite for the interface."""
 
     def __init__(self, pool: PlannerPool, index: int, cell_cost, goal: Cell,
                  costmap: np.ndarray | None = None):

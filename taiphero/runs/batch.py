@@ -166,20 +166,25 @@ def world_seconds(tasks: list[Task]) -> float:
     return float(sum(load_scenario(t.scenario, t.overrides).duration_s for t in tasks))
 
 
-def summary_rows(out: Path) -> pd.DataFrame:
-    """One row per finished run folder under out/runs, with its condition."""
+def summary_rows(out: Path, columns: dict[str, dict] | None = None) -> pd.DataFrame:
+    """One row per finished run folder under out/runs, with its condition (and that
+    condition's columns, e.g. a sweep's values, right after it)."""
     rows = []
+
+    def extra(folder: Path) -> dict:
+        return (columns or {}).get(folder.parent.name, {})
+
     for folder in sorted(p for p in Path(out).glob("runs/*/*") if not p.name.startswith(".")):
         path = folder / "summary.json"
         if path.is_file():
             s = json.loads(path.read_text())
             by = s.pop("collected_by_resource", {})
-            row = {"condition": folder.parent.name, "status": "ok", **s}
+            row = {"condition": folder.parent.name, **extra(folder), "status": "ok", **s}
             row.update({f"collected_{k}": v for k, v in by.items()})
         elif (folder / "error.json").is_file():
             e = json.loads((folder / "error.json").read_text())
-            row = {"condition": folder.parent.name, "status": "error", "seed": e["seed"],
-                   "baseline": e["baseline"], "error": e["error"]}
+            row = {"condition": folder.parent.name, **extra(folder), "status": "error",
+                   "seed": e["seed"], "baseline": e["baseline"], "error": e["error"]}
         else:
             continue
         rows.append(row)
@@ -189,9 +194,9 @@ def summary_rows(out: Path) -> pd.DataFrame:
     return frame
 
 
-def write_summary(out: Path) -> pd.DataFrame:
+def write_summary(out: Path, columns: dict[str, dict] | None = None) -> pd.DataFrame:
     """Rebuild out/summary.csv from the run folders (atomically)."""
-    frame = summary_rows(out)
+    frame = summary_rows(out, columns)
     out = Path(out)
     fd, tmp = tempfile.mkstemp(dir=out, prefix=".summary.", suffix=".csv")
     os.close(fd)
@@ -201,11 +206,12 @@ def write_summary(out: Path) -> pd.DataFrame:
 
 
 def run_batch(tasks: list[Task], out: Path, executor=None, resume: bool = False,
-              progress=None, worlds: int = 16) -> pd.DataFrame:
+              progress=None, worlds: int = 16,
+              columns: dict[str, dict] | None = None) -> pd.DataFrame:
     """Run the tasks (skipping finished ones with resume), up to `worlds` runs of a
     condition per simulation, on the executor (taiphero.runs.executors; None: here,
-    one group after another). summary.csv is rebuilt after every group.
-    progress(simulated world-seconds)."""
+    one group after another). summary.csv is rebuilt after every group, with each
+    condition's `columns` beside its rows. progress(simulated world-seconds)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     clean_partial(out)
@@ -213,7 +219,7 @@ def run_batch(tasks: list[Task], out: Path, executor=None, resume: bool = False,
     work = groups(todo, max(1, worlds))
 
     def done(group: list[Task]) -> None:
-        write_summary(out)
+        write_summary(out, columns)
 
     if executor is None:
         for group in work:
@@ -221,4 +227,4 @@ def run_batch(tasks: list[Task], out: Path, executor=None, resume: bool = False,
             done(group)
     else:
         executor.run(work, done, progress)
-    return write_summary(out)
+    return write_summary(out, columns)

@@ -1,0 +1,220 @@
+"""The report of a sweep folder (`taiphero sweep`): one figure per metric against each
+swept key, median and quartile band per kind, a panel per scenario; report.md and
+report.html (self-contained) beside summary.csv.
+
+Per-robot figures sit beside the totals. A swarm-size sweep (a sweep of
+robots.count) also gets its headline: where the per-robot rate peaks, where the
+total stops growing and the pheromone runs' share of the baseline by size. A
+one-at-a-time sweep gets the spread each key causes in each figure.
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+from matplotlib.figure import Figure  # noqa: E402
+
+from taiphero.core.errors import InputError  # noqa: E402
+
+#: column -> label; the per-robot ones are derived from the totals and robots
+METRICS = {
+    "total_collected": "total collected (quality)",
+    "collected_per_robot": "collected per robot (quality)",
+    "collection_rate_after_detection": "rate after detection (quality/s)",
+    "rate_per_robot": "rate after detection per robot (quality/s)",
+    "time_to_first_detection_s": "first detection (s)",
+    "stuck_per_robot_s": "stuck time per robot (s)",
+}
+KIND_COLORS = {"pheromone": "tab:blue", "baseline": "tab:orange"}
+#: the total "stops growing" at the first size whose next size adds less than this share
+GROWTH = 0.05
+
+
+def load(folder) -> tuple[pd.DataFrame, dict]:
+    """summary.csv with the per-robot columns and a `kind`, and points.json."""
+    folder = Path(folder)
+    try:
+        points = json.loads((folder / "points.json").read_text())
+        frame = pd.read_csv(folder / "summary.csv")
+    except (OSError, json.JSONDecodeError, pd.errors.ParserError) as e:
+        raise InputError(str(folder), None, f"not a sweep folder ({e})") from None
+    if "status" in frame:
+        frame = frame[frame["status"] == "ok"].copy()
+    frame["kind"] = np.where(frame["baseline"].astype(bool), "baseline", "pheromone")
+    robots = frame["robots"].astype(float)
+    frame["collected_per_robot"] = frame["total_collected"] / robots
+    frame["rate_per_robot"] = frame["collection_rate_after_detection"] / robots
+    frame["stuck_per_robot_s"] = frame["stuck_time_s"] / robots
+    return frame, points
+
+
+def axis_column(points: dict, key: str) -> str:
+    """The column a key's figures use as x: its scale where it was scaled."""
+    return f"{key} scale" if key in points.get("scaled", []) else key
+
+
+def bands(frame: pd.DataFrame, metric: str, x: str, by: list[str]) -> pd.DataFrame:
+    """Median and quartiles of metric per (scenario, by..., x), x ascending."""
+    data = frame.dropna(subset=[metric])
+    if not len(data):  # e.g. no run found a resource: no first detection to plot
+        return pd.DataFrame(columns=["scenario", *by, x, "q1", "median", "q3", "runs"])
+    g = data.groupby(["scenario", *by, x])[metric]
+    out = g.quantile([0.25, 0.5, 0.75]).unstack()
+    out.columns = ["q1", "median", "q3"]
+    out["runs"] = g.size()
+    return out.reset_index().sort_values(["scenario", *by, x])
+
+
+def _rows(frame: pd.DataFrame, points: dict, key: str) -> pd.DataFrame:
+    """The rows a figure against key shows: in a one-at-a-time sweep, the points
+    where key varied and the shared point."""
+    if points.get("design") == "one-at-a-time":
+        return frame[frame["varied"].isin([key, "none"])]
+    return frame
+
+
+def figure(frame: pd.DataFrame, points: dict, metric: str, key: str, path: Path) -> Path:
+    x = axis_column(points, key)
+    others = [axis_column(points, k) for k in points["keys"] if k != key
+              and points.get("design") != "one-at-a-time"]
+    data = bands(_rows(frame, points, key), metric, x, ["kind", *others])
+    scenarios = sorted(frame["scenario"].unique())
+    fig = Figure(figsize=(4.2 * len(scenarios), 3.4), dpi=100, layout="constrained")
+    axes = fig.subplots(1, len(scenarios), squeeze=False)[0]
+    for ax, scenario in zip(axes, scenarios, strict=True):
+        part = data[data["scenario"] == scenario]
+        if not len(part):
+            ax.text(0.5, 0.5, "no run has this figure", ha="center", transform=ax.transAxes)
+        for label, line in part.groupby(["kind", *others], sort=True):
+            label = label if isinstance(label, tuple) else (label,)
+            kind = label[0]
+            name = ", ".join([kind] + [f"{o}={v}" for o, v in zip(others, label[1:],
+                                                                    strict=True)])
+            color = KIND_COLORS.get(kind) if not others else None
+            ax.plot(line[x], line["median"], "o-", label=name, color=color)
+            ax.fill_between(line[x], line["q1"], line["q3"], alpha=0.2, color=color)
+        ax.set_title(f"scenario {scenario}")
+        ax.set_xlabel(x)
+        if len(part) and np.issubdtype(part[x].dtype, np.number) and (part[x] > 0).all() \
+                and part[x].max() / part[x].min() >= 8:
+            ax.set_xscale("log", base=2)
+        ax.set_ylabel(METRICS[metric])
+        ax.grid(alpha=0.3)
+        if len(part):
+            ax.legend(fontsize=8)
+    fig.savefig(path, format="png")
+    return path
+
+
+# --- headlines ----------------------------------------------------------------------------
+
+
+def swarm_size(frame: pd.DataFrame) -> list[str]:
+    """Per scenario: where the pheromone runs' per-robot rate peaks, where their total
+    stops growing, and their total as a share of the baseline's, by size."""
+    lines = []
+    for scenario, part in frame.groupby("scenario"):
+        med = part.groupby(["kind", "robots"])[["total_collected", "rate_per_robot"]].median()
+        for kind in ("pheromone", "baseline"):
+            if kind not in med.index.get_level_values(0):
+                continue
+            m = med.loc[kind].sort_index()
+            peak = m["rate_per_robot"].idxmax()
+            total = m["total_collected"]
+            stop = next((n for n, nxt in zip(total.index[:-1], total.index[1:], strict=True)
+                         if total[nxt] < total[n] * (1 + GROWTH)), None)
+            lines.append(f"scenario {scenario}, {kind}: per-robot rate peaks at {peak} robots "
+                         f"({m['rate_per_robot'][peak]:.3f} q/s each); the total "
+                         + (f"stops growing (< +{GROWTH:.0%} to the next size) at {stop} robots"
+                            if stop is not None else "grows up to the largest size") + ".")
+        if {"pheromone", "baseline"} <= set(med.index.get_level_values(0)):
+            share = (med.loc["pheromone"]["total_collected"]
+                     / med.loc["baseline"]["total_collected"]).dropna()
+            lines.append(f"scenario {scenario}: pheromone total as % of the baseline, by size: "
+                         + ", ".join(f"{n}: {100 * v:.0f} %" for n, v in share.items()) + ".")
+    return lines
+
+
+def sensitivity(frame: pd.DataFrame, points: dict) -> list[str]:
+    """Per scenario and figure, the keys ranked by how far their smallest and largest
+    value move the median (as % of the shared point's median)."""
+    lines = []
+    figures = ("total_collected", "time_to_first_detection_s",
+               "collection_rate_after_detection")
+    for scenario, part in frame[frame["kind"] == "pheromone"].groupby("scenario"):
+        base = part[part["varied"] == "none"]
+        for metric in figures:
+            ref = base[metric].median()
+            spread = []
+            for key in points["keys"]:
+                x = axis_column(points, key)
+                rows = part[part["varied"] == key]
+                if not len(rows) or not ref:
+                    continue
+                med = rows.groupby(x)[metric].median()
+                lo, hi = med.iloc[0], med.iloc[-1]
+                spread.append((abs(hi - lo) / abs(ref), key, lo, hi))
+            spread.sort(reverse=True)
+            if spread:
+                lines.append(f"scenario {scenario}, {METRICS[metric]} (shared point {ref:.4g}): "
+                             + "; ".join(f"{k} {lo:.4g} -> {hi:.4g} ({100 * s:.0f} %)"
+                                         for s, k, lo, hi in spread) + ".")
+    return lines
+
+
+def headlines(frame: pd.DataFrame, points: dict) -> list[str]:
+    if points.get("design") == "one-at-a-time":
+        return sensitivity(frame, points)
+    if points["keys"] == ["robots.count"]:
+        return swarm_size(frame)
+    return []
+
+
+# --- the page -----------------------------------------------------------------------------
+
+
+def write_report(folder) -> list[Path]:
+    """report.md, report.html and the figures (fig_<metric>_<key>.png) in the folder."""
+    folder = Path(folder)
+    frame, points = load(folder)
+    figs = []
+    if len(frame):
+        for key in points["keys"]:
+            for metric in METRICS:
+                slug = f"fig_{metric}_{key.replace('.', '_')}.png"
+                figs.append((key, metric, figure(frame, points, metric, key, folder / slug)))
+    heads = headlines(frame, points) if len(frame) else []
+    counts = frame.groupby(["scenario", "kind"]).size().to_dict() if len(frame) else {}
+    title = f"Sweep {points['name']}"
+    runs = ", ".join(f"{s} {k}: {n}" for (s, k), n in counts.items()) or "none finished"
+    md = [f"# {title}", "", f"Spec: `{points['spec']}` ({points['design']}); swept: "
+          + ", ".join(f"`{k}`" for k in points["keys"]) + f". Runs: {runs}.", ""]
+    if heads:
+        md += ["## Headline", ""] + [f"- {h}" for h in heads] + [""]
+    md += ["## Figures", ""] + [f"### {METRICS[m]} against {k}\n\n![]({p.name})\n"
+                                for k, m, p in figs]
+    (folder / "report.md").write_text("\n".join(md) + "\n")
+    e = html.escape
+    page = [f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>{e(title)}</title>"
+            "<style>body{font-family:sans-serif;max-width:1400px;margin:1em auto;padding:0 "
+            "1em}img{max-width:100%}</style></head><body>", f"<h1>{e(title)}</h1>",
+            f"<p>Spec <code>{e(points['spec'])}</code> ({e(points['design'])}); runs: "
+            f"{e(runs)}.</p>"]
+    if heads:
+        page += ["<h2>Headline</h2><ul>"] + [f"<li>{e(h)}</li>" for h in heads] + ["</ul>"]
+    page.append("<h2>Figures</h2>")
+    for k, m, p in figs:
+        data = base64.b64encode(p.read_bytes()).decode("ascii")
+        page.append(f"<h3>{e(METRICS[m])} against {e(k)}</h3>"
+                    f"<img alt='{e(m)}' src='data:image/png;base64,{data}'>")
+    page.append("</body></html>\n")
+    (folder / "report.html").write_text("\n".join(page))
+    return [folder / "report.md", folder / "report.html"] + [p for _, _, p in figs]
