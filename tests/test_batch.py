@@ -3,6 +3,7 @@
 import json
 
 import pandas as pd
+import pytest
 
 from taiphero.app.cli import main
 from taiphero.runs import batch
@@ -98,7 +99,28 @@ def test_a_failing_run_is_recorded_and_the_batch_goes_on(tmp_path, monkeypatch, 
                                                      ).exists()
 
 
+# `taiphero batch` whose writer stalls inside the temporary folder of one run, after its
+# summary.json and before its config.json, and says so in a marker file: the moment to kill
+STALLING_BATCH = """
+import os, sys, time
+from pathlib import Path
+from taiphero.runs import record
+marker, seed = Path(os.environ["STALL_MARKER"]), os.environ["STALL_SEED"]
+save = record.save_ros_map
+def stalling(robot_map, path):
+    save(robot_map, path)
+    if Path(path).parent.name.startswith("." + seed + "."):
+        marker.write_text(str(path))
+        time.sleep(3600)
+record.save_ros_map = stalling
+from taiphero.app.cli import main
+sys.exit(main(sys.argv[1:]))
+"""
+
+
+@pytest.mark.slow
 def test_a_killed_batch_resumes_to_every_run_exactly_once(tmp_path):
+    import contextlib
     import os
     import signal
     import subprocess
@@ -107,31 +129,51 @@ def test_a_killed_batch_resumes_to_every_run_exactly_once(tmp_path):
 
     spec = tmp_path / "small.toml"
     spec.write_text(SMALL)
-    out = tmp_path / "b"
-    cmd = [sys.executable, "-m", "taiphero.app.cli", "batch", str(spec), "--runs", "4",
-           "--duration", "15", "--worlds", "1", "--no-progress", "--out", str(out)]
-    proc = subprocess.Popen(cmd, start_new_session=True, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL)
-    deadline = time.time() + 300
-    while not (out / "runs/small-pheromone/1/summary.json").exists() and time.time() < deadline:
-        time.sleep(0.05)
-    time.sleep(0.7)  # somewhere inside the third run
-    os.killpg(proc.pid, signal.SIGKILL)
-    proc.wait()
-    done_before = {p.parent.name for p in out.glob("runs/*/*/summary.json")}
-    assert {"0", "1"} <= done_before and len(done_before) < 4
-    mtimes = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/*/summary.json")}
-    assert subprocess.run([*cmd, "--resume"], capture_output=True).returncode == 0
-    folders = sorted(p.name for p in out.glob("runs/small-pheromone/*"))
+    out, marker = tmp_path / "b", tmp_path / "stalled"
+    args = ["batch", str(spec), "--runs", "4", "--duration", "15", "--worlds", "1",
+            "--no-progress", "--out", str(out)]
+    env = {**os.environ, "STALL_MARKER": str(marker), "STALL_SEED": "2"}
+    log = tmp_path / "stderr.txt"
+    with open(log, "wb") as err:
+        proc = subprocess.Popen([sys.executable, "-c", STALLING_BATCH, *args], env=env,
+                                start_new_session=True, stdout=subprocess.DEVNULL, stderr=err)
+    try:
+        deadline = time.monotonic() + 600
+        while not marker.exists():
+            assert proc.poll() is None, log.read_text()[-2000:]
+            assert time.monotonic() < deadline, "the batch never reached run 2's writing"
+            time.sleep(0.05)
+    finally:
+        with contextlib.suppress(ProcessLookupError):  # gone already: the assert says why
+            os.killpg(proc.pid, signal.SIGKILL)  # in the middle of writing run 2's folder
+        proc.wait()
+    # killed with runs 0 and 1 whole, run 2 half-written under a temporary name
+    runs = out / "runs" / "small-pheromone"
+    assert sorted(p.name for p in runs.iterdir() if not p.name.startswith(".")) == ["0", "1"]
+    (partial,) = [p for p in runs.iterdir() if p.name.startswith(".2.")]
+    assert (partial / "summary.json").is_file() and not (partial / "config.json").exists()
+    stalled = json.loads((partial / "summary.json").read_text())
+    stalled_trajectory = (partial / "trajectory.csv").read_bytes()
+    assert sorted(pd.read_csv(out / "summary.csv").seed) == [0, 1]
+    mtimes = {p: p.stat().st_mtime_ns for p in out.glob("runs/*/[01]/*")}
+    cmd = [sys.executable, "-m", "taiphero.app.cli", *args, "--resume"]
+    assert subprocess.run(cmd, capture_output=True).returncode == 0
+    folders = sorted(p.name for p in runs.iterdir())
     assert folders == ["0", "1", "2", "3"]  # every run exactly once, no temporary leftovers
     assert not list(out.rglob(".*"))
     assert {p: p.stat().st_mtime_ns for p in mtimes} == mtimes  # finished runs untouched
     frame = pd.read_csv(out / "summary.csv")
     assert sorted(frame.seed) == [0, 1, 2, 3] and (frame.status == "ok").all()
     for seed in range(4):
-        s = json.loads((out / f"runs/small-pheromone/{seed}/summary.json").read_text())
+        s = json.loads((runs / str(seed) / "summary.json").read_text())
         row = frame[frame.seed == seed].iloc[0]
-        assert row.total_collected == s["total_collected"]
+        assert row.total_collected == s["total_collected"] and s["sim_time_s"] == 15.0
+        assert (runs / str(seed) / "config.json").is_file()
+    # run 2 was run again whole, and came out as the killed process had it
+    again = json.loads((runs / "2" / "summary.json").read_text())
+    stalled.pop("wall_time_s"), again.pop("wall_time_s")
+    assert again == stalled
+    assert (runs / "2" / "trajectory.csv").read_bytes() == stalled_trajectory
 
 
 def test_the_order_of_runs_does_not_change_them(tmp_path):

@@ -154,6 +154,7 @@ def test_reproduce_plans_the_thesis_matrix(tmp_path, monkeypatch):
     assert [s for s, _ in by[("three", False)]] == [100, 101, 102]
 
 
+@pytest.mark.slow
 def test_bench_quick_writes_json_records(tmp_path, capsys):
     target = tmp_path / "bench.json"
     assert main(["bench", "--quick", "--no-progress", "--json", str(target)]) == 0
@@ -167,18 +168,23 @@ def test_bench_quick_writes_json_records(tmp_path, capsys):
     assert "| stencil 120x200" in capsys.readouterr().out
     # the compiled planner is benchmarked beside the Python one
     assert {("D* Lite first plan, scenario two", i) for i in ("python", "taichi")} <= names
-    # the profile: each kernel's time per robot-second, and the rest, add up to the wall
+    # the profile: each kernel's time per robot-second, by Taichi's profiler
+    from taiphero.app.bench import kernel_names
+
     profile = [r for r in records if r["name"].startswith("profile scenario one")]
     parts = {r["impl"]: r for r in profile if r["unit"] == "us per robot-s"}
     assert {"kernel weigh", "kernel _scan", "kernel inflate_boxes", "all kernels"} <= set(parts)
+    kernels = {k.removeprefix("kernel "): r for k, r in parts.items() if k.startswith("kernel ")}
+    assert set(kernels) <= set(kernel_names())  # real kernels of taiphero.kernels
+    assert all(r["launches"] > 0 and r["value"] > 0 for r in kernels.values())
     own = parts["Taichi's own kernels (copies, fills)"]["value"]
     assert own >= -1e-6  # no launch counted twice (the profiler matches name prefixes)
-    kernels = sum(r["value"] for k, r in parts.items() if k.startswith("kernel "))
-    assert kernels + own == pytest.approx(parts["all kernels"]["value"])
-    rest = next(r for k, r in parts.items() if k.startswith("the rest"))
-    whole = 1e6 / next(r["value"] for r in profile if r["unit"] == "robot-s/s")
-    assert parts["all kernels"]["value"] + rest["value"] == pytest.approx(whole)
+    # the kernels ran inside the wall time, on one thread: less than all of it
     assert 0 < parts["all kernels"]["share_pct"] < 100
+    rest = next(r for k, r in parts.items() if k.startswith("the rest"))
+    assert rest["value"] > 0
+    # (the simulation's own phase timing is checked against injected sleeps in
+    # tests/test_sim.py::test_each_phase_is_timed_apart)
 
 
 def test_bench_skips_a_swarm_too_large_for_memory(shared_maps_dir, monkeypatch, caplog):

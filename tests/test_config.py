@@ -156,14 +156,35 @@ def test_dataclasses_are_frozen(minimal):
     hash(s)  # frozen all the way down, so usable as a key
 
 
+# the thesis's three scenarios (chapter 3): duration, and the resources by name and quality
+THESIS_SCENARIOS = {
+    "one": (1800.0, {"R": 100.0}),
+    "two": (2400.0, {"B": 100.0}),
+    "three": (3000.0, {"B": 100.0, "A": 15.0}),
+}
+
+
 def test_builtin_scenarios_load():
     names = scenarios.names()
     assert names == sorted(names)
-    for name in names:  # none yet is fine: the built-in files are written elsewhere
+    assert set(THESIS_SCENARIOS) <= set(names), names
+    for name in names:
         assert scenarios.path(name).is_file()
         s = load_scenario(name)
         assert isinstance(s, Scenario)
         assert from_dict(json.loads(json.dumps(to_dict(s)))) == s
+    for name, (duration, resources) in THESIS_SCENARIOS.items():
+        s = load_scenario(name)
+        assert s.name == name and s.duration_s == duration
+        assert {r.name: r.quality for r in s.resources} == resources
+        assert s.robots.count == 3  # the thesis's swarm of three Burgers
+    # scenario three is two's arena with a second, poorer resource A
+    two, three = load_scenario("two"), load_scenario("three")
+    assert two.map.walls == three.map.walls
+    assert [(r.x, r.y) for r in two.resources] == [(r.x, r.y) for r in three.resources
+                                                   if r.name == "B"]
+    with pytest.raises(InputError, match="unknown scenario"):
+        scenarios.path("four")
 
 
 # ---------------------------------------------------------------- invalid files

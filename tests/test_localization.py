@@ -110,13 +110,41 @@ def test_weigh_matches_reference(one):
 
 
 def test_beam_likelihood_is_amcls_pz_cubed(one):
+    """ROS amcl's likelihood field model (amcl_laser.cpp) with turtlebot3_navigation's
+    amcl.launch (laser_z_hit 0.5, laser_z_rand 0.5, laser_sigma_hit 0.2, laser_max_range
+    3.5): a beam ending d m from the nearest obstacle has
+    pz = z_hit exp(-d^2 / (2 sigma_hit^2)) + z_rand / range_max and adds pz^3 to the
+    particle's weight. By hand, with z_rand / range_max = 0.5 / 3.5 = 1/7:
+      d = 0:    pz = 0.5 + 1/7 = 9/14;                        pz^3 = 729/2744
+      d = 0.05: exp(-0.0025 / 0.08) = exp(-0.03125) = 0.969233234476,
+                pz = 0.484616617238 + 0.142857142857 = 0.627473760095; pz^3 = 0.247051051792
+      d = 0.2:  exp(-0.5) = 0.606530659713, pz = 0.446122472713;   pz^3 = 0.088789641418
+      d = 0.4:  exp(-2) = 0.135335283237, pz = 0.210524784475;     pz^3 = 0.009330602632
+      d = 2.0:  exp(-50) = 2e-22, pz = 1/7;                        pz^3 = 1/343
+    """
+    from taiphero.core.config import LidarConfig
+
     p = LocalizationConfig()
-    d = np.array([0.0, 0.05, 0.2, 2.0])
-    pz = p.z_hit * np.exp(-d * d / (2 * p.sigma_hit ** 2)) + p.z_rand / 3.5
-    np.testing.assert_allclose(beam_likelihood(d, p, 3.5), pz ** 3, rtol=1e-12)
+    # the defaults are turtlebot3_navigation's
+    assert (p.z_hit, p.z_rand, p.sigma_hit, p.likelihood_max_dist) == (0.5, 0.5, 0.2, 2.0)
+    assert LidarConfig().range_max == 3.5
+    d = np.array([0.0, 0.05, 0.2, 0.4, 2.0])
+    by_hand = np.array([729 / 2744, 0.247051051792, 0.088789641418, 0.009330602632, 1 / 343])
+    np.testing.assert_allclose(beam_likelihood(d, p, 3.5), by_hand, rtol=1e-10)
+    # the range enters only through z_rand / range_max: at d = 0 with a 7 m range,
+    # pz = 0.5 + 0.5 / 7 = 4/7
+    assert float(beam_likelihood(0.0, p, 7.0)) == pytest.approx((4 / 7) ** 3, rel=1e-12)
+    # amcl's field on scenario one's map: pz^3 of each cell's distance to a wall face
     a = AMCL([one], 1, 360, 3.5, p)
+    lik = a.lik.to_numpy()[0].astype(np.float64)
     field = likelihood_field(one, p.likelihood_max_dist)
-    np.testing.assert_allclose(a.lik.to_numpy()[0], beam_likelihood(field, p, 3.5), rtol=1e-6)
+    np.testing.assert_allclose(lik, beam_likelihood(field, p, 3.5), rtol=1e-6)
+    face, far = field == 0, field >= p.likelihood_max_dist
+    assert face.any() and far.any()  # wall faces, and the room's middle 2.3 m from walls
+    np.testing.assert_allclose(lik[face], 729 / 2744, rtol=1e-6)
+    np.testing.assert_allclose(lik[far], 1 / 343, rtol=1e-6)
+    order = np.argsort(field, axis=None, kind="stable")
+    assert (np.diff(lik.ravel()[order]) <= 1e-7).all()  # farther from a wall, less likely
 
 
 def test_likelihood_field_measures_to_wall_faces(one):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 from pathlib import Path
 
 import cv2
@@ -385,19 +384,33 @@ def test_wall_thickness(thickness, margin, rows):
     assert m.value_at(1.5, thickness / 2 + 0.06) == 0
 
 
-def test_rasterize_is_fast():
+def test_rasterize_cut_into_pieces_equals_every_cell_against_every_segment():
+    """The rasterizer cuts each segment into pieces and looks only at a small window of
+    cells around each: on 100 random walls (one the map's whole diagonal) it marks
+    exactly the cells whose centre is near a whole segment, found here by measuring
+    every cell centre against every segment."""
     rng = np.random.default_rng(0)
     a = rng.uniform((0, 0), (9.5, 14.5), size=(100, 2))
     b = np.clip(a + rng.uniform(-3, 3, size=(100, 2)), (0, 0), (9.5, 14.5))
     walls = np.hstack([a, b])
     walls[0] = (0, 0, 9.5, 14.5)
-    best = math.inf
-    for _ in range(3):
-        t0 = time.perf_counter()
-        m = rasterize_walls(walls)
-        best = min(best, time.perf_counter() - t0)
+    m = rasterize_walls(walls)
     assert m.frame.shape == (300, 200)
-    assert best < 0.1
+    res, (x0, y0, _) = m.frame.resolution, m.frame.origin
+    assert (x0, y0) == pytest.approx((-0.25, -0.25))
+    cy, cx = np.mgrid[0:300, 0:200]
+    px, py = x0 + (cx.ravel() + 0.5) * res, y0 + (cy.ravel() + 0.5) * res
+    d = np.full(px.shape, np.inf)
+    for sx, sy, ex, ey in walls:
+        vx, vy = ex - sx, ey - sy
+        t = np.clip(((px - sx) * vx + (py - sy) * vy) / (vx * vx + vy * vy), 0.0, 1.0)
+        d = np.minimum(d, np.hypot(px - sx - t * vx, py - sy - t * vy))
+    # near: within the 0.05 m wall's half thickness plus half a cell (0.05 m), which here
+    # exceeds the half cell diagonal (0.0354 m)
+    near = 0.05 / 2 + res / 2
+    assert np.abs(d - near).min() > 1e-7  # no centre on the edge: no rounding decides
+    expect = np.where((d < near).reshape(300, 200), 100, 0)
+    np.testing.assert_array_equal(m.data, expect)
 
 
 def test_mark_outside_unknown_needs_a_free_start():

@@ -76,13 +76,23 @@ def test_two_robots_crossing_in_the_corridor_both_arrive():
 def test_unreachable_goal_and_timeout_are_reported():
     m = scenario_map(load_scenario("one"))
     sim = DriveSim(m, [(0.6, 0.6, 0.0)])
-    sim.navs[0][0].set_goal(3.0, 0.0, 0.0)  # on the bottom wall
+    nav = sim.navs[0][0]
+    nav.set_goal(3.0, 0.0, 0.0)  # on the bottom wall: the map itself blocks it
     sim.run_until_done(10)
-    assert sim.navs[0][0].status is Status.ABORTED and sim.navs[0][0].reason == "no path"
-    sim.navs[0][0].set_goal(6.0, 3.5, sim.t, timeout_s=3.0)  # far: 3 s are not enough
+    # aborted at the first control step (t = 0), without waiting for planner patience
+    assert (nav.status, nav.reason) == (Status.ABORTED, "no path")
+    assert sim.steps == 1 and sim.t == pytest.approx(0.1)
+    start = sim.worlds_physics[0].poses()[0].copy()
+    np.testing.assert_allclose(start[:2], (0.6, 0.6), atol=0.01)  # it stood still
+    nav.set_goal(6.0, 3.5, sim.t, timeout_s=3.0)  # 6.2 m away: 3 s are not enough
     sim.run_until_done(10)
-    assert sim.navs[0][0].status is Status.ABORTED and sim.navs[0][0].reason == "timeout"
-    assert sim.t == pytest.approx(10 * 0.1 + 3.0, abs=0.25) or sim.t < 4.5
+    assert (nav.status, nav.reason) == (Status.ABORTED, "timeout")
+    # the deadline is t = 0.1 + 3.0 = 3.1 s: the control step at 3.1 s (the 32nd) aborts
+    assert sim.steps == 32 and sim.t == pytest.approx(3.2)
+    pose = sim.worlds_physics[0].poses()[0]
+    before, after = (math.hypot(6.0 - p[0], 3.5 - p[1]) for p in (start, pose))
+    # it drove toward the goal meanwhile (at most 0.22 m/s for 3 s), far from arriving
+    assert 0.2 < before - after <= 0.22 * 3.1 + 1e-6 and after > 5.0
 
 
 def test_stuck_robot_recovers_then_aborts():

@@ -1,9 +1,11 @@
 """The report (taiphero.reports.page) on a small synthetic results folder with known
-numbers: tables, figures, the HTML page, findings, missing conditions and the CLI."""
+numbers (written by the run writer): tables, figures, the HTML page, findings, missing
+conditions and the CLI; and reading a real folder that `taiphero batch` recorded."""
 
 from __future__ import annotations
 
 import base64
+import csv
 import json
 
 import cv2
@@ -11,20 +13,15 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from taiphero.core.grid import GridFrame
-from taiphero.core.maps import OccupancyMap, save_ros_map
 from taiphero.runs.batch import write_summary
+from taiphero.world.arena import scenario_map
+
+from .run_folders import RUNS, box_scenario, recorded_batch, write_synthetic_run
 
 DURATION = 40.0
 HOME = (0.5, 0.5)
 FAR = (3.5, 2.5)  # the resource of scenarios one and two, B in three
 NEAR = (3.5, 0.6)  # A in scenario three
-
-
-def _map() -> OccupancyMap:
-    data = np.zeros((30, 40), np.int8)
-    data[0, :] = data[-1, :] = data[:, 0] = data[:, -1] = 100
-    return OccupancyMap(data, GridFrame(40, 30, 0.1, (0.0, 0.0, 0.0)))
 
 
 def _resources(name):
@@ -34,52 +31,36 @@ def _resources(name):
     return [{"name": "R", "x": FAR[0], "y": FAR[1], "radius": 0.3, "quality": 100.0}]
 
 
+def _scenario(name):
+    return box_scenario(name, _resources(name), DURATION)
+
+
+def _map():
+    return scenario_map(_scenario("one"))
+
+
 def _run(out, name, baseline, seed, deliveries, found):
-    """A run folder as taiphero.runs.record writes it: deliveries [(t, resource)], the first
+    """A run folder, written by the run writer: deliveries [(t, resource)], the first
     detection at `found` (None: never); robots shuttle home -> FAR."""
-    cond = f"{name}-{'baseline' if baseline else 'pheromone'}"
-    folder = out / "runs" / cond / str(seed)
-    folder.mkdir(parents=True)
-    res = {r["name"]: r for r in _resources(name)}
-    events = [{"t": found, "robot": 0, "event": "resource_found", "state": "",
-               "resource": "R" if name != "three" else "A", "quality": 100.0}] if found else []
-    events += [{"t": t, "robot": i % 3, "event": "delivered", "state": "", "resource": r,
-                "quality": res[r]["quality"]} for i, (t, r) in enumerate(deliveries)]
-    pd.DataFrame(events, columns=["t", "robot", "event", "state", "resource", "quality"]) \
-        .to_csv(folder / "events.csv", index=False)
-    total = float(sum(res[r]["quality"] for _, r in deliveries))
-    summary = {"scenario": name, "seed": seed, "baseline": baseline, "robots": 3,
-               "total_collected": total, "deliveries": len(deliveries),
-               "time_to_first_detection_s": found,
-               "collection_rate_after_detection": total / (DURATION - found) if found else None,
-               "collected_by_resource": {k: float(sum(res[k]["quality"] for _, r in deliveries
-                                                      if r == k)) for k in res},
-               "localization": "ground_truth", "localization_error_median_m": 0.0,
-               "localization_error_p95_m": 0.0, "sim_time_s": DURATION, "wall_time_s": 1.0}
-    (folder / "summary.json").write_text(json.dumps(summary))
-    rows = []
+    scenario = _scenario(name)
+    events = [(found, 0, "resource_found", "R" if name != "three" else "A")] if found else []
+    events += [(t, i % 3, "delivered", r) for i, (t, r) in enumerate(deliveries)]
+    poses = []
     for t in range(int(DURATION) + 1):
+        rows = []
         for r in range(3):
             s = (t / 10 + r / 3) % 1.0
-            x, y = HOME[0] + s * (FAR[0] - HOME[0]), HOME[1] + s * (FAR[1] - HOME[1])
-            rows.append((float(t), r, x, y, 0.0, x, y, 0.0, "random_walk"))
-    pd.DataFrame(rows, columns=["t", "robot", "x", "y", "theta", "x_est", "y_est",
-                                "theta_est", "state"]).to_csv(folder / "trajectory.csv",
-                                                              index=False)
-    maps = np.zeros((5, 30, 40), np.uint8)
+            rows.append((HOME[0] + s * (FAR[0] - HOME[0]), HOME[1] + s * (FAR[1] - HOME[1]),
+                         "random_walk"))
+        poses.append((float(t), rows))
+    f = scenario_map(scenario).frame
+    maps = np.zeros((5, *f.shape))
     if not baseline:  # a trail along the segment home -> FAR
         for s in np.linspace(0, 1, 200):
-            ix = int((HOME[0] + s * (FAR[0] - HOME[0])) / 0.1)
-            iy = int((HOME[1] + s * (FAR[1] - HOME[1])) / 0.1)
+            ix, iy = f.cell_of(HOME[0] + s * (FAR[0] - HOME[0]), HOME[1] + s * (FAR[1] - HOME[1]))
             maps[1:, iy - 1:iy + 2, ix - 1:ix + 2] = 60
-    np.savez_compressed(folder / "pheromone.npz", t=np.arange(5) * 10.0, maps=maps)
-    save_ros_map(_map(), folder / "map.yaml")
-    scenario = {"name": name, "duration_s": DURATION, "home": {"x": HOME[0], "y": HOME[1],
-                                                             "radius": 0.3},
-                "resources": _resources(name), "pheromone": {"evaporation": 0.002}}
-    (folder / "config.json").write_text(json.dumps({
-        "scenario": scenario, "seed": seed, "baseline": baseline, "robots": 3,
-        "versions": {"taiphero": "0.1.0", "numpy": np.__version__}}))
+    write_synthetic_run(out, scenario, seed, baseline, events, poses,
+                        list(zip(np.arange(5) * 10.0, maps, strict=True)))
 
 
 # (totals as delivery counts, detection times) per condition
@@ -233,3 +214,90 @@ def test_reproduce_ends_by_writing_the_report(tmp_path, monkeypatch, capsys):
     assert cli.main(["reproduce", "--runs", "1", "--jobs", "1", "--out", str(out)]) == 0
     assert (out / "tables.md").is_file() and (out / "report" / "report.html").is_file()
     assert "report in" in capsys.readouterr().out
+
+
+# ------------------------------------------------- a folder `taiphero batch` recorded
+
+
+@pytest.fixture(scope="module")
+def real(tmp_path_factory):
+    return recorded_batch(tmp_path_factory)
+
+
+def _csv_rows(path):
+    with open(path, newline="") as f:
+        return list(csv.DictReader(f))
+
+
+@pytest.mark.slow  # the recorded batch: about 20 s, once a session
+def test_load_reads_every_file_of_a_recorded_batch(real):
+    """results.load on a real batch folder: each run's files as the csv and json
+    modules read them."""
+    from taiphero.reports.results import load
+
+    results = load(real)
+    assert list(results.runs) == ["one-baseline", "one-pheromone"]
+    frame = results.frame
+    assert len(frame) == 2 * RUNS and set(frame["status"]) == {"ok"}
+    for cond, runs in results.runs.items():
+        assert [r.seed for r in runs] == list(range(RUNS))
+        for run in runs:
+            own = json.loads((run.folder / "summary.json").read_text())
+            assert run.summary() == own
+            row = frame[(frame["condition"] == cond) & (frame["seed"] == run.seed)].iloc[0]
+            for key in ("total_collected", "deliveries", "sim_time_s", "baseline"):
+                assert row[key] == own[key], (cond, key)
+            assert row["collected_R"] == own["collected_by_resource"]["R"]
+            rows = _csv_rows(run.folder / "events.csv")
+            ev = run.events()
+            assert ev["event"].tolist() == [r["event"] for r in rows]
+            assert ev["t"].tolist() == [float(r["t"]) for r in rows]
+            delivered = [r for r in rows if r["event"] == "delivered"]
+            assert own["deliveries"] == len(delivered) and own["total_collected"] == sum(
+                float(r["quality"]) for r in delivered)
+            traj, rows = run.trajectory(), _csv_rows(run.folder / "trajectory.csv")
+            assert len(traj) == len(rows) == 3 * (int(own["sim_time_s"]) + 1)
+            np.testing.assert_allclose(traj["x"], [float(r["x"]) for r in rows])
+            assert traj["state"].tolist() == [r["state"] for r in rows]
+            t, maps = run.pheromone()
+            assert t.tolist() == list(np.arange(0.0, own["sim_time_s"] + 1, 10.0))
+            assert maps.dtype == np.uint8 and maps.shape[1:] == run.map().frame.shape
+            cfg = run.config()
+            assert (cfg["scenario"]["name"], cfg["seed"], cfg["baseline"]) == (
+                "one", run.seed, cond == "one-baseline")
+    assert results.configs["one-pheromone"]["scenario"]["resources"][0]["name"] == "R"
+    # the pheromone runs delivered and laid trails; the baseline lays none
+    assert frame[frame["condition"] == "one-pheromone"]["deliveries"].sum() > 0
+    assert max(int(r.pheromone()[1].max()) for r in results.of("one-pheromone")) > 0
+    assert max(int(r.pheromone()[1].max()) for r in results.of("one-baseline")) == 0
+
+
+@pytest.mark.slow
+def test_cli_report_of_a_recorded_batch(real, tmp_path, capsys):
+    """`taiphero report` on a real batch folder: what it lacks on stderr, every figure
+    it has data for as a PNG, embedded in the page."""
+    from taiphero.app.cli import main
+    from taiphero.reports.figures import SIZES
+    from taiphero.reports.page import FIGURES
+    from taiphero.reports.paths import paths_size
+    from taiphero.reports.results import load
+
+    out = tmp_path / "rep"
+    assert main(["report", str(real), "--out", str(out)]) == 0
+    err = capsys.readouterr().err.splitlines()
+    for cond in ("two-pheromone", "two-baseline", "three-pheromone"):
+        assert f"taiphero: missing: condition {cond}: no runs" in err
+    page = (out / "report.html").read_text()
+    occ = load(real).of("one-pheromone")[0].map()
+    for number in ("4.1", "4.2", "4.3", "4.4", "4.5", "4.8"):
+        name = FIGURES[number][0]
+        img = cv2.imread(str(out / name))
+        size = SIZES[number] if number in SIZES else paths_size(occ, RUNS)
+        assert img is not None and img.shape == (size[1], size[0], 3) and img.std() > 0, name
+        assert base64.b64encode((out / name).read_bytes()).decode() in page, name
+    assert not (out / FIGURES["4.6"][0]).exists()  # no scenario-two runs
+    t41 = pd.read_csv(out / "table_4_1.csv")
+    assert t41["scenario"].tolist() == ["one", "two", "three"]
+    assert (t41.iloc[0]["runs"], t41.iloc[0]["baseline runs"]) == (RUNS, RUNS)
+    assert t41.iloc[1]["runs"] == 0
+    assert "| one " in (out / "tables.md").read_text()

@@ -1,7 +1,10 @@
 """Findings (b2), (c) and (d) on hand-made trajectories and densities: wrong-way
-following, density toward home along the path, scenario three's split."""
+following, density toward home along the path, scenario three's split; and the follow
+counts and deliveries of runs `taiphero batch` recorded."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pandas as pd
@@ -196,3 +199,100 @@ def test_poor_resource_bias_counts_runs_sticking_to_a():
     assert f["holds"] is False and "4 of 4 (100 %" in f["lines"][1]
     f = poor_resource_bias([FakeRun(0, 0, a)] * 4, [a, b])
     assert f["holds"] is None and "cannot be judged" in f["lines"][1]
+
+
+# ------------------------------------------------- runs `taiphero batch` recorded
+
+
+@pytest.fixture(scope="module")
+def real(tmp_path_factory):
+    from .run_folders import recorded_batch
+
+    return recorded_batch(tmp_path_factory)
+
+
+def _follow_spans(path):
+    """Per robot, the follow-pheromone samples of trajectory.csv (read with the csv
+    module) as maximal runs of consecutive seconds: [(robot, [(t, x, y), ...])]."""
+    import csv
+
+    by_robot = {}
+    with open(path, newline="") as f:
+        for row in csv.DictReader(f):
+            by_robot.setdefault(int(row["robot"]), []).append(
+                (float(row["t"]), float(row["x"]), float(row["y"]), row["state"]))
+    spans = []
+    for robot, rows in by_robot.items():
+        rows.sort()
+        span = []
+        for t, x, y, state in rows + [(math.inf, 0.0, 0.0, "")]:
+            if state == FOLLOW and (not span or t - span[-1][0] <= 1.5):
+                span.append((t, x, y))
+                continue
+            if len(span) >= 2:
+                spans.append((robot, span))
+            span = [(t, x, y)] if state == FOLLOW else []
+    return spans
+
+
+@pytest.mark.slow
+def test_follow_motion_of_real_runs(real):
+    """follow_motion and finding (d) on the real pheromone runs: the steps and episodes
+    counted here from trajectory.csv, each step judged by the geodesic distance of its
+    two samples' cells."""
+    from taiphero.reports.density import places
+    from taiphero.reports.following import MOVE_EPS_M, wrong_way
+    from taiphero.reports.results import load
+
+    runs = load(real).of("one-pheromone")
+    occ = runs[0].map()
+    home, resources = places(runs[0].config())
+    dist = home_distance(occ, home)
+    f = occ.frame
+    x0, y0, _ = f.origin
+
+    assert f.yaw == 0
+
+    def d(x, y):  # the geodesic distance of the cell holding (x, y)
+        return dist[math.floor((y - y0) / f.resolution), math.floor((x - x0) / f.resolution)]
+
+    total = {"steps": 0, "toward": 0, "away": 0, "episodes": 0, "closer": 0}
+    for run in runs:
+        want = {"steps": 0, "toward": 0, "away": 0, "episodes": 0, "closer": 0}
+        for _, span in _follow_spans(run.folder / "trajectory.csv"):
+            want["episodes"] += 1
+            want["closer"] += d(*span[-1][1:]) < d(*span[0][1:]) - MOVE_EPS_M
+            for (_, xa, ya), (_, xb, yb) in zip(span[:-1], span[1:], strict=True):
+                change = d(xb, yb) - d(xa, ya)
+                want["steps"] += 1
+                want["toward"] += change < -MOVE_EPS_M
+                want["away"] += change > MOVE_EPS_M
+        assert follow_motion(run.trajectory(), dist, occ) == want
+        for k, v in want.items():
+            total[k] += v
+    assert total["steps"] > 0  # the robots followed trails
+    line = wrong_way({"one": runs}, {"one": (home, resources)})["lines"][1]
+    assert line.startswith(f"scenario one: {total['steps']} s following pheromone over "
+                           f"{len(runs)} runs")
+    assert f"{total['closer']} of {total['episodes']} follow episodes" in line
+
+
+@pytest.mark.slow
+def test_deliveries_by_resource_of_real_runs(real, tmp_path):
+    """bias.deliveries counts a real run's deliveries from its events.csv, and from its
+    summary.json where events.csv is missing: both the run's own count."""
+    import json
+    import shutil
+
+    from taiphero.reports.bias import deliveries
+    from taiphero.reports.density import places
+    from taiphero.reports.results import Run, load
+
+    for run in load(real).of("one-pheromone") + load(real).of("one-baseline"):
+        _, resources = places(run.config())
+        own = json.loads((run.folder / "summary.json").read_text())["deliveries"]
+        assert deliveries(run, resources) == {"R": float(own)}
+        bare = tmp_path / run.condition / str(run.seed)
+        shutil.copytree(run.folder, bare)
+        (bare / "events.csv").unlink()
+        assert deliveries(Run(run.condition, run.seed, bare), resources) == {"R": float(own)}

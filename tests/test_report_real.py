@@ -1,6 +1,6 @@
-"""The report on a real results folder written by the simulator (`taiphero batch`):
-scenario one's pheromone runs for 60 s and its baseline for 120 s, so the report
-cuts the baseline to 60 s from its real events.csv."""
+"""The report on a real results folder written by the simulator (`taiphero batch`,
+tests/run_folders.py): scenario one's pheromone runs for 80 s and its baseline for
+120 s, so the report cuts the baseline to 80 s from its real events.csv."""
 
 from __future__ import annotations
 
@@ -11,19 +11,12 @@ import numpy as np
 import pandas as pd
 import pytest
 
-PHEROMONE_S, BASELINE_S = 60.0, 120.0
+from .run_folders import BASELINE_S, PHEROMONE_S, RUNS, recorded_batch
 
 
 @pytest.fixture(scope="module")
 def real(tmp_path_factory):
-    from taiphero.app.cli import main
-
-    out = tmp_path_factory.mktemp("real")
-    common = ["--runs", "1", "--worlds", "1", "--no-progress", "--out", str(out)]
-    assert main(["batch", "one", "--duration", f"{PHEROMONE_S:g}", *common]) == 0
-    assert main(["batch", "one", "--baseline", "--baseline-only", "--duration",
-                 f"{BASELINE_S:g}", *common]) == 0
-    return out
+    return recorded_batch(tmp_path_factory)
 
 
 def _by_csv(folder, length):
@@ -63,26 +56,57 @@ def test_recomputing_a_real_run_reproduces_its_summary_exactly(real):
             assert cut["rate"] == total / (half - first)
 
 
+def _median(values):
+    v = sorted(values)
+    return (v[0] + v[1]) / 2 if len(v) == 2 else v[len(v) // 2]
+
+
 @pytest.mark.slow
-def test_the_report_of_a_real_folder(real):
+def test_the_report_of_a_real_folder(real, tmp_path):
+    """Tables 4.1-4.3 of the real folder against its events.csv and summary.json, read
+    with the csv and json modules (two runs each: the median is the mean of the two,
+    the quartiles the two values)."""
     from taiphero.reports.page import write_report
 
-    base = real / "runs" / "one-baseline" / "0"
-    s = json.loads((base / "summary.json").read_text())
-    assert s["sim_time_s"] == BASELINE_S and s["deliveries"] > 0  # the baseline delivers
-    report = write_report(real, real / "report")
-    t41 = pd.read_csv(real / "report" / "table_4_1.csv")
-    one = t41.iloc[0]
-    total, _, first = _by_csv(base, PHEROMONE_S)
-    assert one["baseline"] == total and one["baseline length (s)"] == PHEROMONE_S
-    assert one["baseline runs"] == 1 and one["runs"] == 1
-    assert total < s["total_collected"]  # the cut dropped deliveries after 60 s
-    t42 = pd.read_csv(real / "report" / "table_4_2.csv")
-    row = t42[(t42["scenario"] == "one") & (t42["kind"] == "baseline")].iloc[0]
-    assert row["tuR (s)"] == (first if first is not None else PHEROMONE_S)
-    t43 = pd.read_csv(real / "report" / "table_4_3.csv")
-    assert t43.iloc[0]["baseline rate"] == pytest.approx(total / (PHEROMONE_S - first),
-                                                         rel=1e-12)
+    assert RUNS == 2
+    runs = {cond: [real / "runs" / cond / str(seed) for seed in range(RUNS)]
+            for cond in ("one-pheromone", "one-baseline")}
+    own = [json.loads((f / "summary.json").read_text()) for f in runs["one-pheromone"]]
+    base = [json.loads((f / "summary.json").read_text()) for f in runs["one-baseline"]]
+    assert [s["sim_time_s"] for s in own + base] == [PHEROMONE_S] * 2 + [BASELINE_S] * 2
+    cut = [_by_csv(f, PHEROMONE_S) for f in runs["one-baseline"]]  # (total, n, first)
+    whole = [_by_csv(f, BASELINE_S) for f in runs["one-baseline"]]
+    assert [w[0] for w in whole] == [s["total_collected"] for s in base]
+    assert sum(c[1] for c in cut) < sum(w[1] for w in whole)  # the cut drops deliveries
+    assert all(s["deliveries"] > 0 for s in base)  # the baseline delivers
+
+    rep = tmp_path / "report"
+    report = write_report(real, rep)
+    t41 = pd.read_csv(rep / "table_4_1.csv").iloc[0]
+    totals, btotals = [s["total_collected"] for s in own], [c[0] for c in cut]
+    assert (t41["runs"], t41["baseline runs"]) == (2, 2)
+    assert (t41["total"], t41["total q1"], t41["total q3"]) == (_median(totals), min(totals),
+                                                                max(totals))
+    assert (t41["baseline"], t41["baseline q1"], t41["baseline q3"]) == (
+        _median(btotals), min(btotals), max(btotals))
+    assert t41["baseline length (s)"] == PHEROMONE_S
+    if _median(btotals):
+        assert t41["% of baseline"] == pytest.approx(100 * _median(totals) / _median(btotals))
+    t42 = pd.read_csv(rep / "table_4_2.csv")
+    for kind, firsts in (("pheromone", [s["time_to_first_detection_s"] for s in own]),
+                         ("baseline", [c[2] for c in cut])):
+        row = t42[(t42["scenario"] == "one") & (t42["kind"] == kind)].iloc[0]
+        assert row["detected"] == sum(f is not None for f in firsts)
+        if None in firsts:  # half the runs or more never detect: only >= the run length
+            assert (row["tuR (s)"], bool(row["tuR censored"])) == (PHEROMONE_S, True)
+        else:
+            assert (row["tuR (s)"], bool(row["tuR censored"])) == (_median(firsts), False)
+    t43 = pd.read_csv(rep / "table_4_3.csv").iloc[0]
+    rates = [s["collection_rate_after_detection"] for s in own]
+    brates = [c[0] / (PHEROMONE_S - c[2]) for c in cut if c[2] is not None]
+    assert t43["rate (q/s)"] == pytest.approx(np.mean([r for r in rates if r is not None]))
+    assert t43["baseline rate"] == pytest.approx(np.mean(brates), rel=1e-12)
+
     by = {f["id"]: f for f in report.findings}
     assert set(by) == {"a", "b", "b2", "c", "d"}
     for f in report.findings:
@@ -91,25 +115,36 @@ def test_the_report_of_a_real_folder(real):
                 continue
             assert "\n" not in line and any(c.isdigit() for c in line), (f["id"], line)
     assert by["a"]["holds"] in (True, False)
-    # the paths of the one pheromone run, as one 2 x 2 block
-    assert (real / "report" / "fig_4_8_paths_one.png").is_file()
-    md = (real / "report" / "report.md").read_text()
-    html = (real / "report" / "report.html").read_text()
+    assert by["c"]["holds"] is None  # nothing to judge it by
+    # the paths of the pheromone runs, as one block
+    assert (rep / "fig_4_8_paths_one.png").is_file()
+    md = (rep / "report.md").read_text()
+    html = (rep / "report.html").read_text()
     for text in (md, html):
         assert "total 95% CI" in text and "(d) Robots follow the trail the wrong way" in text
         assert "no quantitative analysis was conducted" in text
     assert any("condition two-pheromone: no runs" == m for m in report.missing)
-    tables = (real / "report" / "tables.md").read_text()
+    tables = (rep / "tables.md").read_text()
     assert "baseline length (s)" in tables and "tuR censored" in tables
-    # trail shares from the real pheromone snapshots: a share in [0, 1] or none
+
+
+@pytest.mark.slow
+def test_trail_shares_of_the_real_snapshots(real):
+    """joined_share on the real pheromone snapshots: a share of the snapshots (every
+    10 s) from the first detection to the run's end, none where nothing was detected."""
     from taiphero.reports.density import places
     from taiphero.reports.results import load
     from taiphero.reports.trails import joined_share
 
-    run = load(real).of("one-pheromone")[0]
-    t, maps = run.pheromone()
-    home, (res,) = places(run.config())
-    share, n = joined_share(t, maps, run.config(), run.map(), home, res,
-                            run.summary(0)["time_to_first_detection_s"], PHEROMONE_S)
-    assert (share is None and n == 0) or (0.0 <= share <= 1.0 and n > 0)
-    assert np.all(np.diff(t) > 0)
+    for run in load(real).of("one-pheromone"):
+        t, maps = run.pheromone()
+        assert np.all(np.diff(t) > 0) and maps.shape[0] == len(t)
+        home, (res,) = places(run.config())
+        first = run.summary()["time_to_first_detection_s"]
+        share, n = joined_share(t, maps, run.config(), run.map(), home, res, first,
+                                PHEROMONE_S)
+        if first is None:
+            assert (share, n) == (None, 0)
+        else:
+            assert n == int(((t >= first) & (t <= PHEROMONE_S)).sum()) > 0
+            assert 0.0 <= share <= 1.0 and share * n == pytest.approx(round(share * n))

@@ -4,8 +4,6 @@ intervals."""
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pandas as pd
 import pytest
@@ -18,6 +16,8 @@ from taiphero.reports.bootstrap import (
 )
 from taiphero.reports.runstats import figures_until
 from taiphero.runs.batch import write_summary
+
+from .run_folders import box_scenario, write_synthetic_run
 
 
 def _events(found, deliveries, quality=100.0):
@@ -49,19 +49,13 @@ TWO = [([10.0], [20.0]), ([15.0], [25.0, 35.0]), ([None], [])]
 
 
 def _run(out, cond, seed, found, deliveries, length):
-    folder = out / "runs" / cond / str(seed)
-    folder.mkdir(parents=True)
-    found = [f for f in found if f is not None]
-    _events(found, deliveries).to_csv(folder / "events.csv", index=False)
-    total = 100.0 * len(deliveries)  # every delivery lies within the run
-    first = min(found) if found else None
-    summary = {"scenario": cond.split("-")[0], "seed": seed, "baseline": "baseline" in cond,
-               "robots": 3, "total_collected": total, "deliveries": len(deliveries),
-               "time_to_first_detection_s": first,
-               "collection_rate_after_detection": total / (length - first) if first else None,
-               "collected_by_resource": {"R": total}, "sim_time_s": length,
-               "wall_time_s": 1.0}
-    (folder / "summary.json").write_text(json.dumps(summary))
+    """A run folder by the run writer: found and delivered events of resource R."""
+    name, kind = cond.rsplit("-", 1)
+    scenario = box_scenario(name, [{"name": "R", "x": 3.5, "y": 2.5, "radius": 0.3,
+                                    "quality": 100.0}], length)
+    events = [(t, 1, "resource_found", "R") for t in found if t is not None]
+    events += [(t, 2, "delivered", "R") for t in deliveries]
+    write_synthetic_run(out, scenario, seed, kind == "baseline", events)
 
 
 @pytest.fixture()

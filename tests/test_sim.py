@@ -1,11 +1,14 @@
 """Whole foraging runs, judged by their invariants, and the run folder."""
 
 import json
+import math
+import tomllib
 
 import numpy as np
 import pandas as pd
 import pytest
 
+from taiphero import scenarios
 from taiphero.app.cli import main
 from taiphero.core.config import load_scenario
 from taiphero.core.maps import load_ros_map
@@ -39,29 +42,155 @@ def small(tmp_path_factory):
     return str(path)
 
 
-@pytest.fixture(scope="module")
-def pheromone_run(small):
-    sim = ForagingSim(load_scenario(small), seed=3)
-    sim.run()
+# The invariants below are the thesis's rules, checked on what the run recorded and on
+# the inputs of its decisions, with the geometry and qualities read from the scenario
+# file itself (not from the simulator's config or its events' fields).
+MAX_V = 0.22  # m/s: the Burger's top speed
+SAMPLE_V = 0.25  # m/s: the most a robot moved between 1 Hz samples (pushes included)
+# true pose vs the estimate the robots act on: amcl strays by up to about half a metre
+# in the small room (measured: 0.56 m); the checks on true positions allow that much
+LOCALIZATION_SLACK_M = 0.6
+
+
+def scenario_facts(spec) -> tuple[tuple, dict]:
+    """Home (x, y, radius) and the resources {name: (x, y, radius, quality)} of a
+    scenario file."""
+    with open(spec, "rb") as f:
+        data = tomllib.load(f)
+    h = data["home"]
+    return (h["x"], h["y"], h["radius"]), {r["name"]: (r["x"], r["y"], r["radius"],
+                                                      r["quality"])
+                                          for r in data["resources"]}
+
+
+class Watch:
+    """The input of every decision in world 0, taken by wrapping the simulation's
+    decide: t, true and estimated poses (n, 3), and each robot's state before it."""
+
+    def __init__(self, sim):
+        self.rows = []
+        decide = sim.decide
+
+        def watched(poses, est):
+            self.rows.append((round(sim.t, 3), poses[0].copy(), est[0].copy(),
+                              [state.value for state in sim.world_states[0]]))
+            return decide(poses, est)
+
+        sim.decide = watched
+
+    def arrays(self):
+        t, true, est, before = zip(*self.rows, strict=True)
+        return np.array(t), np.array(true), np.array(est), np.array(before)
+
+
+def watched_run(scenario, spec, duration=None, **kw):
+    sim = ForagingSim(load_scenario(scenario, kw.pop("overrides", [])), **kw)
+    watch = Watch(sim)
+    sim.run(duration)
+    sim.watch, sim.spec = watch, spec
     return sim
 
 
+def _inside(xy, place) -> np.ndarray:
+    return np.hypot(xy[..., 0] - place[0], xy[..., 1] - place[1]) <= place[2] + 1e-9
+
+
 def check_invariants(sim):
+    """Invariants of a watched run (watched_run) in world 0."""
+    home, resources = scenario_facts(sim.spec)
     ev = sim.recorders[0].events_frame()
     s = sim.summary(0)
-    delivered = ev[ev.event == "delivered"]
-    assert s["total_collected"] == pytest.approx(delivered.quality.sum())
-    assert s["deliveries"] == len(delivered)
-    found = ev[ev.event == "resource_found"]
-    if len(delivered):
-        assert found.t.min() < delivered.t.min()
-        assert s["time_to_first_detection_s"] == pytest.approx(found.t.min())
-    traj = sim.recorders[0].trajectory_frame()
+    traj = sim.recorders[0].trajectory_frame().sort_values(["robot", "t"], kind="stable")
     poses = traj[["x", "y", "theta"]].to_numpy()
     assert not walls.penetrates_wall(sim.map, poses).any()
     ix, iy = sim.map.frame.cell_of(traj.x.to_numpy(), traj.y.to_numpy())
     assert not sim.map.occupied_mask()[iy, ix].any()
+
+    # the watched decisions saw the poses the trajectory recorded
+    t, true, est, before = sim.watch.arrays()
+    step = {v: k for k, v in enumerate(t)}
+    seen = traj[traj.t.round(3).isin(list(step))]
+    k = seen.t.round(3).map(step).to_numpy()
+    np.testing.assert_allclose(true[k, seen.robot.to_numpy(), :2], seen[["x", "y"]], atol=1e-9)
+
+    # pick-ups and deliveries: exactly when a robot's estimate enters a resource while
+    # not carrying (the baseline: its resource of the highest quality), and home while
+    # carrying
+    names = list(resources)
+    if sim.baseline:
+        names = [max(names, key=lambda n: resources[n][3])]
+    free = np.isin(before, ["to_resource"] if sim.baseline else ["random_walk",
+                                                                  "follow_pheromone"])
+    in_res = np.zeros(before.shape, bool)
+    for name in names:
+        in_res |= _inside(est, resources[name])
+    want_found = {(t[k], i) for k, i in zip(*np.nonzero(free & in_res), strict=True)}
+    carrying = before == "drive_home"
+    want_delivered = {(t[k], i) for k, i in zip(*np.nonzero(carrying & _inside(est, home)),
+                                                 strict=True)}
+    got = {kind: {(round(e.t, 3), e.robot) for e in ev[ev.event == kind].itertuples()}
+           for kind in ("resource_found", "delivered")}
+    assert got["resource_found"] == want_found
+    assert got["delivered"] == want_delivered
+    first = min(v for v, _ in want_found) if want_found else None
+    assert s["time_to_first_detection_s"] == first
+    for e in ev[ev.event == "resource_found"].itertuples():
+        assert _inside(est[step[round(e.t, 3)], e.robot, :2], resources[e.resource])
+
+    # each robot alternates pick-up, delivery, pick-up, ...; a delivery is of the
+    # resource picked up
+    picks = ev[ev.event.isin(["resource_found", "delivered"])]
+    for i in range(sim.n):
+        mine = picks[picks.robot == i]
+        kinds = mine.event.tolist()
+        assert kinds == ["resource_found", "delivered"] * (len(kinds) // 2) + \
+            ["resource_found"] * (len(kinds) % 2), (i, kinds)
+        found, delivered = mine.resource.tolist()[::2], mine.resource.tolist()[1::2]
+        assert delivered == found[:len(delivered)]
+
+    # ... and the truth was there too: the true position at the event's time, bounded
+    # from the 1 Hz samples around it, lies within the place, up to amcl's error
+    for e in picks.itertuples():
+        place = home if e.event == "delivered" else resources[e.resource]
+        g = traj[(traj.robot == e.robot) & ((traj.t - e.t).abs() <= 1.0)]
+        bound = np.hypot(g.x - place[0], g.y - place[1]) + SAMPLE_V * (g.t - e.t).abs()
+        assert bound.min() <= place[2] + LOCALIZATION_SLACK_M, (e, bound.min())
+
+    # the figures, from the 1 Hz states alone: a delivery is a drive-home span that
+    # ended, of the resource nearest where the span began, at the file's quality
+    collected = dict.fromkeys(resources, 0.0)
+    deliveries = 0
+    for i, g in traj.groupby("robot"):
+        state = g.state.to_numpy()
+        home_now = state == "drive_home"
+        ends = np.flatnonzero(home_now[:-1] & ~home_now[1:])
+        starts = np.flatnonzero(~home_now[:-1] & home_now[1:]) + 1
+        assert len(ends) == len(ev[(ev.robot == i) & (ev.event == "delivered")])
+        for k in starts[:len(ends)]:
+            x, y = g.x.to_numpy()[k], g.y.to_numpy()[k]
+            name = min(resources, key=lambda n: math.hypot(x - resources[n][0],
+                                                           y - resources[n][1]))
+            r = resources[name]
+            assert math.hypot(x - r[0], y - r[1]) <= r[2] + LOCALIZATION_SLACK_M + SAMPLE_V
+            collected[name] += r[3]
+            deliveries += 1
+    assert s["deliveries"] == deliveries
+    assert s["total_collected"] == pytest.approx(sum(collected.values()))
+    assert s["collected_by_resource"] == pytest.approx(collected)
+
+    # no robot finds a resource before it could have driven there in a straight line
+    # (home's radius allows for amcl's error; in the small room amcl sometimes strays by
+    # 1.5 m in the first second of driving, and then this fails: not with these seeds)
+    if first is not None:
+        gap = min(math.hypot(r[0] - home[0], r[1] - home[1]) - r[2] - home[2]
+                  for r in resources.values())
+        assert first >= gap / MAX_V
     return ev, s
+
+
+@pytest.fixture(scope="module")
+def pheromone_run(small):
+    return watched_run(small, small, seed=3)
 
 
 def test_pheromone_run_keeps_its_invariants(pheromone_run):
@@ -115,9 +244,9 @@ def test_accumulated_central_map_follows_the_schedule(small):
     np.testing.assert_array_equal(sim.pheromone.central_numpy(), central[:, 0])
 
 
+@pytest.mark.slow
 def test_baseline_run_keeps_its_invariants(small):
-    sim = ForagingSim(load_scenario(small), seed=4, baseline=True)
-    sim.run(120)
+    sim = watched_run(small, small, 120, seed=4, baseline=True)
     ev, s = check_invariants(sim)
     assert s["deliveries"] >= 3 and s["baseline"] is True
     assert sim.pheromone.local_numpy().max() == 0  # the baseline lays no pheromone
@@ -204,10 +333,10 @@ def test_a_robot_out_of_the_map_or_a_bad_pheromone_value_is_an_error(small):
         sim._guard_pheromone(sim.t, central)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("name", ["one", "two", "three"])
 def test_each_builtin_scenario_runs_briefly(name):
-    sim = ForagingSim(load_scenario(name), seed=0)
-    sim.run(30.0)
+    sim = watched_run(name, scenarios.path(name), 30.0, seed=0)
     check_invariants(sim)
     traj = sim.recorders[0].trajectory_frame()
     home = sim.scenario.home
@@ -216,9 +345,9 @@ def test_each_builtin_scenario_runs_briefly(name):
     assert set(traj.state) >= {"random_walk"}
 
 
+@pytest.mark.slow
 def test_the_baseline_of_scenario_one_finds_the_resource_at_once():
-    sim = ForagingSim(load_scenario("one"), seed=0, baseline=True)
-    sim.run(60.0)
+    sim = watched_run("one", scenarios.path("one"), 60.0, seed=0, baseline=True)
     check_invariants(sim)
     first = sim.summary(0)["time_to_first_detection_s"]
     assert first is not None and first < 60  # thesis: median 36 s
@@ -235,3 +364,52 @@ def test_a_swarm_too_large_for_memory_is_an_input_error(small, tmp_path, capsys,
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "robots.count" in err[0] and "GiB" in err[0], err
     assert not (tmp_path / "r").exists()
+
+
+@pytest.mark.slow
+def test_each_phase_is_timed_apart(small, monkeypatch):
+    """DriveSim and ForagingSim time their phases apart: known sleeps injected into amcl's
+    update, the decision and the recorder land in "localize", "decide" and "record"
+    (at least the sleeps, counted per call), and no other phase takes them in: each
+    stays below its value in an identical run without the sleeps plus half a sleep
+    total. Both runs are timed from t = 3 s on, after every kernel has compiled."""
+    import time
+
+    from taiphero.foraging.recorder import Recorder
+    from taiphero.robot.amcl import AMCL
+
+    sleep = {"localize": 0.1, "decide": 0.05, "record": 0.4}
+
+    def run(inject):
+        sim = ForagingSim(load_scenario(small), seed=1)
+        sim.run(3.0)  # the robots started at 2 s and planned: everything compiled
+        sim.drive.timing = dict.fromkeys(sim.drive.timing, 0.0)
+        calls = dict.fromkeys(sleep, 0)
+
+        def slow(phase, f):
+            def wrapped(*a, **k):
+                calls[phase] += 1
+                time.sleep(sleep[phase])
+                return f(*a, **k)
+            return wrapped
+
+        if inject:
+            monkeypatch.setattr(AMCL, "update", slow("localize", AMCL.update))
+            monkeypatch.setattr(Recorder, "pose", slow("record", Recorder.pose))
+            sim.decide = slow("decide", sim.decide)
+        sim.run(6.0)
+        monkeypatch.undo()
+        return dict(sim.drive.timing), {p: calls[p] * sleep[p] for p in calls}
+
+    plain, _ = run(False)
+    timed, injected = run(True)
+    assert set(timed) == {"sense", "localize", "decide", "plan+control", "act", "stigmergy",
+                          "record"}
+    # 3 s: a scan every 0.2 s, a decision every 0.1 s, a sample at t = 4, 5 and 6 s
+    assert injected == pytest.approx({"localize": 15 * 0.1, "decide": 30 * 0.05,
+                                      "record": 3 * 0.4})
+    margin = 0.5 * min(injected.values())
+    for phase, took in timed.items():
+        assert took >= injected.get(phase, 0.0), phase
+        assert took < plain[phase] + injected.get(phase, 0.0) + margin, (phase, took,
+                                                                         plain[phase])
