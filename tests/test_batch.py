@@ -11,6 +11,7 @@ from taiphero.runs import batch
 from .test_sim import SMALL
 
 
+@pytest.mark.slow
 def test_batch_in_two_processes_equals_one_process_and_resumes(tmp_path, capsys):
     """Runs are the same in one process or two, and alone or as the worlds of a batch."""
     spec = tmp_path / "small.toml"
@@ -71,6 +72,7 @@ def test_reproduction_tables_put_ours_next_to_the_thesis():
     assert tables["4.1 total collected"][1]["runs"] == 0  # scenario two: no runs yet
 
 
+@pytest.mark.slow
 def test_a_failing_run_is_recorded_and_the_batch_goes_on(tmp_path, monkeypatch, capsys):
     from taiphero.foraging import sim as sim_module
 
@@ -176,6 +178,7 @@ def test_a_killed_batch_resumes_to_every_run_exactly_once(tmp_path):
     assert (runs / "2" / "trajectory.csv").read_bytes() == stalled_trajectory
 
 
+@pytest.mark.slow
 def test_the_order_of_runs_does_not_change_them(tmp_path):
     spec = tmp_path / "small.toml"
     spec.write_text(SMALL)

@@ -187,6 +187,7 @@ def test_bench_quick_writes_json_records(tmp_path, capsys):
     # tests/test_sim.py::test_each_phase_is_timed_apart)
 
 
+@pytest.mark.slow
 def test_bench_skips_a_swarm_too_large_for_memory(shared_maps_dir, monkeypatch, caplog):
     from taiphero.app import bench
     from taiphero.foraging import sim as sim_module
@@ -197,6 +198,7 @@ def test_bench_skips_a_swarm_too_large_for_memory(shared_maps_dir, monkeypatch, 
     assert "1000 robots skipped" in caplog.text and "robots.count" not in caplog.text
 
 
+@pytest.mark.slow
 def test_drive_reports_every_goal(tmp_path, capsys):
     import pandas as pd
 
@@ -216,6 +218,7 @@ def test_drive_reports_every_goal(tmp_path, capsys):
     assert (rows["estimate_error_m"] > 0).all()
 
 
+@pytest.mark.slow
 def test_map_records_a_ros_map_and_robots_can_use_one(tmp_path, capsys):
     target = tmp_path / "maps" / "one.yaml"
     assert main(["map", "one", "--out", str(target), "--seed", "1"]) == 0

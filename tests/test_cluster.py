@@ -15,6 +15,8 @@ from taiphero.runs import executors as cluster
 
 from .test_sim import SMALL
 
+pytestmark = pytest.mark.slow  # each test starts a Dask cluster
+
 ARGS = ["--runs", "2", "--duration", "8", "--worlds", "1", "--no-progress"]
 
 

@@ -215,6 +215,7 @@ def test_amcl_tracks_a_600_s_drive_in_turtlebot3_world(shared_maps_dir):
         np.median(err), np.percentile(err, 95))
 
 
+@pytest.mark.slow
 def test_odometry_alone_drifts_more_than_amcl(one):
     amcl, _ = drive_errors(one, (0.6, 0.6), 240, seed=2)
     odom, _ = drive_errors(one, (0.6, 0.6), 240, seed=2, localization="odometry")
@@ -222,6 +223,7 @@ def test_odometry_alone_drifts_more_than_amcl(one):
     assert odom[-30:].mean() > 0.2 > amcl[-30:].mean()
 
 
+@pytest.mark.slow
 def test_a_wrong_initial_pose_in_the_asymmetric_arena_is_corrected(one):
     # told it starts 1.2 m from where it is: the estimate starts wrong, then the laser
     # pulls the cloud back (scenario one has no symmetry to lock onto)
@@ -230,6 +232,7 @@ def test_a_wrong_initial_pose_in_the_asymmetric_arena_is_corrected(one):
     assert np.median(err[-30:]) < 0.1
 
 
+@pytest.mark.slow
 def test_a_symmetric_arena_locks_amcl_onto_the_mirror_pose():
     """The thesis's failure: in a symmetric arena amcl can converge to the wrong place.
 
@@ -246,6 +249,7 @@ def test_a_symmetric_arena_locks_amcl_onto_the_mirror_pose():
     assert math.hypot(est[0] - mirror[0], est[1] - mirror[1]) < 0.2  # ... at the mirror image
 
 
+@pytest.mark.slow
 def test_same_seed_same_estimates(one):
     a, _ = drive_errors(one, (0.6, 0.6), 40, seed=7)
     b, _ = drive_errors(one, (0.6, 0.6), 40, seed=7)

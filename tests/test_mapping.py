@@ -186,6 +186,7 @@ def tours(one):
     return gt, odo
 
 
+@pytest.mark.slow
 def test_ground_truth_tour_recovers_the_walls(one, tours):
     sc, m = one
     (rec, info), _ = tours
@@ -203,6 +204,7 @@ def test_ground_truth_tour_recovers_the_walls(one, tours):
     assert (rec.free_mask() & m.free_mask()).sum() > 0.95 * m.free_mask().sum()
 
 
+@pytest.mark.slow
 def test_odometry_tour_is_usable_but_not_exact(one, tours):
     sc, m = one
     (gt, _), (rec, info) = tours
@@ -217,6 +219,7 @@ def test_odometry_tour_is_usable_but_not_exact(one, tours):
     assert (rec.data != gt.data).sum() > 10
 
 
+@pytest.mark.slow
 def test_same_seed_same_map_and_it_round_trips(one, tours, tmp_path):
     sc, m = one
     _, (rec, info) = tours

@@ -139,6 +139,7 @@ def test_arcs_are_unicycle_motion():
     assert (x[1, 0], y[1, 0]) == pytest.approx((0.2 * math.sin(1.0), 0.2 * (1 - math.cos(1.0))))
 
 
+@pytest.mark.slow
 def test_navigating_on_odometry_drifts_and_truth_does_not():
     from taiphero.engine.goals import goal_run
 

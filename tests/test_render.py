@@ -62,6 +62,7 @@ def expected_size(scenario_path) -> tuple[int, int]:
     return render.Renderer(scenario_map(sc), sc).size
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("ext", [".mp4", ".webm"])
 def test_video_has_the_frames_and_the_robots_move(small, tmp_path, ext, capsys):
     out = tmp_path / f"run{ext}"
@@ -84,6 +85,7 @@ def test_video_has_the_frames_and_the_robots_move(small, tmp_path, ext, capsys):
     assert math.hypot(xa.mean() - xb.mean(), ya.mean() - yb.mean()) > 5
 
 
+@pytest.mark.slow
 def test_pheromone_overlay_appears_with_a_trail(small, tmp_path):
     sc = load_scenario(small)
     sim = ForagingSim(sc, seed=0)
@@ -140,6 +142,7 @@ def test_bad_extension_is_one_line(small, tmp_path, capsys):
         render.parse_size("640by480")
 
 
+@pytest.mark.slow
 def test_run_folder_is_re_simulated_and_checked(small, tmp_path, capsys):
     run = tmp_path / "run"
     assert main(["run", small, "--seed", "3", "--duration", "20", "--out", str(run),

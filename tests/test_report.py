@@ -198,6 +198,7 @@ def test_cli_report_of_no_runs_is_one_line_error(tmp_path, capsys):
     assert main(["report", str(tmp_path / "absent")]) == 2
 
 
+@pytest.mark.slow
 def test_reproduce_ends_by_writing_the_report(tmp_path, monkeypatch, capsys):
     """`taiphero reproduce` writes tables.md and then the report; the simulations are
     replaced by the synthetic folder."""

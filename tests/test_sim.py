@@ -193,6 +193,7 @@ def pheromone_run(small):
     return watched_run(small, small, seed=3)
 
 
+@pytest.mark.slow
 def test_pheromone_run_keeps_its_invariants(pheromone_run):
     ev, s = check_invariants(pheromone_run)
     assert s["deliveries"] >= 1  # the robots found the resource and brought it home
@@ -201,6 +202,7 @@ def test_pheromone_run_keeps_its_invariants(pheromone_run):
     assert set(ev[ev.event == "state"].state) >= {"random_walk", "drive_home"}
 
 
+@pytest.mark.slow
 def test_latest_merge_is_the_clamped_sum_of_the_local_maps(small):
     sim = ForagingSim(load_scenario(small, ["pheromone.merge=latest"]), seed=3)
     sim.run()
@@ -210,6 +212,7 @@ def test_latest_merge_is_the_clamped_sum_of_the_local_maps(small):
     np.testing.assert_array_equal(central, np.minimum(local.sum(axis=0), 100))
 
 
+@pytest.mark.slow
 def test_accumulated_central_map_follows_the_schedule(small):
     """merge "accumulate": deposits reach the central map at the broadcast after them,
     and it evaporates (diffuses) at each update, replayed here with the numpy
@@ -252,6 +255,7 @@ def test_baseline_run_keeps_its_invariants(small):
     assert sim.pheromone.local_numpy().max() == 0  # the baseline lays no pheromone
 
 
+@pytest.mark.slow
 def test_same_seed_same_run(small, pheromone_run):
     again = ForagingSim(load_scenario(small), seed=3)
     again.run()
@@ -262,6 +266,7 @@ def test_same_seed_same_run(small, pheromone_run):
                                   again.recorders[0].trajectory_frame())
 
 
+@pytest.mark.slow
 def test_run_command_writes_the_run_folder(small, tmp_path, capsys):
     out = tmp_path / "run"
     assert main(["run", small, "--seed", "5", "--duration", "40", "--no-progress",
@@ -289,6 +294,7 @@ def test_run_command_writes_the_run_folder(small, tmp_path, capsys):
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no leftovers
 
 
+@pytest.mark.slow
 def test_skipped_work_leaves_the_run_unchanged(small, pheromone_run, monkeypatch):
     """Costmaps recompute their inflation (one kernel for all robots) only after a scan
     changed their obstacle layer, and only where it changed, and the planner searches
