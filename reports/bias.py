@@ -61,7 +61,7 @@ def near_share(trajectories, place: Place, near_m: float = NEAR_M) -> float:
 
 def poor_resource_bias(runs, resources: list[Place] | None, totals=None) -> dict:
     """(c) scenario three: runs sticking to A. totals: the runs' total collected."""
-    from taiphero.reports.findings import _finding
+    from taiphero.reports.findings import finding
 
     lines, verdicts = [], []
     if runs and resources and len(resources) >= 2:
@@ -97,7 +97,7 @@ def poor_resource_bias(runs, resources: list[Place] | None, totals=None) -> dict
                          f"upper (from {fmt(split['upper min'])}), the split explaining "
                          f"{100 * split['explained']:.0f} % of the variance (the thesis: a "
                          "lower half below about 1000)")
-    return _finding("c", "Scenario three: about half the runs stick to the poorer resource A",
+    return finding("c", "Scenario three: about half the runs stick to the poorer resource A",
                     "For scenario three there is a bundle of poorly performing runs with a "
                     "low resource collection rate which consists of about half of all runs "
                     "... probably results from the robots finding resource A and then "

@@ -17,7 +17,7 @@ from taiphero.reports.trails import TRAIL_SHARE, definition, joined_share
 FAR_BELOW_PCT = 50.0  # "far above": the pheromone median under half the baseline's
 
 
-def _finding(fid, title, thesis, lines, verdicts) -> dict:
+def finding(fid, title, thesis, lines, verdicts) -> dict:
     holds = None if not verdicts else all(verdicts)
     return {"id": fid, "title": title, "thesis": thesis, "holds": holds,
             "lines": lines or ["no runs to judge this by"]}
@@ -43,7 +43,7 @@ def baseline_far_above(tables: dict) -> dict:
             f"CI of the share {fmt(row['% of baseline 95% CI'])} %)"
             f" - {'holds' if ok else 'does not hold'} (under {FAR_BELOW_PCT:g} % and "
             "quartiles apart)")
-    return _finding("a", "The baseline collects far more than the pheromone runs",
+    return finding("a", "The baseline collects far more than the pheromone runs",
                     "As the table 4.1 and fig. 4.1 show, the median, the lower quartile and "
                     "the upper quartile are consistently outperformed by the baseline run "
                     "(4.1)", lines, verdicts)
@@ -108,7 +108,7 @@ def trail_formation(results, densities: dict) -> dict:
                    f"{100 * TRAIL_SHARE:g} %)" if judged else "not judged: two resources"))
     if config is not None:
         lines.insert(0, "definition: " + definition(config))
-    return _finding("b", "A trail forms between home and the resource",
+    return finding("b", "A trail forms between home and the resource",
                     "The pheromone and position density maps for scenario one and two show a "
                     "clearly developed path between home location and resource (4.6)",
                     lines, verdicts)

@@ -70,7 +70,7 @@ def _pct(a, b) -> str:
 def wrong_way(runs_by_scenario: dict, places_by_scenario: dict) -> dict:
     """(d) per scenario: runs_by_scenario: scenario -> runs with trajectory.csv and
     map.yaml; places_by_scenario: scenario -> (home, resources)."""
-    from taiphero.reports.findings import _finding
+    from taiphero.reports.findings import finding
 
     lines, verdicts = [], []
     for name, runs in runs_by_scenario.items():
@@ -101,7 +101,7 @@ def wrong_way(runs_by_scenario: dict, places_by_scenario: dict) -> dict:
     if lines:
         lines.insert(0, f"geodesic distance to home at 1 Hz; a move counts beyond "
                      f"{MOVE_EPS_M:g} m; an episode is a robot's unbroken follow-pheromone span")
-    return _finding("d", "Robots follow the trail the wrong way, back toward home",
+    return finding("d", "Robots follow the trail the wrong way, back toward home",
                     "The first is that the robots might be turning around while following "
                     "the pheromone path and return to the home location. ... While examining "
                     "some sample runs this behavior could certainly be observed but no "

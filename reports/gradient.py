@@ -105,7 +105,7 @@ def density_toward_home(densities: dict, trajectories: dict) -> dict:
     """(b2) per single-resource scenario, positions and pheromone separately.
     densities: scenario -> (occ, home, resources, pheromone, positions);
     trajectories: scenario -> list of trajectory frames."""
-    from taiphero.reports.findings import _finding
+    from taiphero.reports.findings import finding
 
     lines, verdicts = [], []
     for name, (occ, home, resources, pher, _) in densities.items():
@@ -131,7 +131,7 @@ def density_toward_home(densities: dict, trajectories: dict) -> dict:
         lines.insert(0, f"path corridor: free cells at most {CORRIDOR_SLACK_M:g} m of geodesic "
                      f"detour off the shortest home-resource path, home and resource discs "
                      f"(radius + {EXCLUDE_MARGIN_M:g} m) left out")
-    return _finding("b2", "The density along the trail grows toward home",
+    return finding("b2", "The density along the trail grows toward home",
                     "However there is an area of higher density on this path which "
                     "gravitates towards the home location (4.4, fig. 4.5; scenario two: "
                     "the density on that path increases towards the home location)",

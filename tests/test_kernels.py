@@ -517,3 +517,30 @@ def test_one_robot_sees_the_other_and_not_itself():
     K.scan(field(occ), moved, out, res, sigma=0.0, robots=layer)
     assert np.isposinf(out[0, 0, 0])
     assert out[0, 0, 90] == pytest.approx(1.5 - 0.105, abs=1e-5)  # B's side, seen at 90 deg
+
+
+def test_the_kernels_angle_wrap_equals_numpys():
+    import taichi as ti
+
+    from taiphero.core import backend
+    from taiphero.core.geometry import wrap_angle
+    from taiphero.kernels.angles import wrap
+
+    backend.init()
+
+    @ti.kernel
+    def wrap_all(a: ti.types.ndarray(dtype=ti.f64, ndim=1),
+                 out: ti.types.ndarray(dtype=ti.f64, ndim=1)):
+        for i in a:
+            out[i] = wrap(a[i])
+
+    a = np.concatenate([np.linspace(-40.0, 40.0, 20001), np.pi * np.arange(-9, 10),
+                        [0.0, -np.pi, np.pi, 1e-12, -1e-12]])
+    out = np.empty_like(a)
+    wrap_all(a, out)
+    ref = wrap_angle(a)
+    # the same angle (exactly at +-pi either end may come out), in [-pi, pi]
+    assert np.abs(np.angle(np.exp(1j * (out - ref)))).max() < 1e-12
+    assert ((out >= -np.pi) & (out <= np.pi)).all()
+    inside = np.abs(np.abs(ref) - np.pi) > 1e-9
+    np.testing.assert_allclose(out[inside], ref[inside], rtol=0, atol=1e-12)
