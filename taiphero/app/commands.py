@@ -229,8 +229,7 @@ def cmd_sweep(args) -> int:
     wall = time.perf_counter() - t0
     failed = _failed(frame)
     files = write_report(out)
-    points = len(columns) // max(1, len(spec.kinds))
-    print(f"{spec.name}: {points} points x {len(spec.seeds)} seeds, {len(frame)} runs in "
+    print(f"{spec.name}: {len(columns)} conditions x {len(spec.seeds)} seeds, {len(frame)} runs in "
           f"{wall:.0f} s wall with --jobs {args.jobs}; {out / 'summary.csv'}, {files[1]}")
     return 1 if failed else 0
 
