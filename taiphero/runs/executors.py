@@ -141,8 +141,8 @@ def _init_worker(queue) -> None:
 def _run_group_in_worker(group: list[Task]) -> int:
     pending = [0.0]
 
-    def report(world_seconds):  # batched: a few messages per group, not one per step
-        pending[0] += world_seconds
+    def report(seconds):  # batched: a few messages per group, not one per step
+        pending[0] += seconds
         if pending[0] >= 60:
             _queue.put(pending[0])
             pending[0] = 0.0
@@ -151,7 +151,6 @@ def _run_group_in_worker(group: list[Task]) -> int:
     if pending[0]:
         _queue.put(pending[0])
     return len(group)
-
 
 
 class Processes:
