@@ -2,7 +2,6 @@
 
 import html.parser
 import json
-import math
 
 import pandas as pd
 import pytest
@@ -50,11 +49,11 @@ def test_a_grid_is_the_product_of_its_values(tmp_path):
 
 
 def test_one_at_a_time_varies_each_key_alone_around_the_scenarios_values(tmp_path):
-    text = SPEC.replace('"robots.count" = [1, 2]', '"robots.count" = [2, 3, 5]').replace(
-        '"pheromone.evaporation" = [0.001, 0.004]',
-        '"pheromone.evaporation" = { scale = [0.5, 1, 2] }') + 'design = "one-at-a-time"\n'
-    text = text.replace("[parameters]", 'design = "one-at-a-time"\n[parameters]').rsplit(
-        'design = "one-at-a-time"\n', 1)[0]
+    text = SPEC.split("[parameters]")[0] + '''design = "one-at-a-time"
+[parameters]
+"robots.count" = [2, 3, 5]
+"pheromone.evaporation" = { scale = [0.5, 1, 2] }
+'''
     spec = sweep.load_spec(write(tmp_path, text))
     got = sweep.points(spec, "one")
     # the shared point (3 robots, scale 1, from one.toml: 3 robots, evaporation 0.002),
@@ -221,4 +220,3 @@ def test_the_swarm_size_headline_reads_the_medians():
     assert "pheromone: per-robot rate peaks at 2 robots" in lines[0]
     assert "stops growing (< +5% to the next size) at 4 robots" in lines[0]
     assert lines[2].endswith("1: 25 %, 2: 25 %, 4: 25 %, 8: 25 %.")
-    assert math.isclose(326 / 320, 1.01875)

@@ -221,10 +221,12 @@ def run_batch(tasks: list[Task], out: Path, executor=None, resume: bool = False,
     def done(group: list[Task]) -> None:
         write_summary(out, columns)
 
-    if executor is None:
-        for group in work:
-            run_group(group, progress)
-            done(group)
-    else:
-        executor.run(work, done, progress)
+    (executor.run if executor is not None else run_here)(work, done, progress)
     return write_summary(out, columns)
+
+
+def run_here(work: list[list[Task]], done, progress=None) -> None:
+    """Run the groups in this process, one after another (the executor of one job)."""
+    for group in work:
+        run_group(group, progress)
+        done(group)

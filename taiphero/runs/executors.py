@@ -33,7 +33,7 @@ from queue import Empty
 
 from taiphero.core.config import load_scenario
 from taiphero.core.errors import InputError
-from taiphero.runs.batch import Task, run_group, world_seconds
+from taiphero.runs.batch import Task, run_group, run_here, world_seconds
 from taiphero.runs.record import atomic_folder
 
 log = logging.getLogger(__name__)
@@ -162,9 +162,7 @@ class Processes:
 
     def run(self, work: list[list[Task]], done, progress=None) -> None:
         if self.jobs <= 1 or len(work) <= 1:
-            for group in work:
-                run_group(group, progress)
-                done(group)
+            run_here(work, done, progress)
             return
         # longest groups first, so that the processes finish together
         work = sorted(work, key=lambda g: -len(g) * load_scenario(g[0].scenario, g[0].overrides)

@@ -269,7 +269,8 @@ def plan(spec: Spec, out: Path) -> tuple[list[Task], dict[str, dict]]:
     tasks, columns = [], {}
     for scenario in spec.scenarios:
         name = load_scenario(scenario).name
-        for k, point in enumerate(points(spec, scenario)):
+        grid = points(spec, scenario)
+        for k, point in enumerate(grid):
             sets = tuple(overrides(spec, point))
             for kind in spec.kinds:
                 condition = f"p{k:02d}-{condition_name(name, kind == 'baseline')}"
@@ -279,18 +280,14 @@ def plan(spec: Spec, out: Path) -> tuple[list[Task], dict[str, dict]]:
                     if scale is not None:
                         cols[f"{key} scale"] = scale
                 if spec.design == "one-at-a-time":
-                    cols["varied"] = _varied(spec, point, scenario)
+                    # the one key that differs from the shared point (grid[0])
+                    cols["varied"] = next((key for key in point if point[key] != grid[0][key]),
+                                          "none")
                 columns[condition] = cols
                 for seed in spec.seeds:
                     folder = out / "runs" / condition / str(seed)
                     tasks.append(Task(str(scenario), sets, kind == "baseline", seed, str(folder)))
     return tasks, columns
-
-
-def _varied(spec: Spec, point: dict, scenario: str) -> str:
-    base = points(spec, scenario)[0]
-    changed = [k for k in point if point[k] != base[k]]
-    return changed[0] if changed else "none"
 
 
 def write_points(spec: Spec, out: Path, columns: dict[str, dict]) -> None:
