@@ -1,18 +1,20 @@
 """AMCL kernels: a particle filter per robot, over worlds x robots x particles x beams.
 
-As ROS amcl with turtlebot3_navigation's settings: the odometry motion model
-"diff" (Thrun's sample_motion_model_odometry, amcl_odom.cpp), the likelihood-field
-laser model (amcl_laser.cpp: each used beam's end point is scored by its distance
-z to the nearest obstacle, pz = z_hit exp(-z^2 / (2 sigma_hit^2)) + z_rand /
-range_max, and the particle's weight is multiplied by 1 + sum of pz^3 — amcl's
-own ad-hoc combination), then low-variance (systematic) resampling, and the
-estimate as the weighted mean of the cloud.
+As ROS amcl (navigation's pf.c, amcl_odom.cpp, amcl_laser.cpp) with
+turtlebot3_navigation's settings: the odometry motion model "diff" (Thrun's
+sample_motion_model_odometry), the likelihood-field laser model (each used beam's
+end point is scored by its distance z to the nearest obstacle, pz = z_hit
+exp(-z^2 / (2 sigma_hit^2)) + z_rand / range_max, and the particle's weight is
+multiplied by 1 + sum of pz^3, amcl's own ad-hoc combination), then KLD-sampling
+resampling (pf_update_resample: particles drawn one at a time from the weights
+until the cloud holds more than pf_resample_limit of the histogram bins it fills),
+and the estimate as the mean of the heaviest cluster of bins (pf_cluster_stats).
 
-Particles are (B, R, N, 3) float32 fields in world metres; weights (B, R, N)
-float64. Randomness is the counter-based hash (world seed, the robot's own update
-count, robot, particle), so a world's filter is the same whatever the batch, the
-other worlds' motion or the thread count.
-Only robots whose `active` flag is set are touched by an update.
+Particles are (B, R, N, 3) float32 fields in world metres, N the most a cloud may
+hold; count[b, r] says how many of them robot r of world b uses now. Randomness is
+the counter-based hash (world seed, the robot's own update count, robot,
+particle), so a world's filter is the same whatever the batch, the other worlds'
+motion or the thread count. An update touches only the robots listed in `rows`.
 """
 
 
@@ -26,7 +28,8 @@ from taiphero.kernels.angles import wrap
 def init_particles(particles: ti.template(), weights: ti.template(),
                    pose: ti.types.ndarray(ndim=3), sigma: ti.types.ndarray(ndim=1),
                    seeds: ti.types.ndarray(dtype=ti.u32, ndim=1), counter: ti.u32):
-    """Particles ~ N(pose[b, r], diag(sigma^2)); equal weights."""
+    """Particles ~ N(pose[b, r], diag(sigma^2)), all N of them (amcl's pf_init starts
+    with max_samples); equal weights."""
     n = particles.shape[2]
     for b, r, i in ti.ndrange(particles.shape[0], particles.shape[1], n):
         key = rng.key4(seeds[b], counter, r, i * 4)
@@ -39,14 +42,16 @@ def init_particles(particles: ti.template(), weights: ti.template(),
 
 
 @ti.kernel
-def motion(particles: ti.template(), delta: ti.types.ndarray(ndim=3),
-           active: ti.types.ndarray(dtype=ti.u8, ndim=2), alphas: ti.types.ndarray(ndim=1),
-           seeds: ti.types.ndarray(dtype=ti.u32, ndim=1),
+def motion(particles: ti.template(), count: ti.types.ndarray(dtype=ti.i32, ndim=2),
+           delta: ti.types.ndarray(ndim=3), rows: ti.types.ndarray(dtype=ti.i32, ndim=2),
+           alphas: ti.types.ndarray(ndim=1), seeds: ti.types.ndarray(dtype=ti.u32, ndim=1),
            counters: ti.types.ndarray(dtype=ti.u32, ndim=2)):
     """Sample each particle's motion from the odometry step delta[b, r] =
-    (rot1, trans, rot2, rot1_noise, rot2_noise), amcl_odom.cpp's diff model."""
-    for b, r, i in ti.ndrange(particles.shape[0], particles.shape[1], particles.shape[2]):
-        if active[b, r] != 0:
+    (rot1, trans, rot2, rot1_noise, rot2_noise), amcl_odom.cpp's diff model, for the
+    robots (b, r) listed in rows."""
+    for j, i in ti.ndrange(rows.shape[0], particles.shape[2]):
+        b, r = rows[j, 0], rows[j, 1]
+        if i < count[b, r]:
             rot1 = ti.cast(delta[b, r, 0], ti.f64)
             trans = ti.cast(delta[b, r, 1], ti.f64)
             rot2 = ti.cast(delta[b, r, 2], ti.f64)
@@ -67,7 +72,8 @@ def motion(particles: ti.template(), delta: ti.types.ndarray(ndim=3),
 
 
 @ti.kernel
-def weigh(particles: ti.template(), weights: ti.template(), lik: ti.template(),
+def weigh(particles: ti.template(), count: ti.types.ndarray(dtype=ti.i32, ndim=2),
+          weights: ti.template(), lik: ti.template(),
           ends: ti.types.ndarray(dtype=ti.f64, ndim=3),
           counts: ti.types.ndarray(dtype=ti.i32, ndim=1),
           rows: ti.types.ndarray(dtype=ti.i32, ndim=2), frame: ti.types.ndarray(ndim=1),
@@ -87,6 +93,8 @@ def weigh(particles: ti.template(), weights: ti.template(), lik: ti.template(),
     cy, sy = ti.cos(yaw), ti.sin(yaw)
     for j, i in ti.ndrange(rows.shape[0], particles.shape[2]):
         b, r = rows[j, 0], rows[j, 1]
+        if i >= count[b, r]:
+            continue
         px = ti.cast(particles[b, r, i, 0], ti.f64) - ox
         py = ti.cast(particles[b, r, i, 1], ti.f64) - oy
         gx0 = (cy * px + sy * py) / res
@@ -107,63 +115,176 @@ def weigh(particles: ti.template(), weights: ti.template(), lik: ti.template(),
         weights[b, r, i] *= p
 
 
+
+# histogram bins of a cloud: 0.5 m x 0.5 m x 10 degrees, amcl's kd-tree leaves
+BIN_SIZE = (0.5, 0.5, 10.0 * 3.141592653589793 / 180.0)
+THETA_BINS = 36  # 10-degree bins wrap around: amcl never wraps its headings, so its
+# clouds never split at +-pi; wrapping the bins is the same for wrapped headings
+_OFF = 1 << 20  # bin indices are offset to pack three of them into one int64
+
+
+@ti.func
+def kld_limit(k, min_n: ti.i32, max_n: ti.i32, err: ti.f64, z: ti.f64) -> ti.i32:
+    """pf_resample_limit: the particles needed for k occupied bins (max_n for k <= 1)."""
+    n = max_n
+    if k > 1 and k <= max_n:
+        km1 = ti.cast(k - 1, ti.f64)
+        b = 2.0 / (9.0 * km1)
+        x = 1.0 - b + ti.sqrt(b) * z
+        n = ti.min(ti.max(ti.cast(ti.ceil(km1 / (2.0 * err) * x * x * x), ti.i32), min_n),
+                   max_n)
+    return n
+
+
+@ti.func
+def bin_key(kx, ky, kt):
+    return (ti.cast(kx + _OFF, ti.i64) << 42) | (ti.cast(ky + _OFF, ti.i64) << 21) \
+        | ti.cast(kt + _OFF, ti.i64)
+
+
+@ti.func
+def _bin_hash(key, mask):
+    lo = ti.cast(key & ti.i64(0xFFFFFFFF), ti.u32)
+    hi = ti.cast(key >> 32, ti.u32)
+    return ti.cast(rng.mix32(lo ^ rng.mix32(hi)), ti.i32) & mask
+
+
+@ti.func
+def _find_bin(bins: ti.template(), b, r, key, stamp):
+    """The slot of bin `key` in robot (b, r)'s table, or -1 (an empty slot has an old stamp)."""
+    mask = bins.key.shape[2] - 1
+    h = _bin_hash(key, mask)
+    found = -1
+    while bins.stamp[b, r, h] == stamp:
+        if bins.key[b, r, h] == key:
+            found = h
+            break
+        h = (h + 1) & mask
+    return found
+
+
+@ti.func
+def _root(bins: ti.template(), b, r, start):
+    a = start
+    while bins.parent[b, r, a] != a:
+        bins.parent[b, r, a] = bins.parent[b, r, bins.parent[b, r, a]]  # path halving
+        a = bins.parent[b, r, a]
+    return a
+
+
 @ti.kernel
-def normalize_and_estimate(particles: ti.template(), weights: ti.template(),
-                           active: ti.types.ndarray(dtype=ti.u8, ndim=2),
-                           estimate: ti.types.ndarray(dtype=ti.f64, ndim=3)):
-    """Normalize the weights of active robots; estimate = weighted mean (circular for
-    the heading). A cloud whose weights all vanished restarts from equal weights."""
-    n = particles.shape[2]
-    for b, r in ti.ndrange(particles.shape[0], particles.shape[1]):
-        if active[b, r] != 0:
-            total = ti.f64(0.0)
+def resample_kld(particles: ti.template(), spare: ti.template(), weights: ti.template(),
+                 cum: ti.template(), bins: ti.template(),
+                 count: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                 rows: ti.types.ndarray(dtype=ti.i32, ndim=2),
+                 seeds: ti.types.ndarray(dtype=ti.u32, ndim=1),
+                 counters: ti.types.ndarray(dtype=ti.u32, ndim=2),
+                 min_n: ti.i32, err: ti.f64, z: ti.f64,
+                 estimate: ti.types.ndarray(dtype=ti.f64, ndim=2)):
+    """amcl's pf_update_resample and pf_cluster_stats for the robots in rows.
+
+    Draws particles one at a time from the weights (amcl's "naive discrete event
+    sampler", here a binary search on the cumulative weights, which picks the same
+    particle for the same random number), puts each into its histogram bin, and stops
+    once the new cloud holds more than kld_limit(bins) particles (or all N).
+    Then the occupied bins are joined into clusters, bins touching in x, y or heading
+    (pf_kdtree_cluster); estimate[j] is the mean of the cluster holding the most
+    particles (all weigh the same after resampling), amcl's published pose. A cloud
+    whose weights all vanished is drawn from uniformly (pf_update_sensor's reset).
+    bins: the struct field of per-robot hash tables (taiphero.robot.amcl's BINS);
+    a slot belongs to this update when its stamp is the robot's counter.
+    """
+    N = particles.shape[2]
+    mask = bins.key.shape[2] - 1
+    for j in range(rows.shape[0]):
+        b, r = rows[j, 0], rows[j, 1]
+        n = count[b, r]
+        stamp = counters[b, r]
+        total = ti.f64(0.0)
+        cum[b, r, 0] = 0.0
+        for i in range(n):
+            total += weights[b, r, i]
+            cum[b, r, i + 1] = total
+        if not total > 0:
             for i in range(n):
-                total += weights[b, r, i]
-            if not total > 0:
-                for i in range(n):
-                    weights[b, r, i] = 1.0
-                total = ti.cast(n, ti.f64)
-            mx = ti.f64(0.0)
-            my = ti.f64(0.0)
-            mc = ti.f64(0.0)
-            ms = ti.f64(0.0)
-            for i in range(n):
-                w = weights[b, r, i] / total
-                weights[b, r, i] = w
+                cum[b, r, i + 1] = ti.cast(i + 1, ti.f64)
+            total = ti.cast(n, ti.f64)
+        k = 0  # occupied bins
+        m = 0  # particles drawn
+        while m < N:
+            u = ti.cast(rng.key4(seeds[b], stamp, r, 0x40000000 + m), ti.f64) \
+                * (total / 4294967296.0)
+            lo, hi = 0, n - 1  # the last i with cum[i] <= u
+            while lo < hi:
+                mid = (lo + hi + 1) // 2
+                if cum[b, r, mid] <= u:
+                    lo = mid
+                else:
+                    hi = mid - 1
+            for c in ti.static(range(3)):
+                spare[b, r, m, c] = particles[b, r, lo, c]
+            kx = ti.cast(ti.floor(spare[b, r, m, 0] / BIN_SIZE[0]), ti.i32)
+            ky = ti.cast(ti.floor(spare[b, r, m, 1] / BIN_SIZE[1]), ti.i32)
+            kt = ti.cast(ti.floor(spare[b, r, m, 2] / BIN_SIZE[2]), ti.i32)
+            kt = (kt + THETA_BINS // 2) % THETA_BINS - THETA_BINS // 2
+            key = bin_key(kx, ky, kt)
+            h = _bin_hash(key, mask)
+            while bins.stamp[b, r, h] == stamp and bins.key[b, r, h] != key:
+                h = (h + 1) & mask
+            if bins.stamp[b, r, h] != stamp:  # a new bin
+                bins.stamp[b, r, h] = stamp
+                bins.key[b, r, h] = key
+                bins.n[b, r, h] = 0
+                bins.index[b, r, h] = k
+                bins.slot[b, r, k] = h
+                k += 1
+            bins.n[b, r, h] += 1
+            bins.of[b, r, m] = h
+            m += 1
+            if m > kld_limit(k, min_n, N, err, z):
+                break
+        count[b, r] = m
+        for i in range(m):
+            weights[b, r, i] = 1.0 / m
+            for c in ti.static(range(3)):
+                particles[b, r, i, c] = spare[b, r, i, c]
+        # clusters: union-find over the occupied bins, joined to their 26 neighbours
+        for a in range(k):
+            bins.parent[b, r, a] = a
+        for a in range(k):
+            key = bins.key[b, r, bins.slot[b, r, a]]
+            kx = ti.cast((key >> 42) & ti.i64(0x1FFFFF), ti.i32) - _OFF
+            ky = ti.cast((key >> 21) & ti.i64(0x1FFFFF), ti.i32) - _OFF
+            kt = ti.cast(key & ti.i64(0x1FFFFF), ti.i32) - _OFF
+            for d in ti.static(range(27)):
+                if ti.static(d != 13):
+                    nt = (kt + (d % 3 - 1) + THETA_BINS // 2) % THETA_BINS - THETA_BINS // 2
+                    h = _find_bin(bins, b, r, bin_key(kx + d // 9 - 1, ky + d // 3 % 3 - 1, nt),
+                                  stamp)
+                    if h >= 0:
+                        ra = _root(bins, b, r, a)
+                        rb = _root(bins, b, r, bins.index[b, r, h])
+                        if ra != rb:  # the smaller index roots the merged cluster
+                            bins.parent[b, r, ti.max(ra, rb)] = ti.min(ra, rb)
+        for a in range(k):
+            bins.total[b, r, a] = 0
+        for a in range(k):
+            ra = _root(bins, b, r, a)
+            bins.parent[b, r, a] = ra
+            bins.total[b, r, ra] += bins.n[b, r, bins.slot[b, r, a]]
+        best = 0
+        for a in range(k):
+            if bins.total[b, r, a] > bins.total[b, r, best]:
+                best = a
+        mx, my, mc, ms = ti.f64(0.0), ti.f64(0.0), ti.f64(0.0), ti.f64(0.0)
+        for i in range(m):
+            if bins.parent[b, r, bins.index[b, r, bins.of[b, r, i]]] == best:
                 th = ti.cast(particles[b, r, i, 2], ti.f64)
-                mx += w * ti.cast(particles[b, r, i, 0], ti.f64)
-                my += w * ti.cast(particles[b, r, i, 1], ti.f64)
-                mc += w * ti.cos(th)
-                ms += w * ti.sin(th)
-            estimate[b, r, 0] = mx
-            estimate[b, r, 1] = my
-            estimate[b, r, 2] = ti.atan2(ms, mc)
-
-
-@ti.kernel
-def resample(src: ti.template(), dst: ti.template(), weights: ti.template(),
-             active: ti.types.ndarray(dtype=ti.u8, ndim=2),
-             seeds: ti.types.ndarray(dtype=ti.u32, ndim=1),
-             counters: ti.types.ndarray(dtype=ti.u32, ndim=2)):
-    """Low-variance resampling of active robots' clouds from src into dst (Thrun,
-    Table 4.4): one random offset, N evenly spaced pointers into the cumulative
-    weights; equal weights after. Inactive robots are copied unchanged."""
-    n = src.shape[2]
-    for b, r in ti.ndrange(src.shape[0], src.shape[1]):
-        if active[b, r] != 0:
-            u0 = rng.uniform01(rng.key4(seeds[b], counters[b, r], r, 0x7FFFFFFF)) / n
-            c = weights[b, r, 0]
-            j = 0
-            for i in range(n):
-                u = u0 + ti.cast(i, ti.f64) / n
-                while u > c and j < n - 1:
-                    j += 1
-                    c += weights[b, r, j]
-                for k in ti.static(range(3)):
-                    dst[b, r, i, k] = src[b, r, j, k]
-            for i in range(n):
-                weights[b, r, i] = 1.0 / n
-        else:
-            for i in range(n):
-                for k in ti.static(range(3)):
-                    dst[b, r, i, k] = src[b, r, i, k]
+                mx += ti.cast(particles[b, r, i, 0], ti.f64)
+                my += ti.cast(particles[b, r, i, 1], ti.f64)
+                mc += ti.cos(th)
+                ms += ti.sin(th)
+        w = ti.cast(bins.total[b, r, best], ti.f64)
+        estimate[j, 0] = mx / w
+        estimate[j, 1] = my / w
+        estimate[j, 2] = ti.atan2(ms, mc)

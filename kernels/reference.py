@@ -8,6 +8,7 @@ import math
 import numpy as np
 
 from taiphero.kernels import rng
+from taiphero.kernels.amcl import BIN_SIZE, THETA_BINS
 from taiphero.kernels.angles import beam_directions
 from taiphero.kernels.pheromone import P_MAX
 from taiphero.kernels.rng import world_seeds
@@ -204,3 +205,63 @@ def amcl_weigh(particles, weights, lik, ranges, dirs, frame, step, range_max, li
             q[inside] = lik[b, gy[inside].astype(int), gx[inside].astype(int)]
             out[b, r] *= 1.0 + q.sum(axis=1)
     return out
+
+
+def kld_limit(k, min_n, max_n, err, z):
+    """amcl's pf_resample_limit."""
+    if k <= 1 or k > max_n:
+        return max_n
+    b = 2.0 / (9.0 * (k - 1))
+    x = 1.0 - b + math.sqrt(b) * z
+    return min(max(int(math.ceil((k - 1) / (2.0 * err) * x ** 3)), min_n), max_n)
+
+
+def amcl_resample_kld(cloud, weights, seed, counter, robot, min_n, max_n, err, z):
+    """One robot's pf_update_resample and its heaviest cluster's mean, as amcl.
+
+    cloud (n, 3) float32, weights (n,); returns (new cloud (m, 3), estimate (3,)).
+    Particle m is drawn with the hash key (seed, counter, robot, 0x40000000 + m) and
+    amcl's discrete event sampler: the i with c[i] <= u < c[i+1].
+    """
+    w = np.asarray(weights, np.float64)
+    c = np.concatenate([[0.0], np.cumsum(w)])
+    total = c[-1]
+    if not total > 0:
+        c, total = np.arange(len(w) + 1, dtype=np.float64), float(len(w))
+    out, bins = [], {}
+    while len(out) < max_n:
+        u = float(rng.key4_np(seed, counter, robot, 0x40000000 + len(out))) * (total / 2.0 ** 32)
+        i = next(i for i in range(len(w)) if c[i] <= u < c[i + 1])
+        p = cloud[i]
+        key = tuple(int(math.floor(float(p[d]) / BIN_SIZE[d])) for d in range(3))
+        key = (key[0], key[1], (key[2] + THETA_BINS // 2) % THETA_BINS - THETA_BINS // 2)
+        bins.setdefault(key, []).append(len(out))
+        out.append(p)
+        if len(out) > kld_limit(len(bins), min_n, max_n, err, z):
+            break
+    # clusters: connected components of bins touching in all three indices, the
+    # heading's wrapping around
+    keys, label = list(bins), {}
+    for start in keys:
+        if start in label:
+            continue
+        label[start], todo = start, [start]
+        while todo:
+            kx, ky, kt = todo.pop()
+            for dx in (-1, 0, 1):
+                for dy in (-1, 0, 1):
+                    for dt in (-1, 0, 1):
+                        t = (kt + dt + THETA_BINS // 2) % THETA_BINS - THETA_BINS // 2
+                        n = (kx + dx, ky + dy, t)
+                        if n in bins and n not in label:
+                            label[n] = start
+                            todo.append(n)
+    size = {}
+    for key in keys:
+        size[label[key]] = size.get(label[key], 0) + len(bins[key])
+    best = max(size, key=lambda k: (size[k], -keys.index(k)))  # ties: the first drawn
+    members = [m for key in keys if label[key] == best for m in bins[key]]
+    sel = np.asarray(out, np.float64)[members]
+    est = np.array([sel[:, 0].mean(), sel[:, 1].mean(),
+                    math.atan2(np.sin(sel[:, 2]).sum(), np.cos(sel[:, 2]).sum())])
+    return np.asarray(out, np.float32), est

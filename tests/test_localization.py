@@ -56,7 +56,7 @@ def test_odometry_delta_and_correction_invert_each_other():
 
 
 def test_initial_cloud_and_exact_motion(one):
-    exact = LocalizationConfig(particles=4000, odom_alpha1=0, odom_alpha2=0, odom_alpha3=0,
+    exact = LocalizationConfig(min_particles=4000, max_particles=4000, odom_alpha1=0, odom_alpha2=0, odom_alpha3=0,
                                odom_alpha4=0)
     a = AMCL([one], 2, 360, 3.5, exact, seeds=[3])
     init = np.array([[[2.0, 2.0, 0.5], [4.0, 1.5, -2.0]]])
@@ -67,7 +67,7 @@ def test_initial_cloud_and_exact_motion(one):
     delta = np.zeros((1, 2, 5))
     delta[0, 0] = (0.3, 0.2, -0.1, 0.3, 0.1)
     before = a.particles.to_numpy()
-    K.motion(a.particles, delta, np.array([[1, 0]], np.uint8), a._alphas, a.seeds,
+    K.motion(a.particles, a.count, delta, np.array([[0, 0]], np.int32), a._alphas, a.seeds,
              np.full((1, 2), 9, np.uint32))
     after = a.particles.to_numpy()
     th = before[0, 0, :, 2].astype(np.float64)
@@ -79,11 +79,11 @@ def test_initial_cloud_and_exact_motion(one):
 
 
 def test_motion_noise_follows_the_diff_model(one):
-    a = AMCL([one], 1, 360, 3.5, LocalizationConfig(particles=20000), seeds=[4])
+    a = AMCL([one], 1, 360, 3.5, LocalizationConfig(max_particles=20000), seeds=[4])
     a.reset(np.array([[[3.0, 2.0, 0.0]]]), np.zeros((1, 1, 3)))
     start = a.particles.to_numpy()[0, 0].astype(np.float64)
-    K.motion(a.particles, np.array([[[0.0, 0.5, 0.0, 0.0, 0.0]]]), np.ones((1, 1), np.uint8),
-             a._alphas, a.seeds, np.full((1, 1), 5, np.uint32))
+    K.motion(a.particles, a.count, np.array([[[0.0, 0.5, 0.0, 0.0, 0.0]]]),
+             np.zeros((1, 2), np.int32), a._alphas, a.seeds, np.full((1, 1), 5, np.uint32))
     moved = a.particles.to_numpy()[0, 0].astype(np.float64)
     step = np.hypot(moved[:, 0] - start[:, 0], moved[:, 1] - start[:, 1])
     # trans_hat = 0.5 - N(0, sqrt(alpha3) 0.5): mean 0.5, spread 0.158
@@ -93,7 +93,7 @@ def test_motion_noise_follows_the_diff_model(one):
 
 def test_weigh_matches_reference(one):
     gen = np.random.default_rng(5)
-    a = AMCL([one], 2, 360, 3.5, LocalizationConfig(particles=64), seeds=[6])
+    a = AMCL([one], 2, 360, 3.5, LocalizationConfig(min_particles=64, max_particles=64), seeds=[6])
     # the second cloud around the grid's corner: many beams end off the grid
     x0, y0 = one.frame.origin[:2]
     a.reset(np.array([[[2.0, 2.0, 0.3], [x0, y0, 2.0]]]), np.zeros((1, 2, 3)))
@@ -102,7 +102,7 @@ def test_weigh_matches_reference(one):
     ranges[0, :, ::11] = -np.inf
     parts, w0 = a.particles.to_numpy(), a.weights.to_numpy()
     ends, counts = beam_ends(ranges[0], a._dirs, a._step, a.range_max, a._frame[3])
-    K.weigh(a.particles, a.weights, a.lik, ends, counts, np.array([[0, 0], [0, 1]], np.int32),
+    K.weigh(a.particles, a.count, a.weights, a.lik, ends, counts, np.array([[0, 0], [0, 1]], np.int32),
             a._frame, a._lik_outside)
     expect = ref.amcl_weigh(parts, w0, a.lik.to_numpy(), ranges, a._dirs, a._frame, a._step,
                             a.range_max, a._lik_outside)
@@ -157,24 +157,80 @@ def test_likelihood_field_measures_to_wall_faces(one):
     assert d[rows[rows < 10].max(), col] == 0 and d[rows[rows < 10].min(), col] > 0
 
 
-def test_resampling_follows_the_weights():
-    backend.init()
-    n = 1000
-    src, dst = ti.field(ti.f32, (1, 1, n, 3)), ti.field(ti.f32, (1, 1, n, 3))
-    w = ti.field(ti.f64, (1, 1, n))
-    pts = np.zeros((1, 1, n, 3), np.float32)
-    pts[0, 0, :, 0] = np.arange(n)
-    src.from_numpy(pts)
-    weights = np.zeros((1, 1, n))
-    weights[0, 0, [3, 10, 500]] = [0.5, 0.3, 0.2]
-    w.from_numpy(weights)
-    K.resample(src, dst, w, np.ones((1, 1), np.uint8), np.array([1], np.uint32),
-               np.ones((1, 1), np.uint32))
-    got = dst.to_numpy()[0, 0, :, 0].astype(int)
-    counts = {k: int((got == k).sum()) for k in (3, 10, 500)}
-    assert sum(counts.values()) == n
-    assert abs(counts[3] - 500) <= 1 and abs(counts[10] - 300) <= 1 and abs(counts[500] - 200) <= 1
-    np.testing.assert_allclose(w.to_numpy(), 1.0 / n)
+def _resample(a, clouds, weights, counter=7):
+    """Load clouds (R, n, 3) with weights (R, n) into AMCL a's first world, run
+    resample_kld over every robot; returns (counts, particles, estimates)."""
+    R, n = weights.shape
+    pts = np.zeros((1, R, a.p.max_particles, 3), np.float32)
+    pts[0, :, :n] = clouds
+    w = np.zeros((1, R, a.p.max_particles))
+    w[0, :, :n] = weights
+    a.particles.from_numpy(pts)
+    a.weights.from_numpy(w)
+    a.count[:] = n
+    rows = np.array([[0, r] for r in range(R)], np.int32)
+    est = np.zeros((R, 3))
+    K.resample_kld(a.particles, a._spare, a.weights, a._cum, a._bins, a.count, rows, a.seeds,
+                   np.full((1, R), counter, np.uint32), a.p.min_particles, a.p.kld_err,
+                   a.p.kld_z, est)
+    return a.count[0].copy(), a.particles.to_numpy()[0], est
+
+
+def test_kld_resampling_matches_the_reference(one):
+    """resample_kld against a plain transcription of amcl's pf_update_resample and
+    pf_cluster_stats: the same particles drawn, the same count, the same estimate,
+    for clouds tight and spread, one mode and several, and one whose weights vanished."""
+    gen = np.random.default_rng(8)
+    a = AMCL([one], 5, 360, 3.5, LocalizationConfig(min_particles=100, max_particles=1500),
+             seeds=[11])
+    n = 800
+    clouds = np.zeros((5, n, 3), np.float32)
+    clouds[0] = np.column_stack([gen.normal(2, 0.03, n), gen.normal(2, 0.03, n),
+                                 gen.normal(0.5, 0.02, n)])  # converged, near one bin
+    clouds[1] = np.column_stack([gen.normal(3, 0.5, n), gen.normal(2, 0.5, n),
+                                 gen.normal(3.1, 0.26, n)])  # amcl's initial spread, at +-pi
+    two = gen.random(n) < 0.6  # two modes 3 m apart
+    clouds[2] = np.column_stack([np.where(two, 1.0, 4.0) + gen.normal(0, 0.05, n),
+                                 gen.normal(2, 0.05, n), gen.normal(0, 0.05, n)])
+    clouds[3] = np.column_stack([gen.uniform(0, 7, n), gen.uniform(0, 4.6, n),
+                                 gen.uniform(-np.pi, np.pi, n)])  # lost
+    clouds[4] = clouds[1]
+    weights = gen.random((5, n)) ** 4
+    weights[4] = 0.0  # all vanished: drawn uniformly
+    counts, parts, est = _resample(a, clouds, weights)
+    for r in range(5):
+        cloud, e = ref.amcl_resample_kld(clouds[r], weights[r], 11, 7, r, 100, 1500, 0.02, 0.99)
+        assert counts[r] == len(cloud)
+        np.testing.assert_array_equal(parts[r, :counts[r]], cloud)
+        np.testing.assert_allclose(est[r], e, atol=1e-9)
+    assert counts[3] == 1500 and counts[1] > counts[2] >= 100  # spread clouds keep more
+    np.testing.assert_allclose(a.weights.to_numpy()[0, 0, :counts[0]], 1.0 / counts[0])
+
+
+def test_kld_limits_and_the_heaviest_cluster(one):
+    """The KLD bound by hand, and the estimate taken from the heaviest cluster.
+
+    amcl's pf_resample_limit for k bins, err 0.02, z 0.99:
+    n = ceil((k - 1) / (2 err) x^3), x = 1 - 2 / (9 (k - 1)) + sqrt(2 / (9 (k - 1))) z.
+    k = 2: x = 1 - 0.222222 + 0.471405 * 0.99 = 1.244468, x^3 = 1.927331, n = ceil(48.18) = 49,
+    so a cloud of two points 3 m apart is resampled to 50 particles (amcl stops once it
+    holds more than the bound). k = 1 returns max_particles: amcl's own rule.
+    """
+    a = AMCL([one], 3, 360, 3.5, LocalizationConfig(min_particles=1, max_particles=2000),
+             seeds=[2])
+    clouds = np.zeros((3, 10, 3), np.float32)
+    clouds[0, :7] = (1.0, 2.0, 0.1)  # 70 % of the weight here ...
+    clouds[0, 7:] = (4.0, 2.0, 0.1)  # ... 30 % 3 m away
+    clouds[1] = (2.2, 2.2, 0.05)  # a single point: one bin
+    clouds[2] = clouds[0]
+    weights = np.ones((3, 10))
+    weights[2, :7] = 0.1  # now 3 m away holds the most weight
+    counts, parts, est = _resample(a, clouds, weights)
+    assert counts[0] == 50 and counts[1] == 2000
+    # the weighted mean would be 1.9 m, inside no mode; amcl reports the heavier one
+    np.testing.assert_allclose(est[0], (1.0, 2.0, 0.1), atol=1e-6)
+    np.testing.assert_allclose(est[2], (4.0, 2.0, 0.1), atol=1e-6)
+    assert (parts[0, :50, 0] == 1.0).sum() > (parts[0, :50, 0] == 4.0).sum()
 
 
 def drive_errors(m, home, duration_s, seed, localization="amcl", initial=None):

@@ -303,7 +303,7 @@ def bench_amcl(robot_counts: Iterable[int], min_time: float, progress) -> list[d
         progress(f"amcl {n} robots")
         ms = 1e3 / best_rate(update, 1.0, min_time)
         out.append(entry(f"amcl update {n} robots", "taichi", ms, "ms", robots=n,
-                         particles=filt.p.particles))
+                         particles=int(filt.count.mean())))
     return out
 
 

@@ -84,7 +84,7 @@ def frame_of(sim, rays: bool = False, particles: bool = False, paths: bool = Fal
     if rays:
         f.ranges, f.angles = sim.drive.ranges[0].copy(), sim.drive.angles
     if particles and sim.drive.amcl is not None:
-        f.particles = sim.drive.amcl.particles.to_numpy()[0]
+        f.particles = sim.drive.amcl.clouds(0)
     if paths:
         f.paths = [nav.path if nav.goal is not None else None for nav in sim.drive.navs[0]]
     return f
@@ -206,7 +206,8 @@ class Renderer:
         h = self.scenario.home
         self._circle(img, (h.x, h.y), h.radius, (0, 0, 0), 2)
         if f.particles is not None:
-            px = np.round(self.to_px(f.particles[..., :2].reshape(-1, 2))).astype(np.int64)
+            xy = f.particles[..., :2].reshape(-1, 2)
+            px = np.round(self.to_px(xy[~np.isnan(xy[:, 0])])).astype(np.int64)
             ok = (px[:, 0] >= 0) & (px[:, 0] < self.size[0]) & (px[:, 1] >= HUD_H) \
                 & (px[:, 1] < self.size[1])
             img[px[ok, 1], px[ok, 0]] = (150, 0, 70)

@@ -181,8 +181,9 @@ class LocalizationConfig:
 
     mode: "amcl" (particle filter on odometry and laser, as the thesis), "odometry"
     (noisy wheel odometry alone, which drifts) or "ground_truth". The other keys are
-    amcl's, with turtlebot3_navigation's values: a fixed particle count, the
-    likelihood-field model (z_hit, z_rand, sigma_hit in m, likelihood_max_dist in m,
+    amcl's, with turtlebot3_navigation's values: KLD sampling between min_particles
+    and max_particles (kld_err, kld_z: amcl's bound on the sampling error and its
+    z value, which amcl uses as given, not as a quantile), the likelihood-field model (z_hit, z_rand, sigma_hit in m, likelihood_max_dist in m,
     max_beams), the odometry noise alphas (odom_alpha1..4), the motion that triggers
     an update (update_min_d in m, update_min_a in rad) and the initial pose's spread
     (init_sigma_xy in m, init_sigma_theta in rad). recorded_map: the robots localize
@@ -193,7 +194,10 @@ class LocalizationConfig:
     """
 
     mode: Literal["amcl", "odometry", "ground_truth"] = "amcl"
-    particles: int = _f(500, ge=10)
+    min_particles: int = _f(500, ge=1)
+    max_particles: int = _f(3000, ge=1)
+    kld_err: float = _f(0.02, gt=0)
+    kld_z: float = _f(0.99, gt=0)
     max_beams: int = _f(180, ge=1)
     z_hit: float = _f(0.5, ge=0, le=1)
     z_rand: float = _f(0.5, ge=0, le=1)
@@ -209,6 +213,11 @@ class LocalizationConfig:
     init_sigma_theta: float = _f(0.2618, ge=0)
     recorded_map: bool = False
     map_seed: int = _f(0, ge=0)
+
+    def _problems(self) -> Iterator[tuple[str | None, str]]:
+        if self.min_particles > self.max_particles:
+            yield "min_particles", (f"min_particles = {self.min_particles} exceeds "
+                                    f"max_particles = {self.max_particles}")
 
     @property
     def alphas(self) -> tuple[float, float, float, float]:

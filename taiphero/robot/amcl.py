@@ -9,10 +9,9 @@ only after a robot moved `update_min_d` or turned `update_min_a` since its last
 filter update, and in between it reports the last estimate carried forward by the
 odometry since then (amcl's map -> odom correction).
 
-A fixed particle count (500, amcl's min_particles there) stands in for KLD
-sampling: the cloud is unimodal after the first updates in these arenas, where
-KLD sampling would sit at its minimum too, and a fixed count keeps every robot's
-filter one regular block of the kernels.
+Each cloud holds between min_particles and max_particles (500 and 3000), as
+amcl's KLD sampling sets it at every resampling (kernels.amcl.resample_kld), and the
+estimate is the mean of the cloud's heaviest cluster, the pose amcl publishes.
 """
 
 from __future__ import annotations
@@ -99,6 +98,16 @@ def beam_ends(ranges: np.ndarray, dirs: np.ndarray, step: int, range_max: float,
 _UPDATE_KEY0 = 1 << 20
 
 
+def bin_table(shape: tuple[int, int], max_particles: int):
+    """Per-robot hash tables of a cloud's histogram bins (kernels.amcl.resample_kld):
+    the slot fields key, stamp, n, index and the list fields slot, parent, total, all
+    (B, R, T) with T a power of two above max_particles, and of (each particle's slot)."""
+    size = 1 << int(max_particles).bit_length()
+    return ti.Struct.field({"key": ti.i64, "stamp": ti.u32, "n": ti.i32, "index": ti.i32,
+                            "slot": ti.i32, "parent": ti.i32, "total": ti.i32,
+                            "of": ti.i32}, shape=(*shape, size))
+
+
 class AMCL:
     """Particle filters for R robots in each of B worlds (one map per world)."""
 
@@ -106,7 +115,7 @@ class AMCL:
                  params: LocalizationConfig | None = None, seeds=None):
         backend.init()
         self.p = params or LocalizationConfig()
-        B, R, N = len(maps), int(n_robots), self.p.particles
+        B, R, N = len(maps), int(n_robots), self.p.max_particles
         shape = maps[0].frame.shape
         if any(m.frame != maps[0].frame for m in maps):
             raise ValueError("all worlds of a batch share one grid frame")
@@ -115,6 +124,9 @@ class AMCL:
         self.particles = ti.field(ti.f32, (B, R, N, 3))
         self._spare = ti.field(ti.f32, (B, R, N, 3))
         self.weights = ti.field(ti.f64, (B, R, N))
+        self._cum = ti.field(ti.f64, (B, R, N + 1))
+        self._bins = bin_table((B, R), N)
+        self.count = np.full((B, R), N, np.int32)  # particles each cloud holds now
         self.range_max = float(range_max)
         self.lik = ti.field(ti.f32, (B, *shape))
         self.lik.from_numpy(np.stack([
@@ -135,10 +147,12 @@ class AMCL:
 
     def reset(self, initial: np.ndarray, odom: np.ndarray) -> None:
         """Start every filter around the given initial poses (B, R, 3), as amcl's
-        initial pose with its covariance; odom: the odometry poses at that moment."""
+        initial pose with its covariance: max_particles of them, as amcl's pf_init;
+        odom: the odometry poses at that moment."""
         self.counter += 1
         K.init_particles(self.particles, self.weights, np.asarray(initial, np.float64),
                          np.asarray(self.p.init_sigma, np.float64), self.seeds, self.counter)
+        self.count[:] = self.p.max_particles
         self.estimate_at_update = np.array(initial, np.float64)
         self.odom_at_update = np.array(odom, np.float64)
 
@@ -153,25 +167,30 @@ class AMCL:
             np.abs(angle_diff(odom[..., 2], self.odom_at_update[..., 2])) >= self.p.update_min_a)
         if not moved.any():
             return moved
-        active = moved.astype(np.uint8)
         # each robot's randomness counts its own updates: a world's filter does not
         # depend on when the other worlds of a batch move
         counters = (self.updates + _UPDATE_KEY0).astype(np.uint32)
-        K.motion(self.particles, delta, active, self._alphas, self.seeds, counters)
         rows = np.argwhere(moved).astype(np.int32)
+        K.motion(self.particles, self.count, delta, rows, self._alphas, self.seeds, counters)
         ends, counts = beam_ends(np.asarray(ranges)[moved], self._dirs, self._step,
                                  self.range_max, self._frame[3])
-        K.weigh(self.particles, self.weights, self.lik, ends, counts, rows, self._frame,
-                self._lik_outside)
-        self.weighed += int(counts.sum()) * self.p.particles
-        est = np.zeros((*self.shape, 3))
-        K.normalize_and_estimate(self.particles, self.weights, active, est)
-        K.resample(self.particles, self._spare, self.weights, active, self.seeds, counters)
-        self.particles, self._spare = self._spare, self.particles
-        self.estimate_at_update[moved] = est[moved]
+        K.weigh(self.particles, self.count, self.weights, self.lik, ends, counts, rows,
+                self._frame, self._lik_outside)
+        self.weighed += int((counts * self.count[moved]).sum())
+        est = np.zeros((len(rows), 3))
+        K.resample_kld(self.particles, self._spare, self.weights, self._cum, self._bins,
+                       self.count, rows, self.seeds, counters, self.p.min_particles,
+                       self.p.kld_err, self.p.kld_z, est)
+        self.estimate_at_update[moved] = est
         self.odom_at_update[moved] = odom[moved]
         self.updates += moved
         return moved
+
+    def clouds(self, world: int) -> np.ndarray:
+        """(R, max_particles, 3) the particles of one world's robots, NaN past each count."""
+        cloud = self.particles.to_numpy()[world].astype(np.float64)
+        cloud[np.arange(cloud.shape[1])[None, :] >= self.count[world][:, None]] = np.nan
+        return cloud
 
     def estimate(self, odom: np.ndarray) -> np.ndarray:
         """(B, R, 3) pose estimates now: the last filter estimate moved by odometry since."""
