@@ -239,7 +239,7 @@ def drive_errors(m, home, duration_s, seed, localization="amcl", initial=None):
     sim = DriveSim(m, start, seed=seed, localization=localization)
     if initial is not None:
         sim.amcl.p = LocalizationConfig(init_sigma_xy=0.05, init_sigma_theta=0.05)
-        sim.amcl.reset(np.asarray(initial, np.float64)[None, None], sim.odometries[0].poses[None])
+        sim.amcl.reset(np.asarray(initial, np.float64)[None, None], sim.odometry_poses())
     goals = random_goals(m, tuple(start[0, :2]), 400, seed)
     errors, k = [], 0
     while sim.t < duration_s:

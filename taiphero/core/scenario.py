@@ -191,6 +191,10 @@ class LocalizationConfig:
     thesis's gmapping map), while physics keeps the true walls; every run of an arena
     uses the one map its tour with seed map_seed records, as the thesis recorded one
     (the built-in arenas set it; a ROS map of your own is a recorded map already).
+    odometry_source: what amcl is given as odometry, as gazebo_ros_diff_drive's
+    odometrySource: "world" (its default, which turtlebot3's Gazebo model keeps: the
+    true motion, exactly) or "encoder" (wheel odometry with the diff model's noise,
+    alphas 0.1 per control step, which drifts). The "odometry" mode always drifts.
     """
 
     mode: Literal["amcl", "odometry", "ground_truth"] = "amcl"
@@ -213,6 +217,7 @@ class LocalizationConfig:
     init_sigma_theta: float = _f(0.2618, ge=0)
     recorded_map: bool = False
     map_seed: int = _f(0, ge=0)
+    odometry_source: Literal["world", "encoder"] = "world"
 
     def _problems(self) -> Iterator[tuple[str | None, str]]:
         if self.min_particles > self.max_particles:

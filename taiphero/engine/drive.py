@@ -5,9 +5,10 @@ physics (taiphero.world.physics), the LDS laser at 5 Hz seeing walls and the oth
 robots (taiphero.kernels.lidar), and one move_base `Navigator` per robot on its
 own costmap. Robots navigate on an estimate of their pose: the truth
 (`ground_truth`), wheel odometry with the AMCL noise model (`odometry`), which
-drifts as a robot without a localizer would, or amcl's particle filter on that
+drifts as a robot without a localizer would, or amcl's particle filter on
 odometry and the laser (`amcl`, started from the true start pose with amcl's
-initial spread); the laser is cast from the true pose and its returns are placed
+initial spread; its odometry is the true motion, as Gazebo's diff drive gives
+turtlebot3, or the noisy one); the laser is cast from the true pose and its returns are placed
 on the costmap at the estimated one, as on a real robot.
 Used by `taiphero drive`, the tests and the benchmark, and the base the foraging
 simulation builds on.
@@ -102,7 +103,9 @@ class DriveSim:
             np.stack([nv[0].costmap.mark_blind for nv in self.navs]).astype(np.uint8))
         self.odometries = None
         self.amcl = None
-        if localization != "ground_truth":
+        # amcl on Gazebo's "world" odometry is given the true motion
+        exact = localization == "amcl" and (amcl or LocalizationConfig()).odometry_source == "world"
+        if localization != "ground_truth" and not exact:
             self.odometries = [
                 Odometry(n, rng=np.random.default_rng(np.random.SeedSequence(s).spawn(1)[0]))
                 for s in self.seeds]
@@ -139,6 +142,9 @@ class DriveSim:
         return np.stack([ph.poses() for ph in self.worlds_physics])
 
     def odometry_poses(self) -> np.ndarray:
+        """(B, n, 3) the odometry poses (the true ones, for amcl on "world" odometry)."""
+        if self.odometries is None:
+            return self.poses()
         return np.stack([od.poses for od in self.odometries])
 
     def pose_cells(self, poses: np.ndarray) -> np.ndarray:
