@@ -419,3 +419,24 @@ def test_each_phase_is_timed_apart(small, monkeypatch):
         assert took >= injected.get(phase, 0.0), phase
         assert took < plain[phase] + injected.get(phase, 0.0) + margin, (phase, took,
                                                                          plain[phase])
+
+
+@pytest.mark.parametrize("n", [1, 2, 3, 5, 8])
+def test_robots_start_apart_at_home_or_on_the_lattice(n):
+    """Up to what the home disk holds, robots start on a ring inside it, facing out,
+    their centres at least two circumscribed radii apart, so that none touches another
+    even turning on the spot; more robots start on the lattice, just as far apart."""
+    from taiphero.core import robot
+    from taiphero.foraging.sim import start_at_home
+    from taiphero.world.arena import scenario_map
+
+    sc = load_scenario("two")
+    start = start_at_home(sc, scenario_map(sc), n)
+    assert start.shape == (n, 3)
+    d = np.hypot(*(start[:, None, :2] - start[None, :, :2]).transpose(2, 0, 1))
+    assert (d[~np.eye(n, dtype=bool)] > 2 * robot.CIRCUMSCRIBED_RADIUS).all()
+    at_home = np.hypot(start[:, 0] - sc.home.x, start[:, 1] - sc.home.y) <= sc.home.radius
+    assert at_home.all() == (n <= 5)
+    if 1 < n <= 5:  # facing away from home's centre
+        out = np.arctan2(start[:, 1] - sc.home.y, start[:, 0] - sc.home.x)
+        np.testing.assert_allclose(np.cos(start[:, 2] - out), 1.0)

@@ -39,16 +39,19 @@ SNAPSHOT_PERIOD_S = 10.0
 
 
 def start_at_home(scenario: Scenario, occ, n: int) -> np.ndarray:
-    """(n, 3) start poses: all robots at home, as the thesis places them (physics pushes
-    them apart), while their footprints fit in the home disk; a larger swarm on a
-    0.35 m lattice around home, nearest first."""
+    """(n, 3) start poses: robots on a ring around home's centre, facing out, far
+    enough apart that they can turn on the spot without touching, while the ring
+    lies inside the home disk (three robots: 0.18 m from the centre); a larger swarm
+    on a 0.35 m lattice around home, nearest first."""
     home = scenario.home
-    x, y = robot.FOOTPRINT[:, 0], robot.FOOTPRINT[:, 1]
-    area = 0.5 * abs(float(np.dot(x, np.roll(y, 1)) - np.dot(y, np.roll(x, 1))))
-    if n * area <= math.pi * home.radius ** 2:
-        start = np.tile([home.x, home.y, 0.0], (n, 1))
-        start[:, 2] = np.linspace(0, 2 * math.pi, n, endpoint=False)
-        return start
+    apart = 2 * robot.CIRCUMSCRIBED_RADIUS + 0.01
+    ring = 0.0 if n == 1 else apart / (2 * math.sin(math.pi / n))
+    if ring <= home.radius:
+        a = np.linspace(0, 2 * math.pi, n, endpoint=False)
+        poses = np.column_stack([home.x + ring * np.cos(a), home.y + ring * np.sin(a),
+                                 np.arctan2(np.sin(a), np.cos(a))])
+        if starts.clear_of_walls(occ, poses[:, :2], robot.CIRCUMSCRIBED_RADIUS):
+            return poses
     try:
         return starts.grid_start_poses(occ, n, (home.x, home.y))
     except ValueError as e:

@@ -1,4 +1,5 @@
-"""Start poses: robots on a lattice around home, as many as fit with clearance."""
+"""Start poses: robots on a lattice around home, as many as fit with clearance,
+and the check that points are clear of walls."""
 
 from __future__ import annotations
 
@@ -7,6 +8,20 @@ import math
 import numpy as np
 
 from taiphero.core.maps import OccupancyMap
+
+
+def clear_of_walls(occ_map: OccupancyMap, points, clearance: float) -> bool:
+    """Whether every point (k, 2) lies in a free cell at least ``clearance`` m from
+    any wall or unknown cell."""
+    from scipy import ndimage
+
+    frame = occ_map.frame
+    points = np.asarray(points, np.float64)
+    ix, iy = frame.cell_of(points[:, 0], points[:, 1])
+    if not frame.inside(ix, iy).all():
+        return False
+    dist = ndimage.distance_transform_edt(occ_map.free_mask()) * frame.resolution
+    return bool((dist[iy, ix] >= clearance + frame.resolution).all())
 
 
 def grid_start_poses(
