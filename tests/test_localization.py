@@ -4,7 +4,6 @@ import math
 
 import numpy as np
 import pytest
-import taichi as ti
 
 from taiphero.core import backend
 from taiphero.core.config import LocalizationConfig, load_scenario
@@ -56,8 +55,8 @@ def test_odometry_delta_and_correction_invert_each_other():
 
 
 def test_initial_cloud_and_exact_motion(one):
-    exact = LocalizationConfig(min_particles=4000, max_particles=4000, odom_alpha1=0, odom_alpha2=0, odom_alpha3=0,
-                               odom_alpha4=0)
+    exact = LocalizationConfig(min_particles=4000, max_particles=4000, odom_alpha1=0,
+                               odom_alpha2=0, odom_alpha3=0, odom_alpha4=0)
     a = AMCL([one], 2, 360, 3.5, exact, seeds=[3])
     init = np.array([[[2.0, 2.0, 0.5], [4.0, 1.5, -2.0]]])
     a.reset(init, init)
@@ -102,8 +101,8 @@ def test_weigh_matches_reference(one):
     ranges[0, :, ::11] = -np.inf
     parts, w0 = a.particles.to_numpy(), a.weights.to_numpy()
     ends, counts = beam_ends(ranges[0], a._dirs, a._step, a.range_max, a._frame[3])
-    K.weigh(a.particles, a.count, a.weights, a.lik, ends, counts, np.array([[0, 0], [0, 1]], np.int32),
-            a._frame, a._lik_outside)
+    K.weigh(a.particles, a.count, a.weights, a.lik, ends, counts,
+            np.array([[0, 0], [0, 1]], np.int32), a._frame, a._lik_outside)
     expect = ref.amcl_weigh(parts, w0, a.lik.to_numpy(), ranges, a._dirs, a._frame, a._step,
                             a.range_max, a._lik_outside)
     np.testing.assert_allclose(a.weights.to_numpy(), expect, rtol=1e-9)
