@@ -185,7 +185,8 @@ class LocalizationConfig:
     and max_particles (kld_err, kld_z: amcl's bound on the sampling error and its
     z value, which amcl uses as given, not as a quantile), the likelihood-field model
     (z_hit, z_rand, sigma_hit in m, likelihood_max_dist in m, max_beams), the
-    odometry noise alphas (odom_alpha1..4), the motion that triggers an update (update_min_d in m, update_min_a in rad) and the initial pose's spread
+    odometry noise alphas (odom_alpha1..4), the motion that triggers an update
+    (update_min_d in m, update_min_a in rad) and the initial pose's spread
     (init_sigma_xy in m, init_sigma_theta in rad). recorded_map: the robots localize
     and plan on a map recorded by a simulated mapping tour (slightly wrong, as the
     thesis's gmapping map), while physics keeps the true walls; every run of an arena
