@@ -431,6 +431,12 @@ def test_apply_overrides_copies(minimal):
         ("behaviour.walk_blocked_end=stay", "behaviour.walk_blocked_end", "redraw"),
         ("behaviour.levy_max_step_m=0.1", "behaviour.levy_max_step_m", "greater than"),
         ("localization.map_seed=-1", "localization.map_seed", ">= 0"),
+        ("localization.particles=500", "localization.particles",
+         'did you mean "min_particles"'),
+        ("localization.min_particles=4000", "localization.min_particles",
+         "exceeds max_particles = 3000"),
+        ("localization.kld_err=0", "localization.kld_err", "> 0"),
+        ("localization.odometry_source=gps", "localization.odometry_source", "world"),
     ],
 )
 def test_bad_overrides_blame_set(minimal, text, field, fragment):
