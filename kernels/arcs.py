@@ -11,11 +11,8 @@ NO_INFORMATION, 255) and, as DWA's footprint check, no point of the robot's foot
 (``footprint``, robot-frame sample points of its outline) lies in a lethal or unknown
 cell; the footprint is tested only where the centre's cost is at least ``frame[6]``
 (the cost of the circumscribed radius plus a cell's diagonal: below it no lethal
-cell can touch the footprint). A footprint that touches a lethal cell at the start
-pose already may escape, as ``limit`` lets the centre: its points in lethal cells
-then are not tested, but every other point is, at every rolled-out pose, so an arc
-may turn a corner out of the wall but not another one into it (``footprint`` holds
-at most 64 points, one bit each).
+cell can touch the footprint), and not at all when the footprint at the start pose
+touches a lethal cell already (the escape, as ``limit`` allows for the centre).
 A valid arc's score is
 
     W_PATH off_path + W_DIST dist + W_HEADING heading
@@ -91,17 +88,14 @@ def best_arcs(cost: ti.types.ndarray(dtype=ti.u8, ndim=3),
         gx, gy = query[q, 7], query[q, 8]
         limit = ti.cast(query[q, 9], ti.i32)
         c, s = ti.cos(th), ti.sin(th)
-        # a footprint that touches a lethal cell already (pressed against a wall or a
-        # robot) may escape: the touching points are exempt, the others tested always
-        touching = ti.u64(0)
+        # a footprint that touches a lethal cell already (another robot pressed against
+        # it) may escape: no footprint test for this query, as the centre's limit
+        fp_q = fp_cost
         for f in range(footprint.shape[0]):
             px, py = footprint[f, 0], footprint[f, 1]
             fx, fy = x + c * px - s * py, y + s * px + c * py
             if _cost_at(cost, m, fx, fy, frame, h, w) >= LETHAL:
-                touching |= ti.u64(1) << ti.cast(f, ti.u64)
-        fp_q = fp_cost
-        if touching != 0:
-            fp_q = 0
+                fp_q = NO_INFORMATION + 1
         best = ti.f64(math.inf)
         best_v, best_w = ti.f64(0.0), ti.f64(0.0)
         for k in range(n_samples):
@@ -130,9 +124,8 @@ def best_arcs(cost: ti.types.ndarray(dtype=ti.u8, ndim=3),
                     ca, sa = ti.cos(th + a), ti.sin(th + a)
                     for f in range(footprint.shape[0]):
                         px, py = footprint[f, 0], footprint[f, 1]
-                        if (touching >> ti.cast(f, ti.u64)) & ti.u64(1) == 0 and _cost_at(
-                                cost, m, wx + ca * px - sa * py, wy + sa * px + ca * py,
-                                frame, h, w) >= LETHAL:
+                        if _cost_at(cost, m, wx + ca * px - sa * py, wy + sa * px + ca * py,
+                                    frame, h, w) >= LETHAL:
                             ok = False
                 top = ti.max(top, ti.min(k_cost, 252))
                 ex, ey, eth = wx, wy, th + a

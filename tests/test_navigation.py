@@ -215,32 +215,6 @@ def test_footprint_check_refuses_swinging_the_rear_into_a_wall():
     assert got is not None and got[0] > 0 and best_arcs([nav], [ahead]) == [got]
 
 
-def test_a_footprint_touching_a_wall_may_turn_out_of_it_but_not_further_in():
-    """A Burger wedged with its rear right corner 5 mm inside the bottom wall's cells
-    (heading 0.4 rad): turning clockwise swings that corner up, out of the wall, and
-    is allowed; turning counter-clockwise swings it and the right side down into the
-    wall, which physics would stop: refused, though the corner touched a lethal cell
-    already. The kernel and the numpy scoring agree."""
-    from taiphero.robot.dwa import Step, best_arcs
-
-    m = scenario_map(load_scenario("one"))
-    nav = Navigator(Costmap(m))
-    f = m.frame
-    ix, _ = f.cell_of(3.0, 0.0)
-    rows = np.flatnonzero(nav.costmap.static_lethal[:, int(ix)])
-    face = f.cell_center(int(ix), int(rows[rows < f.height // 2].max()))[1] + f.resolution / 2
-    th = 0.4
-    y = face + 0.105 * (math.sin(th) + math.cos(th)) - 0.005
-    nav.set_goal(5.0, 1.0, 0.0)
-    reference.control(nav, np.array([3.0, y, th]), (0.0, 0.0), 0.0)  # plans
-    q = nav._query(Step(3.0, y, th, 0.0, 0.0, 0.1))
-    inward = q._replace(row=(*q.row[:3], 0.0, 0.0, 0.3, 0.5, *q.row[7:]))
-    outward = q._replace(row=(*q.row[:3], 0.0, 0.0, -0.5, -0.3, *q.row[7:]))
-    assert reference.best_arc(nav, inward) is None and best_arcs([nav], [inward]) == [None]
-    got = reference.best_arc(nav, outward)
-    assert got is not None and got[1] < 0 and best_arcs([nav], [outward]) == [got]
-
-
 def test_levy_goal_leaves_an_inflated_zone():
     from taiphero.foraging import levy
 
@@ -291,7 +265,7 @@ def test_arc_kernel_scores_as_numpy():
     got = best_arcs(owners, queries)
     want = [reference.best_arc(nav, q) for nav, q in zip(owners, queries, strict=True)]
     assert got == want
-    assert any(w is None for w in want) and sum(w is not None for w in want) > 400
+    assert any(w is None for w in want) and sum(w is not None for w in want) > 500
 
 
 def test_a_failed_plan_is_retried_with_patience_then_the_costmap_cleared():

@@ -5,8 +5,7 @@ Each control step's `ArcQuery` (the window, the carrot, the path ahead) is score
 taiphero.kernels.arcs, every robot of every world in one launch (`best_arcs`); the
 numpy version the kernel is tested against is taiphero.robot.reference.best_arc.
 Arcs through lethal or inscribed cells, or whose footprint outline touches a lethal
-cell (DWA's footprint check), are refused; a footprint touching one already may
-only move so that no other point of it touches one.
+cell (DWA's footprint check), are refused.
 """
 
 from __future__ import annotations
@@ -92,7 +91,6 @@ def _outline(polygon: np.ndarray, spacing: float) -> np.ndarray:
 # where DWA's footprint check looks: the Burger's outline every half cell or closer,
 # so that a wall's corner cannot poke between two points unseen
 FOOTPRINT_POINTS = _outline(robot.FOOTPRINT, 0.025)
-assert len(FOOTPRINT_POINTS) <= 64  # the arc kernel keeps one bit per point
 CIRCUMSCRIBED_RADIUS = robot.CIRCUMSCRIBED_RADIUS
 
 

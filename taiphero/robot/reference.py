@@ -143,15 +143,14 @@ def best_arc(nav: Navigator, query: ArcQuery) -> tuple[float, float] | None:
     # DWA's footprint check where the centre is near enough to a lethal cell
     near = (cost >= nav.footprint_cost) & (cost < limit)
     px, py = FOOTPRINT_POINTS[:, 0], FOOTPRINT_POINTS[:, 1]
-    touching = nav.costmap.cost_at(x + c * px - s * py, y + s * px + c * py) >= LETHAL
-    if touching.any():  # escape: the touching points exempt, every other one tested
-        near = cost < limit
+    if (nav.costmap.cost_at(x + c * px - s * py, y + s * px + c * py) >= LETHAL).any():
+        near[...] = False  # touching a lethal cell already: escape, as the centre may
     if near.any():
         a = (th + ath)[near]
         ca, sa = np.cos(a)[:, None], np.sin(a)[:, None]
         fx = wx[near][:, None] + ca * px - sa * py
         fy = wy[near][:, None] + sa * px + ca * py
-        hit = ((nav.costmap.cost_at(fx, fy) >= LETHAL) & ~touching).any(axis=1)
+        hit = (nav.costmap.cost_at(fx, fy) >= LETHAL).any(axis=1)
         bad = np.zeros(cost.shape, bool)
         bad[near] = hit
         ok &= ~bad.any(axis=1)
