@@ -157,7 +157,8 @@ def test_reproduce_plans_the_thesis_matrix(tmp_path, monkeypatch):
 @pytest.mark.slow
 def test_bench_quick_writes_json_records(tmp_path, capsys):
     target = tmp_path / "bench.json"
-    assert main(["bench", "--quick", "--no-progress", "--json", str(target)]) == 0
+    assert main(["bench", "--quick", "--parts", "kernels,profile", "--no-progress", "--json",
+                 str(target)]) == 0
     records = json.loads(target.read_text())
     assert records and all({"name", "impl", "value", "unit"} <= set(r) for r in records)
     names = {(r["name"], r["impl"]) for r in records}
@@ -185,6 +186,21 @@ def test_bench_quick_writes_json_records(tmp_path, capsys):
     assert rest["value"] > 0
     # (the simulation's own phase timing is checked against injected sleeps in
     # tests/test_sim.py::test_each_phase_is_timed_apart)
+
+
+def test_bench_simulation_reports_the_rate_and_the_phases(monkeypatch):
+    """The simulation part (left out of the quick bench above, to keep the suite
+    short): one world of scenario one for 0.5 s after a 1 s warm-up."""
+    from taiphero.app import bench
+
+    monkeypatch.setattr(bench, "WARMUP_S", 1.0)
+    records = bench.bench_simulation(0.5, [1], lambda what: None)
+    by = {r["impl"]: r for r in records}
+    rate, factor = by["robot-seconds per second"], by["real-time factor per world"]
+    assert rate["value"] > 0 and rate["worlds"] == 1 and rate["robots"] == 3
+    assert rate["value"] == pytest.approx(3 * factor["value"])
+    shares = [r["value"] for r in records if r["impl"].endswith(" share")]
+    assert len(shares) == len(bench.PHASES) and sum(shares) == pytest.approx(100.0)
 
 
 @pytest.mark.slow
