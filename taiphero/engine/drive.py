@@ -8,8 +8,8 @@ own costmap. Robots navigate on an estimate of their pose: the truth
 drifts as a robot without a localizer would, or amcl's particle filter on
 odometry and the laser (`amcl`, started from the true start pose with amcl's
 initial spread; its odometry is the true motion, as Gazebo's diff drive gives
-turtlebot3, or the noisy one); the laser is cast from the true pose and its returns are placed
-on the costmap at the estimated one, as on a real robot.
+turtlebot3, or the noisy one); the laser is cast from the true pose and its
+returns are placed on the costmap at the estimated one, as on a real robot.
 Used by `taiphero drive`, the tests and the benchmark, and the base the foraging
 simulation builds on.
 """
