@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+import taichi as ti
 
 from taiphero.core import backend
 from taiphero.core.config import LocalizationConfig, load_scenario
@@ -309,3 +310,15 @@ def test_same_seed_same_estimates(one):
     a, _ = drive_errors(one, (0.6, 0.6), 40, seed=7)
     b, _ = drive_errors(one, (0.6, 0.6), 40, seed=7)
     np.testing.assert_array_equal(a, b)
+
+
+def test_the_memory_estimate_is_the_filters_fields(one):
+    """bytes_per_robot (the swarm's memory check) against the fields AMCL allocates."""
+    from taiphero.robot.amcl import bytes_per_robot
+
+    a = AMCL([one], 2, 360, 3.5, LocalizationConfig(min_particles=10, max_particles=300))
+    size = {ti.f32: 4, ti.f64: 8, ti.i32: 4, ti.u32: 4, ti.i64: 8}
+    fields = [a.particles, a._spare, a.weights, a._cum,
+              *(getattr(a._bins, k) for k in a._bins.keys)]
+    total = sum(int(np.prod(f.shape)) * size[f.dtype] for f in fields)
+    assert total == 2 * bytes_per_robot(300)

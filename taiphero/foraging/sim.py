@@ -28,7 +28,7 @@ from taiphero.foraging.pheromone import PheromoneMaps
 from taiphero.foraging.recorder import Recorder
 from taiphero.foraging.resources import ResourceMap
 from taiphero.kernels.pheromone import P_MAX
-from taiphero.robot import planner_pool
+from taiphero.robot import amcl, planner_pool
 from taiphero.robot.costmap import cost_of_distance
 from taiphero.robot.move_base import Status
 from taiphero.robot.nav_params import NavParams
@@ -89,6 +89,8 @@ def _check_memory(scenario: Scenario, shape: tuple[int, int], worlds: int, n: in
                          f"{where} are more planner cells than one process can index (2^30)")
     need = planner_pool.pool_bytes(worlds * n, shape) \
         + worlds * n * shape[0] * shape[1] * COSTMAP_BYTES_PER_CELL
+    if scenario.localization.mode == "amcl":
+        need += worlds * n * amcl.bytes_per_robot(scenario.localization.max_particles)
     have = _available_memory()
     if have is not None and need > have:
         raise InputError(scenario.source, "robots.count",

@@ -108,6 +108,13 @@ def bin_table(shape: tuple[int, int], max_particles: int):
                             "of": ti.i32}, shape=(*shape, size))
 
 
+def bytes_per_robot(max_particles: int) -> int:
+    """The memory one robot's filter takes: two particle buffers (3 float32 each),
+    weights and cumulative weights (float64) and its bin table (8 fields, 36 bytes)."""
+    n = int(max_particles)
+    return n * 2 * 12 + (2 * n + 1) * 8 + (1 << n.bit_length()) * 36
+
+
 class AMCL:
     """Particle filters for R robots in each of B worlds (one map per world)."""
 
