@@ -150,17 +150,14 @@ def _bin_hash(key, mask):
 
 
 @ti.func
-def _find_bin(bins: ti.template(), b, r, key, stamp):
-    """The slot of bin `key` in robot (b, r)'s table, or -1 (an empty slot has an old stamp)."""
+def _probe(bins: ti.template(), b, r, key, stamp):
+    """The slot of bin `key` in robot (b, r)'s table, or the empty slot (one with an
+    old stamp) where it would go."""
     mask = bins.key.shape[2] - 1
     h = _bin_hash(key, mask)
-    found = -1
-    while bins.stamp[b, r, h] == stamp:
-        if bins.key[b, r, h] == key:
-            found = h
-            break
+    while bins.stamp[b, r, h] == stamp and bins.key[b, r, h] != key:
         h = (h + 1) & mask
-    return found
+    return h
 
 
 @ti.func
@@ -195,7 +192,6 @@ def resample_kld(particles: ti.template(), spare: ti.template(), weights: ti.tem
     a slot belongs to this update when its stamp is the robot's counter.
     """
     N = particles.shape[2]
-    mask = bins.key.shape[2] - 1
     for j in range(rows.shape[0]):
         b, r = rows[j, 0], rows[j, 1]
         n = count[b, r]
@@ -228,9 +224,7 @@ def resample_kld(particles: ti.template(), spare: ti.template(), weights: ti.tem
             kt = ti.cast(ti.floor(spare[b, r, m, 2] / BIN_SIZE[2]), ti.i32)
             kt = (kt + THETA_BINS // 2) % THETA_BINS - THETA_BINS // 2
             key = bin_key(kx, ky, kt)
-            h = _bin_hash(key, mask)
-            while bins.stamp[b, r, h] == stamp and bins.key[b, r, h] != key:
-                h = (h + 1) & mask
+            h = _probe(bins, b, r, key, stamp)
             if bins.stamp[b, r, h] != stamp:  # a new bin
                 bins.stamp[b, r, h] = stamp
                 bins.key[b, r, h] = key
@@ -259,9 +253,9 @@ def resample_kld(particles: ti.template(), spare: ti.template(), weights: ti.tem
             for d in ti.static(range(27)):
                 if ti.static(d != 13):
                     nt = (kt + (d % 3 - 1) + THETA_BINS // 2) % THETA_BINS - THETA_BINS // 2
-                    h = _find_bin(bins, b, r, bin_key(kx + d // 9 - 1, ky + d // 3 % 3 - 1, nt),
-                                  stamp)
-                    if h >= 0:
+                    h = _probe(bins, b, r, bin_key(kx + d // 9 - 1, ky + d // 3 % 3 - 1, nt),
+                               stamp)
+                    if bins.stamp[b, r, h] == stamp:
                         ra = _root(bins, b, r, a)
                         rb = _root(bins, b, r, bins.index[b, r, h])
                         if ra != rb:  # the smaller index roots the merged cluster

@@ -98,21 +98,28 @@ def beam_ends(ranges: np.ndarray, dirs: np.ndarray, step: int, range_max: float,
 _UPDATE_KEY0 = 1 << 20
 
 
+# a robot's bin table (kernels.amcl.resample_kld): the slot fields key, stamp, n,
+# index, the list fields slot, parent, total, and of (each particle's slot)
+BIN_FIELDS = {"key": ti.i64, "stamp": ti.u32, "n": ti.i32, "index": ti.i32, "slot": ti.i32,
+              "parent": ti.i32, "total": ti.i32, "of": ti.i32}
+BIN_BYTES = 36  # the fields' sizes
+
+
+def table_size(max_particles: int) -> int:
+    """Slots of a bin table: a power of two above max_particles (the most bins)."""
+    return 1 << int(max_particles).bit_length()
+
+
 def bin_table(shape: tuple[int, int], max_particles: int):
-    """Per-robot hash tables of a cloud's histogram bins (kernels.amcl.resample_kld):
-    the slot fields key, stamp, n, index and the list fields slot, parent, total, all
-    (B, R, T) with T a power of two above max_particles, and of (each particle's slot)."""
-    size = 1 << int(max_particles).bit_length()
-    return ti.Struct.field({"key": ti.i64, "stamp": ti.u32, "n": ti.i32, "index": ti.i32,
-                            "slot": ti.i32, "parent": ti.i32, "total": ti.i32,
-                            "of": ti.i32}, shape=(*shape, size))
+    """Per-robot hash tables of a cloud's histogram bins, (B, R, table_size)."""
+    return ti.Struct.field(BIN_FIELDS, shape=(*shape, table_size(max_particles)))
 
 
 def bytes_per_robot(max_particles: int) -> int:
     """The memory one robot's filter takes: two particle buffers (3 float32 each),
-    weights and cumulative weights (float64) and its bin table (8 fields, 36 bytes)."""
+    weights and cumulative weights (float64) and its bin table."""
     n = int(max_particles)
-    return n * 2 * 12 + (2 * n + 1) * 8 + (1 << n.bit_length()) * 36
+    return n * 2 * 12 + (2 * n + 1) * 8 + table_size(n) * BIN_BYTES
 
 
 class AMCL:
