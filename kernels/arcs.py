@@ -4,8 +4,9 @@ for many robots in one launch.
 Each query q is one robot's control step: its pose (x, y, theta) in the world, its
 dynamic window [v_lo, v_hi] x [w_lo, w_hi], the carrot (the path point it steers
 to) and the highest cost an arc may touch (``limit``, exclusive). The S velocity
-samples ``V = v_lo + (v_hi - v_lo) vfrac``, ``W = w_lo + (w_hi - w_lo) wfrac`` are
-rolled out as constant-velocity arcs to each of the T ``times``; an arc is valid when
+samples ``V = v_lo + (v_hi - v_lo) vfrac``, ``W = w_lo + (w_hi - w_lo) wfrac`` (where
+the window straddles 0, the row of V nearest 0 is moved to 0) are rolled out as
+constant-velocity arcs to each of the T ``times``; an arc is valid when
 the costmap's cost at every rolled-out point is below the limit (off the grid reads
 NO_INFORMATION, 255) and, as DWA's footprint check, no point of the robot's footprint
 (``footprint``, robot-frame sample points of its outline) lies in a lethal or unknown
@@ -75,6 +76,7 @@ def best_arcs(cost: ti.types.ndarray(dtype=ti.u8, ndim=3),
     h, w = cost.shape[1], cost.shape[2]
     n_samples, n_times = vfrac.shape[0], times.shape[0]
     nw = trig.shape[1]
+    nv = n_samples // nw
     fp_cost = ti.cast(frame[6], ti.i32)
     # the arcs' sines and cosines once per (w, time), not once per (v, w, time)
     for q, iw, j in ti.ndrange(query.shape[0], nw, n_times):
@@ -96,11 +98,18 @@ def best_arcs(cost: ti.types.ndarray(dtype=ti.u8, ndim=3),
             fx, fy = x + c * px - s * py, y + s * px + c * py
             if _cost_at(cost, m, fx, fy, frame, h, w) >= LETHAL:
                 fp_q = NO_INFORMATION + 1
+        # a window reaching into reversing also samples v = 0 (DWA's VelocityIterator
+        # inserts it): the row of samples nearest 0 moves there
+        j0 = -1
+        if v_lo < 0.0 and v_hi > 0.0:
+            j0 = ti.cast(ti.floor(-v_lo / (v_hi - v_lo) * (nv - 1) + 0.5), ti.i32)
         best = ti.f64(math.inf)
         best_v, best_w = ti.f64(0.0), ti.f64(0.0)
         for k in range(n_samples):
             iw = k % nw
             v = v_lo + (v_hi - v_lo) * vfrac[k]
+            if k // nw == j0:
+                v = 0.0
             om = w_lo + (w_hi - w_lo) * wfrac[k]
             small = ti.abs(om) < ti.f64(1e-6)
             safe = ti.f64(1.0)

@@ -9,6 +9,7 @@ from taiphero.core.config import load_scenario
 from taiphero.core.maps import load_ros_map
 from taiphero.engine.drive import DriveSim
 from taiphero.engine.goals import random_goals
+from taiphero.core.robot import FOOTPRINT
 from taiphero.robot import reference
 from taiphero.robot.costmap import Costmap
 from taiphero.robot.dwa import arcs
@@ -213,6 +214,56 @@ def test_footprint_check_refuses_swinging_the_rear_into_a_wall():
     ahead = q._replace(row=(*q.row[:3], 0.1, 0.2, -0.05, 0.05, *q.row[7:]))
     got = reference.best_arc(nav, ahead)
     assert got is not None and got[0] > 0 and best_arcs([nav], [ahead]) == [got]
+
+
+def test_a_robot_nose_to_a_wall_backs_away():
+    """turtlebot3's DWA samples down to min_vel_x -0.22: a Burger facing a wall 2 cm
+    off, its goal behind it, can neither drive on nor turn on the spot (its corners
+    would swing into the wall), so the best arc backs away (the kernel and the numpy
+    scoring agree), and it drives to its goal without a moment stuck. With
+    min_vel_x 0 it stands until move_base's no-progress recovery backs it off."""
+    from taiphero.robot.dwa import Step, best_arcs
+
+    m = scenario_map(load_scenario("one"))
+    f = m.frame
+    ix, _ = f.cell_of(3.0, 0.0)
+    rows = np.flatnonzero(Costmap(m).static_lethal[:, int(ix)])
+    face = f.cell_center(int(ix), int(rows[rows < f.height // 2].max()))[1] + f.resolution / 2
+    y = face + 0.02 + float(FOOTPRINT[:, 0].max())  # the front edge 2 cm off the wall
+    nav = Navigator(Costmap(m))
+    nav.set_goal(3.0, 2.0, 0.0)
+    reference.control(nav, np.array([3.0, y, -math.pi / 2]), (0.0, 0.0), 0.0)  # plans
+    q = nav._query(Step(3.0, y, -math.pi / 2, 0.0, 0.0, 0.1))
+    got = reference.best_arc(nav, q)
+    assert best_arcs([nav], [q]) == [got] and got[0] < 0
+    stuck = {}
+    for min_v in (-0.22, 0.0):
+        sim = DriveSim(m, [(3.0, y, -math.pi / 2)], nav=NavParams(min_v=min_v))
+        sim.navs[0][0].set_goal(3.0, 2.0, 0.0, timeout_s=60)
+        sim.run_until_done(60)
+        assert sim.navs[0][0].status is Status.SUCCEEDED
+        stuck[min_v] = sim.navs[0][0].stuck_time_s
+    assert stuck[-0.22] == 0.0
+    assert stuck[0.0] >= 10.0  # the oscillation timeout's window, then the recovery
+
+
+def test_a_window_across_zero_samples_standing_still():
+    """DWA's velocity iterator puts a 0 between the negative and positive samples:
+    a robot at rest whose window spans -0.22..0.22 may still turn on the spot, the
+    best arc toward a goal straight behind it in an open room."""
+    from taiphero.robot.dwa import Step, best_arcs
+
+    m = scenario_map(load_scenario("one"))
+    nav = Navigator(Costmap(m))
+    nav.set_goal(1.0, 2.3, 0.0)
+    pose = np.array([3.0, 2.3, 0.0])
+    reference.control(nav, pose, (0.0, 0.0), 0.0)
+    q = nav._query(Step(3.0, 2.3, 0.0, 0.0, 0.0, 0.1))
+    assert q.row[3] < 0 < q.row[4]
+    vs = {reference.best_arc(nav, q._replace(row=(*q.row[:5], w, w, *q.row[7:])))[0]
+          for w in (-1.0, 1.0)}
+    assert vs & {0.0}, vs
+    assert best_arcs([nav], [q]) == [reference.best_arc(nav, q)]
 
 
 def test_levy_goal_leaves_an_inflated_zone():

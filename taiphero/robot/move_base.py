@@ -358,7 +358,7 @@ class Navigator:
             v_top *= min(max(room, 0.1), 1.0)
         dist_goal = math.hypot(self.goal[0] - x, self.goal[1] - y)
         v_top = min(v_top, max(0.6 * dist_goal, 0.03))  # arrive, don't overshoot
-        v_lo = max(0.0, v0 - p.acc_v * p.dt)
+        v_lo = max(p.min_v, v0 - p.acc_v * p.dt)
         v_hi = max(min(v_top, v0 + p.acc_v * p.dt), v_lo)
         w_lo = max(-p.max_w, w0 - p.acc_w * p.dt)
         w_hi = min(p.max_w, w0 + p.acc_w * p.dt)

@@ -32,6 +32,7 @@ class NavParams:
     v_samples: int = 8
     w_samples: int = 15
     max_v: float = robot.MAX_V
+    min_v: float = -0.22  # DWA min_vel_x: below 0 the window reaches into reversing
     max_w: float = 2.75  # DWA max_vel_theta
     acc_v: float = robot.ACC_V
     acc_w: float = robot.ACC_W
@@ -76,7 +77,7 @@ class NavParams:
             planner_patience_s=c.planner_patience_s, lookahead_m=c.forward_point_distance,
             sim_time_s=c.sim_time_s, obstacle_range_m=c.obstacle_range,
             raytrace_range_m=c.raytrace_range, v_samples=c.vx_samples,
-            w_samples=c.vth_samples, max_v=c.max_vel_x, max_w=c.max_vel_theta,
+            w_samples=c.vth_samples, max_v=c.max_vel_x, min_v=c.min_vel_x, max_w=c.max_vel_theta,
             acc_v=c.acc_lim_x, acc_w=c.acc_lim_theta, slow_distance_m=c.slow_distance_m,
             stop_distance_m=c.stop_distance_m, oscillation_timeout_s=c.oscillation_timeout_s,
             oscillation_distance_m=c.oscillation_distance_m, patience_s=c.no_arc_patience_s,

@@ -134,6 +134,9 @@ def best_arc(nav: Navigator, query: ArcQuery) -> tuple[float, float] | None:
     x, y, th, v_lo, v_hi, w_lo, w_hi, cx, cy, limit = query.row
     # the (v, w) grid, v-major: linspace(v_lo, v_hi) x linspace(w_lo, w_hi)
     V = v_lo + (v_hi - v_lo) * nav._vfrac
+    if v_lo < 0.0 < v_hi:  # DWA samples v = 0 too: the row nearest it moves there
+        j0 = math.floor(-v_lo / (v_hi - v_lo) * (p.v_samples - 1) + 0.5)
+        V[j0 * p.w_samples:(j0 + 1) * p.w_samples] = 0.0
     Wm = w_lo + (w_hi - w_lo) * nav._wfrac
     ax, ay, ath = arcs(V, Wm, nav._times)
     c, s = math.cos(th), math.sin(th)
