@@ -429,7 +429,7 @@ def test_apply_overrides_copies(minimal):
         ("behaviour.walk_wall_margin_m=-0.1", "behaviour.walk_wall_margin_m", ">= 0"),
         ("pheromone.merge=sum", "pheromone.merge", "accumulate"),
         ("behaviour.walk_blocked_end=stay", "behaviour.walk_blocked_end", "redraw"),
-        ("behaviour.levy_max_step_m=0.1", "behaviour.levy_max_step_m", "greater than"),
+        ("behaviour.levy_max_step_m=0.05", "behaviour.levy_max_step_m", "greater than"),
         ("localization.map_seed=-1", "localization.map_seed", ">= 0"),
         ("localization.particles=500", "localization.particles",
          'did you mean "min_particles"'),

@@ -127,7 +127,7 @@ def test_controller_respects_limits_and_slows_near_obstacles():
     ang = np.arange(360) * (2 * math.pi / 360)
     reference.observe(nav, pose, np.full(360, np.inf), ang, 3.5)
     v, w = reference.control(nav, pose, (0.2, 0.0), 0.0)
-    assert 0.15 < v <= 0.22 and abs(w) <= 2.75
+    assert 0.15 < v <= 0.22 + 1e-12 and abs(w) <= 2.75  # v_lo + (v_hi - v_lo) x 1 rounds
     ahead = np.abs((ang + math.pi) % (2 * math.pi) - math.pi) < 0.3
     reference.observe(nav, pose, np.where(ahead, 0.25, np.inf), ang, 3.5)
     v_near, _ = reference.control(nav, pose, (0.2, 0.0), 0.1)
