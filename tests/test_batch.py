@@ -120,6 +120,65 @@ sys.exit(main(sys.argv[1:]))
 """
 
 
+def _children(pid: int) -> set[int]:
+    from pathlib import Path
+
+    out = set()
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            out.add(int(stat.parent.name))
+    return out
+
+
+def _alive(pid: int) -> bool:
+    from pathlib import Path
+
+    try:  # a zombie no one reaps (PID 1 of a container may not) is gone too
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not __import__("os").path.isdir("/proc/self"), reason="needs /proc")
+def test_the_workers_end_with_a_killed_batch(tmp_path):
+    """SIGKILL the batch process alone (not its group): its worker processes notice
+    within seconds and end, instead of simulating on and writing run folders."""
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    spec = tmp_path / "small.toml"
+    spec.write_text(SMALL)
+    proc = subprocess.Popen([sys.executable, "-m", "taiphero.app.cli", "batch", str(spec),
+                             "--runs", "2", "--jobs", "2", "--worlds", "1", "--duration", "600",
+                             "--no-progress", "--out", str(tmp_path / "b")],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 120
+        while len(_children(proc.pid)) < 2:  # the two workers (and the resource tracker)
+            assert proc.poll() is None and time.monotonic() < deadline
+            time.sleep(0.2)
+        time.sleep(2.0)  # the workers are up and simulating
+        workers = _children(proc.pid)
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    deadline = time.monotonic() + 15
+    while any(_alive(p) for p in workers) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    left = [p for p in workers if _alive(p)]
+    for p in left:
+        os.kill(p, signal.SIGKILL)
+    assert not left, "worker processes outlived the batch"
+    assert not list((tmp_path / "b" / "runs").glob("*/[0-9]*"))  # none finished a run
+
+
 @pytest.mark.slow
 def test_a_killed_batch_resumes_to_every_run_exactly_once(tmp_path):
     import contextlib

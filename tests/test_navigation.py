@@ -7,9 +7,9 @@ import pytest
 
 from taiphero.core.config import load_scenario
 from taiphero.core.maps import load_ros_map
+from taiphero.core.robot import FOOTPRINT
 from taiphero.engine.drive import DriveSim
 from taiphero.engine.goals import random_goals
-from taiphero.core.robot import FOOTPRINT
 from taiphero.robot import reference
 from taiphero.robot.costmap import Costmap
 from taiphero.robot.dwa import arcs

@@ -243,7 +243,8 @@ class NavigationConfig:
     from the footprint: the centre's distance to the nearest edge), inflation_radius,
     cost_scaling_factor, obstacle_range, raytrace_range. DWA
     (dwa_local_planner_params_burger): sim_time_s, vx_samples x vth_samples velocity
-    samples, max_vel_x, min_vel_x (negative: DWA may reverse), max_vel_theta, acc_lim_x, acc_lim_theta, xy_goal_tolerance;
+    samples, max_vel_x, min_vel_x (negative: DWA may reverse), max_vel_theta,
+    acc_lim_x, acc_lim_theta, xy_goal_tolerance;
     the arc score is path_distance_bias x (distance from the path) +
     goal_distance_bias x (distance to the carrot) + occdist_scale x (the arc's
     highest cost), distances per 0.05 m cell as DWA scores them, plus

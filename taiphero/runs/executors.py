@@ -28,6 +28,8 @@ import logging
 import multiprocessing
 import os
 import tempfile
+import threading
+import time
 from pathlib import Path
 from queue import Empty
 
@@ -130,9 +132,25 @@ class Dask:
 _queue = None  # a worker's progress queue (set by _init_worker)
 
 
+def _exit_with_parent(period_s: float = 1.0) -> None:
+    """End this worker when the batch process that started it is gone (killed with
+    SIGKILL, or its terminal closed): an orphan would go on writing run folders of a
+    batch nobody watches, perhaps into one a newer batch has started on."""
+    parent = os.getppid()
+
+    def watch() -> None:
+        while True:
+            time.sleep(period_s)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
+
+
 def _init_worker(queue) -> None:
     global _queue
     _queue = queue
+    _exit_with_parent()
     from taiphero.core import backend
 
     backend.init(threads=1)  # the processes are the parallelism; threads would contend
@@ -168,7 +186,7 @@ class Processes:
         work = sorted(work, key=lambda g: -len(g) * load_scenario(g[0].scenario, g[0].overrides)
                       .duration_s)
         ctx = multiprocessing.get_context("spawn")  # each worker its own Taichi runtime
-        queue = ctx.Manager().Queue()
+        queue = ctx.Queue()  # handed over at spawn; no manager process to outlive us
         with ctx.Pool(min(self.jobs, len(work)), initializer=_init_worker, initargs=(queue,),
                       maxtasksperchild=4) as pool:
             pending = {pool.apply_async(_run_group_in_worker, (g,)): g for g in work}
