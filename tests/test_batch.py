@@ -1,6 +1,7 @@
 """Batches: worker processes give the same runs, resume skips finished ones."""
 
 import json
+from pathlib import Path
 
 import pandas as pd
 import pytest
@@ -121,8 +122,6 @@ sys.exit(main(sys.argv[1:]))
 
 
 def _children(pid: int) -> set[int]:
-    from pathlib import Path
-
     out = set()
     for stat in Path("/proc").glob("[0-9]*/stat"):
         try:
@@ -135,8 +134,6 @@ def _children(pid: int) -> set[int]:
 
 
 def _alive(pid: int) -> bool:
-    from pathlib import Path
-
     try:  # a zombie no one reaps (PID 1 of a container may not) is gone too
         return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
     except OSError:

@@ -186,6 +186,15 @@ def test_a_robot_that_believes_it_is_in_a_wall_may_drive_out():
     assert nav.status is Status.ACTIVE and v > 0
 
 
+def bottom_wall_face(m, x: float) -> float:
+    """The y of the bottom wall's inner face at x, from the costmap's lethal cells."""
+    f = m.frame
+    ix, _ = f.cell_of(x, 0.0)
+    rows = np.flatnonzero(Costmap(m).static_lethal[:, int(ix)])
+    return float(f.cell_center(int(ix), int(rows[rows < f.height // 2].max()))[1]
+                 + f.resolution / 2)
+
+
 def test_footprint_check_refuses_swinging_the_rear_into_a_wall():
     """DWA's footprint check: a Burger driving along a wall with its side 2 cm off it
     may go on straight, but not turn toward the wall on the spot (its rear corner, 0.148
@@ -195,11 +204,7 @@ def test_footprint_check_refuses_swinging_the_rear_into_a_wall():
 
     m = scenario_map(load_scenario("one"))
     nav = Navigator(Costmap(m))
-    f = m.frame
-    ix, _ = f.cell_of(3.0, 0.0)
-    rows = np.flatnonzero(nav.costmap.static_lethal[:, int(ix)])
-    face = f.cell_center(int(ix), int(rows[rows < f.height // 2].max()))[1] + f.resolution / 2
-    y = face + 0.02 + 0.105  # the bottom wall's face, 2 cm, half the robot's width
+    y = bottom_wall_face(m, 3.0) + 0.02 + 0.105  # the wall's face, 2 cm, half the width
     nav.set_goal(5.0, y, 0.0)
     reference.control(nav, np.array([3.0, y, 0.0]), (0.0, 0.0), 0.0)  # plans
     # rotation only, counter-clockwise: the rear right corner swings down into the wall
@@ -225,11 +230,7 @@ def test_a_robot_nose_to_a_wall_backs_away():
     from taiphero.robot.dwa import Step, best_arcs
 
     m = scenario_map(load_scenario("one"))
-    f = m.frame
-    ix, _ = f.cell_of(3.0, 0.0)
-    rows = np.flatnonzero(Costmap(m).static_lethal[:, int(ix)])
-    face = f.cell_center(int(ix), int(rows[rows < f.height // 2].max()))[1] + f.resolution / 2
-    y = face + 0.02 + float(FOOTPRINT[:, 0].max())  # the front edge 2 cm off the wall
+    y = bottom_wall_face(m, 3.0) + 0.02 + float(FOOTPRINT[:, 0].max())  # front 2 cm off
     nav = Navigator(Costmap(m))
     nav.set_goal(3.0, 2.0, 0.0)
     reference.control(nav, np.array([3.0, y, -math.pi / 2]), (0.0, 0.0), 0.0)  # plans
