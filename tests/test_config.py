@@ -570,3 +570,31 @@ def test_random_overrides_load_or_raise_input_error(minimal, overrides):
         load_scenario(minimal, overrides)
     except InputError:
         pass
+
+
+def test_the_readme_scenario_reference_shows_the_defaults():
+    """The README's annotated scenario lists every default as the loader has it."""
+    import dataclasses
+    import re
+    import tomllib
+    from pathlib import Path
+
+    from taiphero.core import scenario as S
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    block = re.search(r"## Scenarios.*?```toml\n(.*?)```", readme, re.S).group(1)
+    shown = tomllib.loads(block)
+    types = {f.name: f.type for f in dataclasses.fields(S.Scenario)}
+    checked = 0
+    for section, values in shown.items():
+        if not isinstance(values, dict) or section == "home":  # home has no defaults
+            continue
+        cls = getattr(S, types[section]) if isinstance(types[section], str) else types[section]
+        defaults = {f.name: f.default for f in dataclasses.fields(cls)
+                    if f.default not in (dataclasses.MISSING, None)}  # None: an example
+        for key, value in values.items():
+            if key in defaults:
+                assert value == defaults[key], f"README [{section}] {key} = {value!r}, " \
+                                               f"the default is {defaults[key]!r}"
+                checked += 1
+    assert checked > 40
