@@ -244,3 +244,37 @@ def test_bad_arguments(one):
         log_odds_from_scans(m.frame, np.zeros((2, 3)), np.zeros((3, 4)), 3.5)
     with pytest.raises(ValueError):
         coverage_goals(m, (-0.2, -0.2), 3)  # outside the room
+
+
+@pytest.fixture(scope="module")
+def doorway(tmp_path_factory):
+    """Scenario two's rooms joined by a 0.75 m-wide corridor: no cell in it is the
+    coverage goals' 0.4 m from both walls, yet a Burger passes."""
+    walls = [[0.0, 0.0, 4.2, 0.0], [4.2, 0.0, 4.2, 2.9], [4.2, 2.9, 3.7, 2.9],
+             [2.9, 2.9, 0.0, 2.9], [0.0, 2.9, 0.0, 0.0], [2.9, 2.9, 2.9, 4.5],
+             [3.7, 2.9, 3.7, 4.5], [0.8, 4.5, 2.9, 4.5], [3.7, 4.5, 5.9, 4.5],
+             [5.9, 4.5, 5.9, 7.7], [5.9, 7.7, 0.8, 7.7], [0.8, 7.7, 0.8, 4.5]]
+    path = tmp_path_factory.mktemp("doorway") / "doorway.toml"
+    path.write_text(f'name = "doorway"\nduration_s = 60\n[map]\nwalls = {walls}\n'
+                    '[home]\nx = 0.6\ny = 0.6\nradius = 0.3\n'
+                    '[[resources]]\nname = "B"\nx = 5.3\ny = 7.1\nradius = 0.4\nquality = 100\n')
+    sc = load_scenario(path)
+    return sc, scenario_map(sc)
+
+
+def test_coverage_goals_pass_a_doorway_narrower_than_their_clearance(doorway):
+    sc, m = doorway
+    goals = coverage_goals(m, (sc.home.x, sc.home.y), 8)
+    upper = goals[:, 1] > 4.5
+    assert 2 <= upper.sum() < 8  # both rooms are covered
+    assert m.is_free_at(goals[:, 0], goals[:, 1]).all()
+    np.testing.assert_array_equal(goals, coverage_goals(m, (sc.home.x, sc.home.y), 8))
+
+
+@pytest.mark.slow
+def test_the_tour_maps_the_room_beyond_a_doorway(doorway):
+    sc, m = doorway
+    rec, info = mapping_tour(m, (sc.home.x, sc.home.y), seed=0, localization="ground_truth")
+    assert info["goals_reached"] == info["goals"]
+    resource = sc.resources[0]
+    assert rec.is_free_at(resource.x, resource.y)

@@ -81,8 +81,10 @@ def coverage_goals(occ_map: OccupancyMap, start, n: int,
     """n goals (n, 2) that cover the free space reachable from ``start``, in visiting order.
 
     Farthest-point sampling by path length (8-connected, through cells at least
-    ``clearance`` from any obstacle), seeded with the start cell, then ordered by
-    nearest neighbour (path length) from the start. Deterministic.
+    ``clearance`` from any obstacle, or through every cell the robot fits in where a
+    doorway narrower than that splits them) among the cells at least ``clearance``
+    from any obstacle, seeded with the start cell, then ordered by nearest neighbour
+    (path length) from the start. Deterministic.
     """
     if n < 1:
         raise ValueError(f"need at least one goal, got {n}")
@@ -96,10 +98,19 @@ def coverage_goals(occ_map: OccupancyMap, start, n: int,
             raise ValueError("no free cell with that clearance is reachable from the start")
         j = int(np.argmin((ix - sx) ** 2 + (iy - sy) ** 2))
         sx, sy = ix[j], iy[j]
-    graph, node = grid_graph(mask, frame.resolution)
+    region = mask
+    graph, node = grid_graph(region, frame.resolution)
     chosen = [int(node[sy, sx])]
     dmin = distances_from(graph, chosen[0])
-    dmin[~np.isfinite(dmin)] = -1.0  # disconnected by clearance: never chosen
+    if not np.isfinite(dmin).all():
+        # a doorway narrower than twice the clearance splits the clear cells: measure
+        # paths through every cell the robot fits in, and choose among the clear ones
+        region = clear_reachable(occ_map, start[:2], 0.0)
+        graph, node = grid_graph(region, frame.resolution)
+        chosen = [int(node[sy, sx])]
+        dmin = distances_from(graph, chosen[0])
+    choosable = mask[region] & np.isfinite(dmin)
+    dmin = np.where(choosable, dmin, -1.0)  # never chosen
     dists = []
     for _ in range(n):
         j = int(np.argmax(dmin))
@@ -116,7 +127,7 @@ def coverage_goals(occ_map: OccupancyMap, start, n: int,
         order.append(k)
         left.remove(k)
         d_here = dists[k]
-    iy, ix = np.nonzero(mask)
+    iy, ix = np.nonzero(region)
     cells = np.array(picks)[order]
     return np.stack(frame.cell_center(ix[cells], iy[cells]), axis=1)
 
