@@ -125,13 +125,15 @@ def test_built_in_studies_are_listed_and_valid(capsys):
     assert sens.design == "one-at-a-time" and len(sens.axes) == 5
     assert all(a.scaled and a.values == (0.5, 1, 2) for a in sens.axes)
     assert len(sweep.points(sens, "two")) == 1 + 5 * 2
-    # the calibrations: scenario one only, on seeds neither reproduction range uses
+    # the calibrations: one scenario each, on seeds neither reproduction range uses
     reproduced = set(range(31)) | set(range(100, 131))
-    for name, key in (("calibrate-walk", "behaviour.levy_min_step_m"),
-                      ("calibrate-trail", "pheromone.update_period_s")):
+    for name, scenario, key in (("calibrate-walk", "one", "behaviour.levy_min_step_m"),
+                                ("calibrate-trail", "one", "pheromone.update_period_s"),
+                                ("calibrate-trail-three", "three",
+                                 "pheromone.update_period_s")):
         assert name in listed
         cal = sweep.load_spec(name)
-        assert cal.scenarios == ("one",) and [a.key for a in cal.axes] == [key]
+        assert cal.scenarios == (scenario,) and [a.key for a in cal.axes] == [key]
         assert len(cal.seeds) >= 16 and not set(cal.seeds) & reproduced
 
 
