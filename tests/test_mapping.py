@@ -278,3 +278,27 @@ def test_the_tour_maps_the_room_beyond_a_doorway(doorway):
     assert info["goals_reached"] == info["goals"]
     resource = sc.resources[0]
     assert rec.is_free_at(resource.x, resource.y)
+
+
+def test_a_recorded_map_that_misses_a_resource_is_refused(monkeypatch):
+    """Robots plan on the recorded map only: a resource it leaves unmapped would make a
+    run that silently collects nothing, so the scenario is refused, naming the key."""
+    from taiphero.core.errors import InputError
+    from taiphero.core.maps import UNKNOWN, OccupancyMap
+    from taiphero.engine import tour
+
+    sc = load_scenario("two")
+    true_map = scenario_map(sc)
+
+    def half_tour(occ_map, start, seed=0):  # a tour that never passed the corridor
+        data = occ_map.data.copy()
+        _, iy = occ_map.frame.cell_of(0.0, 3.2)
+        data[iy:] = UNKNOWN
+        return OccupancyMap(data, occ_map.frame), {}
+
+    monkeypatch.setattr(tour, "mapping_tour", half_tour)
+    monkeypatch.setattr(tour, "_RECORDED", {})
+    with pytest.raises(InputError) as info:
+        tour.robots_map(sc, true_map)
+    assert info.value.field == "localization.recorded_map"
+    assert "resource B" in info.value.message and "recorded" in info.value.message

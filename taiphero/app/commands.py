@@ -27,12 +27,14 @@ def cmd_scenarios(args) -> int:
 def cmd_check(args) -> int:
     from taiphero.core.config import load_scenario, to_dict
     from taiphero.core.maps import save_ros_map
+    from taiphero.engine.tour import robots_map
     from taiphero.foraging.sim import start_at_home
     from taiphero.world.arena import scenario_map
 
     scenario = load_scenario(args.scenario, args.set)
     occ = scenario_map(scenario)
     start_at_home(scenario, occ, scenario.robots.count)  # the swarm fits
+    robots_map(scenario, occ)  # with recorded_map: the tour's map reaches every resource
     if args.json:
         print(json.dumps(to_dict(scenario), indent=2))
     else:

@@ -69,6 +69,7 @@ from taiphero.engine.drive import DriveSim
 from taiphero.engine.goals import clear_reachable
 from taiphero.robot.gmapping import occupancy_from_scans
 from taiphero.robot.move_base import Status
+from taiphero.world.arena import check_reachable
 from taiphero.world.odometry import AMCL_ALPHAS, Odometry
 
 DRIFT = 0.001  # odometry alphas = DRIFT * AMCL alphas (0.1)
@@ -242,7 +243,13 @@ def robots_map(scenario: Scenario, true_map: OccupancyMap) -> OccupancyMap:
     key = (true_map.data.tobytes(), true_map.frame, home, tour_seed)
     if key not in _RECORDED:
         _RECORDED.clear()  # one arena at a time: a process runs one condition's worlds
-        _RECORDED[key] = mapping_tour(true_map, home, seed=tour_seed)[0]
+        recorded = mapping_tour(true_map, home, seed=tour_seed)[0]
+        # the robots plan on this map only: a room the tour left unmapped is one
+        # they would never drive to, and the run would silently collect nothing
+        check_reachable(scenario, recorded, "localization.recorded_map",
+                        " on the map the mapping tour recorded (set recorded_map = false "
+                        "to plan on the true map)")
+        _RECORDED[key] = recorded
     return _RECORDED[key]
 
 

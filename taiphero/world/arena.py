@@ -35,13 +35,15 @@ def scenario_map(scenario: Scenario) -> OccupancyMap:
         if not bool(occ.is_free_at(x, y)):
             raise InputError(scenario.source, key,
                              f"({x:g}, {y:g}) is not in a free cell of the map")
-    _check_reachable(scenario, occ)
+    check_reachable(scenario, occ)
     return occ
 
 
-def _check_reachable(scenario: Scenario, occ: OccupancyMap) -> None:
+def check_reachable(scenario: Scenario, occ: OccupancyMap, field: str | None = None,
+                    which: str = "") -> None:
     """A robot (half its width, taiphero.core.robot.HALF_WIDTH) must fit at home, and from there
-    reach some point of every resource patch through cells it fits in."""
+    reach some point of every resource patch through cells it fits in. field and which
+    name another map than the scenario's own: the key to blame, and words for the map."""
     import numpy as np
 
     from taiphero.core.reach import EIGHT, fit_regions
@@ -55,11 +57,12 @@ def _check_reachable(scenario: Scenario, occ: OccupancyMap) -> None:
     cx, cy = frame.cell_center(xs, ys)
     at_home = np.hypot(cx - home.x, cy - home.y) <= max(home.radius, frame.resolution)
     if not at_home.any():
-        raise InputError(scenario.source, "home", f"({home.x:g}, {home.y:g}) is too close "
-                         f"to a wall for a robot ({HALF_WIDTH} m half width)")
+        raise InputError(scenario.source, field or "home", f"({home.x:g}, {home.y:g}) is too "
+                         f"close to a wall{which} for a robot ({HALF_WIDTH} m half width)")
     reach = set(labels[ys[at_home], xs[at_home]].tolist())
     for i, r in enumerate(scenario.resources):
         on = np.hypot(cx - r.x, cy - r.y) <= max(r.radius, frame.resolution)
         if not on.any() or not reach & set(labels[ys[on], xs[on]].tolist()):
-            raise InputError(scenario.source, f"resources.{i}",
-                             f"({r.x:g}, {r.y:g}) cannot be reached from home by a robot")
+            raise InputError(scenario.source, field or f"resources.{i}",
+                             f"resource {r.name} at ({r.x:g}, {r.y:g}) cannot be reached from "
+                             f"home by a robot{which}")
