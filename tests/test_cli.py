@@ -165,7 +165,8 @@ def test_bench_quick_writes_json_records(tmp_path, capsys):
     for impl in ("taichi", "cv2", "scipy", "numpy"):
         assert ("stencil 120x200", impl) in names
     assert ("raycast 30 robots", "taichi") in names and ("sector sums 3 robots", "taichi") in names
-    assert all(r["value"] > 0 for r in records)
+    # Taichi's own copies can be none in a window without a pheromone update (below)
+    assert all(r["value"] > 0 for r in records if not r["impl"].startswith("Taichi's own"))
     assert "| stencil 120x200" in capsys.readouterr().out
     # the compiled planner is benchmarked beside the Python one
     assert {("D* Lite first plan, scenario two", i) for i in ("python", "taichi")} <= names
