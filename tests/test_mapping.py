@@ -302,3 +302,11 @@ def test_a_recorded_map_that_misses_a_resource_is_refused(monkeypatch):
         tour.robots_map(sc, true_map)
     assert info.value.field == "localization.recorded_map"
     assert "resource B" in info.value.message and "recorded" in info.value.message
+    # a map without home: the same key, the recorded map named at the end
+    monkeypatch.setattr(tour, "mapping_tour", lambda occ_map, start, seed=0: (
+        OccupancyMap(np.full_like(occ_map.data, UNKNOWN), occ_map.frame), {}))
+    with pytest.raises(InputError) as info:
+        tour.robots_map(sc, true_map)
+    assert info.value.field == "localization.recorded_map"
+    assert info.value.message.startswith("(0.6, 0.6) is too close to a wall for a robot")
+    assert info.value.message.endswith("to plan on the true map)")

@@ -58,7 +58,7 @@ def check_reachable(scenario: Scenario, occ: OccupancyMap, field: str | None = N
     at_home = np.hypot(cx - home.x, cy - home.y) <= max(home.radius, frame.resolution)
     if not at_home.any():
         raise InputError(scenario.source, field or "home", f"({home.x:g}, {home.y:g}) is too "
-                         f"close to a wall{which} for a robot ({HALF_WIDTH} m half width)")
+                         f"close to a wall for a robot ({HALF_WIDTH} m half width){which}")
     reach = set(labels[ys[at_home], xs[at_home]].tolist())
     for i, r in enumerate(scenario.resources):
         on = np.hypot(cx - r.x, cy - r.y) <= max(r.radius, frame.resolution)
