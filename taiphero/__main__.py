@@ -1,5 +1,3 @@
-import sys
+from taiphero.app.cli import entry
 
-from taiphero.app.cli import main
-
-sys.exit(main())
+entry()

@@ -7,15 +7,19 @@ without its wall time, the central-map snapshots).
 `tests/golden/digests.json` holds the digests of the model as calibrated; a change
 meant to leave results alone (a faster step, a refactor) must reproduce them exactly
 on the CPU backend, and CI's machine must too (results independent of the processor).
-A change of the model itself writes them anew, in its own commit:
+They are computed as the `taiphero` command computes, under
+taiphero.core.portable's environment. A change of the model itself writes them
+anew, in its own commit:
 
-    python -m tests.golden          # prints the digests and rewrites digests.json
+    python -m tests.golden            # prints the digests as JSON
+    python -m tests.golden --write    # and rewrites digests.json
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -71,17 +75,18 @@ def case_key(name: str, kind: str, duration_s: float) -> str:
     return f"{name}-{kind}-{duration_s:g}s"
 
 
-def main() -> None:
-    from taiphero.core import backend
+def main(argv: list[str]) -> None:
+    from taiphero.core import backend, portable
 
+    portable.reexec(["-m", "tests.golden", *argv])
     backend.init()
-    out = {}
-    for case in CASES:
-        out[case_key(*case)] = run_case(*case)
-        print(case_key(*case), out[case_key(*case)], flush=True)
-    DIGESTS.parent.mkdir(exist_ok=True)
-    DIGESTS.write_text(json.dumps(out, indent=2, sort_keys=True) + "\n")
+    out = {case_key(*case): run_case(*case) for case in CASES}
+    text = json.dumps(out, indent=2, sort_keys=True) + "\n"
+    print(text, end="", flush=True)
+    if "--write" in argv:
+        DIGESTS.parent.mkdir(exist_ok=True)
+        DIGESTS.write_text(text)
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])

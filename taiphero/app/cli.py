@@ -13,6 +13,7 @@ import sys
 
 from taiphero import __version__
 from taiphero.app import commands
+from taiphero.core import portable
 from taiphero.core.errors import InputError
 
 log = logging.getLogger("taiphero")
@@ -303,5 +304,13 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
-if __name__ == "__main__":
+def entry() -> None:
+    """The `taiphero` command: main() in a process whose numerical code paths do not
+    depend on the processor (taiphero.core.portable), so a seed gives the same run on
+    every machine."""
+    portable.reexec(["-m", "taiphero", *sys.argv[1:]])
     sys.exit(main())
+
+
+if __name__ == "__main__":
+    entry()

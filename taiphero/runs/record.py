@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from taiphero import __version__
-from taiphero.core import backend
+from taiphero.core import backend, portable
 from taiphero.core.config import Scenario, to_dict
 from taiphero.core.maps import OccupancyMap, save_ros_map
 from taiphero.foraging.recorder import Recorder
@@ -32,7 +32,10 @@ def versions() -> dict:
 
     return {"taiphero": __version__, "python": platform.python_version(),
             "numpy": np.__version__, "taichi": ".".join(map(str, taichi.__version__)),
-            "pymunk": pymunk.version, "backend": backend.current()}
+            "pymunk": pymunk.version, "backend": backend.current(),
+            # whether numpy's and libm's paths were pinned (taiphero.core.portable): only
+            # then does the run match the same seed's on another processor
+            "portable_math": portable.active()}
 
 
 def atomic_folder(folder: Path, fill) -> Path:
