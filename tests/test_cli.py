@@ -3,6 +3,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -191,11 +192,17 @@ def test_bench_quick_writes_json_records(tmp_path, capsys):
 
 def test_bench_simulation_reports_the_rate_and_the_phases(monkeypatch):
     """The simulation part (left out of the quick bench above, to keep the suite
-    short): one world of scenario one for 0.5 s after a 1 s warm-up."""
+    short): one world of scenario one for 0.5 s after a 1 s warm-up, and the per-core
+    headline, here 2 worlds in a process of one thread."""
     from taiphero.app import bench
 
     monkeypatch.setattr(bench, "WARMUP_S", 1.0)
-    records = bench.bench_simulation(0.5, [1], lambda what: None)
+    records = bench.bench_simulation(0.5, [1], lambda what: None, per_core_worlds=2)
+    core = [r for r in records if r["name"].endswith("2 worlds on one thread")]
+    assert {r["impl"] for r in core} >= {"robot-seconds per second", "sense share"}
+    rate = next(r for r in core if r["impl"] == "robot-seconds per second")
+    assert rate["value"] > 0 and rate["worlds"] == 2 and rate["sim_s"] == 0.5
+    records = [r for r in records if r not in core]
     by = {r["impl"]: r for r in records}
     rate, factor = by["robot-seconds per second"], by["real-time factor per world"]
     assert rate["value"] > 0 and rate["worlds"] == 1 and rate["robots"] == 3
@@ -210,9 +217,13 @@ def test_bench_skips_a_swarm_too_large_for_memory(shared_maps_dir, monkeypatch, 
     from taiphero.foraging import sim as sim_module
 
     monkeypatch.setattr(sim_module, "_available_memory", lambda: 2 ** 30)  # 1 GiB
+    monkeypatch.setattr(bench, "WARMUP_S", 1.0)
     records = bench.bench_swarm([10, 1000], 0.5, lambda what: None, str(shared_maps_dir))
     assert {r["robots"] for r in records if "robots" in r} == {10}
     assert "1000 robots skipped" in caplog.text and "robots.count" not in caplog.text
+    # each size in a process of its own: its memory per robot, from that process's peak
+    memory = next(r for r in records if r["impl"] == "memory per robot")
+    assert memory["unit"] == "MiB" and 0 < memory["value"] * 10 < memory["peak_mib"]
 
 
 @pytest.mark.slow
@@ -245,3 +256,13 @@ def test_map_records_a_ros_map_and_robots_can_use_one(tmp_path, capsys):
     assert main(["drive", "one", "--robots", "1", "--goals", "2", "--no-progress",
                  "--localization", "amcl", "--set", "localization.recorded_map=true"]) == 0
     assert "2 of 2 goals reached" in capsys.readouterr().out
+
+
+def test_the_bench_finds_the_shared_maps_beside_the_repository(shared_maps_dir, monkeypatch):
+    """Without TAIPHERO_SHARED_MAPS the bench's real-map cases (the depot swarm, the
+    warehouse stencil) read ../shared/maps beside the repository, as the tests do."""
+    from taiphero.app.bench_kernels import shared_maps_dir as bench_maps_dir
+
+    monkeypatch.delenv("TAIPHERO_SHARED_MAPS", raising=False)
+    monkeypatch.chdir("/")
+    assert Path(bench_maps_dir()).resolve() == shared_maps_dir.resolve()

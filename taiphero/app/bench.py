@@ -126,13 +126,22 @@ def _simulation_records(name: str, sim, sim_s: float, wall: float, robots: int,
     return out
 
 
-def bench_simulation(sim_s: float, worlds: Iterable[int], progress) -> list[dict]:
+def bench_simulation(sim_s: float, worlds: Iterable[int], progress,
+                     per_core_worlds: int = 16) -> list[dict]:
     """The whole foraging simulation (amcl on) of scenario one with 3 robots, as 1
-    world and as a batch of worlds in one process; phases by share of wall time."""
+    world and as a batch of worlds in one process; phases by share of wall time. First
+    the headline per core: `per_core_worlds` worlds in a process of one thread (each of
+    reproduce's workers), a process of its own since Taichi's thread count is chosen
+    when it starts."""
+    import multiprocessing
+
     from taiphero.foraging.sim import ForagingSim
 
+    progress(f"simulation: scenario one, {per_core_worlds} worlds on one thread")
+    with multiprocessing.get_context("spawn").Pool(1) as pool:
+        out = pool.apply(_one_thread_worker, (backend.current(), sim_s, per_core_worlds,
+                                              WARMUP_S))
     scenario = load_scenario("one")
-    out = []
     for w in worlds:
         progress(f"simulation: scenario one, {w} worlds")
         sim = ForagingSim(scenario, seeds=list(range(w)))
@@ -143,6 +152,19 @@ def bench_simulation(sim_s: float, worlds: Iterable[int], progress) -> list[dict
         out += _simulation_records("simulation scenario one, 3 robots", sim, sim_s,
                                    time.perf_counter() - t0, 3)
     return out
+
+
+def _one_thread_worker(arch: str, sim_s: float, worlds: int, warmup_s: float) -> list[dict]:
+    from taiphero.foraging.sim import ForagingSim
+
+    backend.init(arch, threads=1)
+    sim = ForagingSim(load_scenario("one"), seeds=list(range(worlds)))
+    sim.run(warmup_s)
+    sim.drive.timing = {k: 0.0 for k in sim.drive.timing}
+    t0 = time.perf_counter()
+    sim.run(warmup_s + sim_s)
+    return _simulation_records(f"simulation scenario one, 3 robots, {worlds} worlds on one "
+                               f"thread", sim, sim_s, time.perf_counter() - t0, 3)
 
 
 def kernel_names() -> list[str]:
@@ -224,18 +246,24 @@ def bench_profile(arch: str, sim_s: float, worlds: int, progress) -> list[dict]:
         return pool.apply(_profile_worker, (arch, sim_s, worlds))
 
 
-def depot_swarm(yaml: str, robots: int, folder: str):
-    """A ForagingSim of `robots` Burgers on the depot map `yaml` (on a 0.35 m lattice
-    around home, one resource 23 m away); its scenario file is written to folder."""
-    from taiphero.foraging.sim import ForagingSim
-    from taiphero.world import starts
-
+def depot_scenario_file(yaml: str, robots: int, folder: str) -> str:
+    """The depot swarm's scenario file, written to folder: `robots` Burgers around
+    home, one resource 23 m away, on the map `yaml`."""
     path = os.path.join(folder, f"depot{robots}.toml")
     with open(path, "w") as f:
         f.write(DEPOT_SCENARIO.format(yaml=yaml, robots=robots, home_x=DEPOT_HOME[0],
                                       home_y=DEPOT_HOME[1], resource_x=DEPOT_RESOURCE[0],
                                       resource_y=DEPOT_RESOURCE[1]))
-    scenario = load_scenario(path)
+    return path
+
+
+def depot_swarm(yaml: str, robots: int, folder: str):
+    """A ForagingSim of `robots` Burgers on the depot map `yaml` (on a 0.35 m lattice
+    around home); its scenario file is written to folder."""
+    from taiphero.foraging.sim import ForagingSim
+    from taiphero.world import starts
+
+    scenario = load_scenario(depot_scenario_file(yaml, robots, folder))
     occ = scenario_map(scenario)
     start = starts.grid_start_poses(occ, robots, (scenario.home.x, scenario.home.y))
     return ForagingSim(scenario, start_poses=start)
@@ -244,8 +272,13 @@ def depot_swarm(yaml: str, robots: int, folder: str):
 def bench_swarm(robot_counts: Iterable[int], sim_s: float, progress,
                 maps_dir: str | None = None) -> list[dict]:
     """The foraging simulation on ../shared/maps/depot.yaml with growing swarms (robots
-    on a 0.35 m lattice around home); skipped without the map."""
+    on a 0.35 m lattice around home), each in a process of its own so that its memory
+    per robot can be read off the process's peak; skipped without the map, and a size
+    skipped where its planners and costmaps would not fit in memory."""
+    import multiprocessing
     import tempfile
+
+    from taiphero.foraging.sim import check_memory
 
     yaml = os.path.join(maps_dir or shared_maps_dir(), "depot.yaml")
     if not os.path.isfile(yaml):
@@ -255,18 +288,49 @@ def bench_swarm(robot_counts: Iterable[int], sim_s: float, progress,
     with tempfile.TemporaryDirectory() as tmp:
         for n in robot_counts:
             progress(f"swarm: depot, {n} robots")
+            scenario = load_scenario(depot_scenario_file(yaml, n, tmp))
             try:
-                sim = depot_swarm(yaml, n, tmp)
-            except InputError as e:  # too large for this machine's memory
+                check_memory(scenario, scenario_map(scenario).frame.shape, 1, n)
+            except InputError as e:
                 log.warning("swarm benchmark of %d robots skipped: %s", n, e.message)
                 continue
-            sim.run(WARMUP_S)
-            sim.drive.timing = {k: 0.0 for k in sim.drive.timing}
-            t0 = time.perf_counter()
-            sim.run(WARMUP_S + sim_s)
-            out += _simulation_records(f"swarm depot, {n} robots", sim, sim_s,
-                                       time.perf_counter() - t0, n)
-            del sim
+            with multiprocessing.get_context("spawn").Pool(1) as pool:
+                out += pool.apply(_swarm_worker, (backend.current(), yaml, n, sim_s, WARMUP_S))
+    return out
+
+
+def _peak_rss() -> int | None:
+    """This process's peak resident memory in bytes (Linux), or None."""
+    try:
+        with open("/proc/self/status") as f:
+            for line in f:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def _swarm_worker(arch: str, yaml: str, n: int, sim_s: float, warmup_s: float) -> list[dict]:
+    import tempfile
+
+    import taiphero.foraging.sim  # noqa: F401 - imported before the memory baseline
+
+    backend.init(arch)
+    name = f"swarm depot, {n} robots"
+    with tempfile.TemporaryDirectory() as tmp:
+        scenario_map(load_scenario(depot_scenario_file(yaml, n, tmp)))  # the map, read
+        before = _peak_rss()
+        sim = depot_swarm(yaml, n, tmp)
+        sim.run(warmup_s)
+        sim.drive.timing = {k: 0.0 for k in sim.drive.timing}
+        t0 = time.perf_counter()
+        sim.run(warmup_s + sim_s)
+        out = _simulation_records(name, sim, sim_s, time.perf_counter() - t0, n)
+        after = _peak_rss()
+    if before is not None and after is not None:
+        out.append(entry(name, "memory per robot", (after - before) / n / 2 ** 20, "MiB",
+                         robots=n, peak_mib=round(after / 2 ** 20)))
     return out
 
 
@@ -305,7 +369,7 @@ def run(quick: bool = False, arch: str = "cpu", show_progress: bool = True,
         records += bench_drive(10.0 if quick else 120.0, progress)
     if "simulation" in parts:
         records += bench_simulation(5.0 if quick else 60.0, (1, 2) if quick else (1, 31),
-                                    progress)
+                                    progress, per_core_worlds=2 if quick else 16)
     if "swarm" in parts:
         records += bench_swarm((10,) if quick else swarm, 3.0 if quick else 10.0, progress)
     if "profile" in parts:

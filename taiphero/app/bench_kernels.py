@@ -62,10 +62,15 @@ def _copy(src: ti.template(), dst: ti.template()):
 
 
 def shared_maps_dir() -> str:
-    """Where the real ROS maps are: $TAIPHERO_SHARED_MAPS, else ../shared/maps."""
-    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-    return os.environ.get("TAIPHERO_SHARED_MAPS",
-                          os.path.join(os.path.dirname(here), "shared", "maps"))
+    """Where the real ROS maps are: $TAIPHERO_SHARED_MAPS, else ../shared/maps beside
+    the source tree (the repository's root: three levels above this file), else beside
+    the working directory."""
+    if "TAIPHERO_SHARED_MAPS" in os.environ:
+        return os.environ["TAIPHERO_SHARED_MAPS"]
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    candidates = [os.path.join(os.path.dirname(d), "shared", "maps")
+                  for d in (root, os.getcwd())]
+    return next((c for c in candidates if os.path.isdir(c)), candidates[0])
 
 
 def entry(name, impl, value, unit, **extra) -> dict:

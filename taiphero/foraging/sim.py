@@ -80,7 +80,7 @@ def _available_memory() -> int | None:
         return None
 
 
-def _check_memory(scenario: Scenario, shape: tuple[int, int], worlds: int, n: int) -> None:
+def check_memory(scenario: Scenario, shape: tuple[int, int], worlds: int, n: int) -> None:
     """A swarm whose planners and costmaps cannot fit in this machine's memory is an
     input error (robots.count), not a crash minutes later."""
     where = f"{n} robots x {worlds} worlds on a {shape[1]} x {shape[0]} cell map"
@@ -119,7 +119,7 @@ class ForagingSim:
             start = np.asarray(start_poses, np.float64).reshape(n, 3)
         else:
             start = start_at_home(scenario, self.map, n)
-        _check_memory(scenario, self.map.frame.shape, B, n)
+        check_memory(scenario, self.map.frame.shape, B, n)
         self.rngs = [np.random.default_rng(np.random.SeedSequence(s).spawn(2)[1])
                      for s in self.seeds]
         self.drive = DriveSim(self.map, np.tile(start, (B, 1, 1)), lidar=scenario.lidar,
