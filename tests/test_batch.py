@@ -7,6 +7,7 @@ import pandas as pd
 import pytest
 
 from taiphero.app.cli import main
+from taiphero.core import portable
 from taiphero.runs import batch
 
 from .test_sim import SMALL
@@ -190,7 +191,8 @@ def test_a_killed_batch_resumes_to_every_run_exactly_once(tmp_path):
     out, marker = tmp_path / "b", tmp_path / "stalled"
     args = ["batch", str(spec), "--runs", "4", "--duration", "15", "--worlds", "1",
             "--no-progress", "--out", str(out)]
-    env = {**os.environ, "STALL_MARKER": str(marker), "STALL_SEED": "2"}
+    # under the environment the `taiphero` command of the resume below re-executes in
+    env = {**portable.environment(), "STALL_MARKER": str(marker), "STALL_SEED": "2"}
     log = tmp_path / "stderr.txt"
     with open(log, "wb") as err:
         proc = subprocess.Popen([sys.executable, "-c", STALLING_BATCH, *args], env=env,

@@ -30,6 +30,16 @@ def test_fsm_transitions(state, resource, pheromone, home, expect):
     assert transition(state, resource, pheromone, home) is expect
 
 
+@pytest.mark.parametrize("state,resource,pheromone,expect", [
+    (S.FOLLOW, -1, False, S.FOLLOW),  # the trail is lost, but the goal runs to its end
+    (S.FOLLOW, -1, True, S.FOLLOW),
+    (S.FOLLOW, 0, False, S.DRIVE_HOME),  # a resource still ends it at once
+    (S.RANDOM_WALK, -1, False, S.RANDOM_WALK),  # only a follower goal is held to its end
+])
+def test_a_follower_goal_under_way_outlasts_the_lost_trail(state, resource, pheromone, expect):
+    assert transition(state, resource, pheromone, False, following=True) is expect
+
+
 @pytest.mark.parametrize("state,resource,home,expect", [
     (S.IDLE, -1, True, S.TO_RESOURCE),
     (S.TO_RESOURCE, -1, False, S.TO_RESOURCE),

@@ -18,6 +18,7 @@ from taiphero.core.robot import MAX_V
 from taiphero.foraging.controller import State
 from taiphero.foraging.sim import ForagingSim
 from taiphero.kernels import reference as ref
+from taiphero.robot.move_base import Status
 
 DT = 0.1  # the control step (s)
 STEP_M = MAX_V * DT  # the farthest a robot drives in one control step (0.022 m)
@@ -143,6 +144,32 @@ def test_a_follower_at_the_weak_end_follows_the_trail_to_the_resource(room, mode
         assert t_found <= least + 2.0
         after = xy[[r["t"] >= 1.0 for r in rows], 0]  # once turned onto the trail,
         assert (np.diff(after) >= -1e-3).all()  # it never backs toward home
+
+
+@pytest.mark.parametrize("check", ["every_step", "goal_end"])
+def test_the_trail_is_lost_at_once_or_only_between_follower_goals(room, check):
+    """A robot follows a trail that ends at x = 2.0 m, 1.4 m short of the resource.
+    With follow_lost_check "every_step" it walks again at the first decision that
+    sees no pheromone, its follower goal still under way; with "goal_end" only at a
+    decision where its navigator had no goal left (reached or aborted)."""
+    sim = make_sim(room, [f"behaviour.follow_lost_check={check}"], start=(0.9, 1.0, 0.0))
+    lay_trail(sim, lambda x: 60 if x <= 2.0 else 0)
+    lost, decide = [], sim.decide
+
+    def watched(poses, est):
+        was, busy = sim.world_states[0][0], sim.drive.navs[0][0].status is Status.ACTIVE
+        out = decide(poses, est)
+        if was is State.FOLLOW and sim.world_states[0][0] is State.RANDOM_WALK:
+            lost.append(busy)
+        return out
+
+    sim.decide = watched
+    sim.run(20.0)
+    assert lost, "the robot never lost the trail"
+    if check == "every_step":
+        assert lost[0], "lost only between goals: the loss did not end the goal"
+    else:
+        assert not any(lost)
 
 
 @pytest.mark.parametrize("strong", ["resource", "home"])

@@ -154,7 +154,10 @@ class BehaviourConfig:
     "nav_goal" sends a goal follower_distance_m toward the strongest sector with
     follower_timeout_s;
     "reactive" sets wheel speeds from the strongest sector. A sector sum of at least
-    detection_threshold counts as pheromone seen. Driving home, a robot deposits every
+    detection_threshold counts as pheromone seen. A following robot that no longer
+    sees pheromone goes back to the walk at once (follow_lost_check "every_step"), or,
+    with nav goals, when its follower goal has ended ("goal_end": the follower action
+    reads its sensor between goals). Driving home, a robot deposits every
     deposit_spacing_m travelled.
     """
 
@@ -167,6 +170,7 @@ class BehaviourConfig:
     follower_mode: Literal["nav_goal", "reactive"] = "nav_goal"
     follower_distance_m: float = _f(0.5, gt=0)
     follower_timeout_s: float = _f(10.0, gt=0)
+    follow_lost_check: Literal["every_step", "goal_end"] = "every_step"
     detection_threshold: float = _f(100.0, gt=0)
     deposit_spacing_m: float = _f(0.1, gt=0)
     home_timeout_s: float = _f(120.0, gt=0)

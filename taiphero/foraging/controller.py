@@ -21,12 +21,13 @@ class State(enum.Enum):
 
 
 def transition(state: State, resource: int, pheromone: bool, at_home: bool,
-               baseline: bool = False, target: int = -1) -> State:
+               baseline: bool = False, target: int = -1, following: bool = False) -> State:
     """The next state from what the robot senses at its estimated pose.
 
     resource: index of the resource under the robot, -1 for none; pheromone: a
     sector sum reached the detection threshold; at_home: within the home radius;
-    target: the baseline's resource.
+    target: the baseline's resource; following: a follower goal is under way that
+    the loss of the pheromone does not end (behaviour.follow_lost_check "goal_end").
     """
     if state is State.IDLE:
         return State.TO_RESOURCE if baseline else State.RANDOM_WALK
@@ -38,6 +39,6 @@ def transition(state: State, resource: int, pheromone: bool, at_home: bool,
         return State.DRIVE_HOME if resource >= 0 and resource == target else State.TO_RESOURCE
     if resource >= 0:
         return State.DRIVE_HOME
-    if pheromone:
+    if pheromone or (state is State.FOLLOW and following):
         return State.FOLLOW
     return State.RANDOM_WALK

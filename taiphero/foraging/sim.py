@@ -179,12 +179,16 @@ class ForagingSim:
         seen = sums.max(axis=-1) >= bh.detection_threshold
         at_home = np.hypot(est[..., 0] - sc.home.x, est[..., 1] - sc.home.y) <= sc.home.radius
         direct, amounts = [{} for _ in range(self.worlds)], np.zeros(est.shape[:2], np.float32)
+        # the follower action reads its sensor between goals, not during one
+        goal_end = bh.follow_lost_check == "goal_end" and bh.follower_mode == "nav_goal"
         for b in range(self.worlds):
             states, rec = self.world_states[b], self.recorders[b]
             for i in range(self.n):
                 old = states[i]
+                following = goal_end and old is State.FOLLOW \
+                    and self.drive.navs[b][i].status is Status.ACTIVE
                 new = transition(old, int(under[b, i]), bool(seen[b, i]), bool(at_home[b, i]),
-                                 self.baseline, self.target)
+                                 self.baseline, self.target, following)
                 if old is State.DRIVE_HOME and new is not old:
                     k = int(self.carrying[b, i])
                     rec.event(t, i, "delivered", resource=self.resources.names[k],

@@ -132,11 +132,14 @@ class Dask:
 _queue = None  # a worker's progress queue (set by _init_worker)
 
 
-def _exit_with_parent(period_s: float = 1.0) -> None:
-    """End this worker when the batch process that started it is gone (killed with
-    SIGKILL, or its terminal closed): an orphan would go on writing run folders of a
-    batch nobody watches, perhaps into one a newer batch has started on."""
-    parent = os.getppid()
+def _exit_with_parent(parent: int, period_s: float = 1.0) -> None:
+    """End this worker when the batch process `parent` that started it is gone (killed
+    with SIGKILL, or its terminal closed): an orphan would go on writing run folders of
+    a batch nobody watches, perhaps into one a newer batch has started on. The batch
+    passes its pid: on a busy machine it can die before a worker's start-up is over,
+    and the worker's own first reading of its parent would then be its new one."""
+    if os.getppid() != parent:
+        os._exit(1)
 
     def watch() -> None:
         while True:
@@ -147,10 +150,10 @@ def _exit_with_parent(period_s: float = 1.0) -> None:
     threading.Thread(target=watch, name="exit-with-parent", daemon=True).start()
 
 
-def _init_worker(queue) -> None:
+def _init_worker(queue, parent: int) -> None:
     global _queue
     _queue = queue
-    _exit_with_parent()
+    _exit_with_parent(parent)
     from taiphero.core import backend
 
     backend.init(threads=1)  # the processes are the parallelism; threads would contend
@@ -187,8 +190,8 @@ class Processes:
                       .duration_s)
         ctx = multiprocessing.get_context("spawn")  # each worker its own Taichi runtime
         queue = ctx.Queue()  # handed over at spawn; no manager process to outlive us
-        with ctx.Pool(min(self.jobs, len(work)), initializer=_init_worker, initargs=(queue,),
-                      maxtasksperchild=4) as pool:
+        with ctx.Pool(min(self.jobs, len(work)), initializer=_init_worker,
+                      initargs=(queue, os.getpid()), maxtasksperchild=4) as pool:
             pending = {pool.apply_async(_run_group_in_worker, (g,)): g for g in work}
             while pending:
                 try:
