@@ -37,6 +37,7 @@ from taiphero.core import backend
 from taiphero.core.config import load_scenario
 from taiphero.core.errors import InputError
 from taiphero.core.maps import OccupancyMap
+from taiphero.core.procfs import kib_field
 from taiphero.engine.drive import DriveSim
 from taiphero.robot.move_base import Status
 from taiphero.world.arena import scenario_map
@@ -299,18 +300,6 @@ def bench_swarm(robot_counts: Iterable[int], sim_s: float, progress,
     return out
 
 
-def _peak_rss() -> int | None:
-    """This process's peak resident memory in bytes (Linux), or None."""
-    try:
-        with open("/proc/self/status") as f:
-            for line in f:
-                if line.startswith("VmHWM:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    return None
-
-
 def _swarm_worker(arch: str, yaml: str, n: int, sim_s: float, warmup_s: float) -> list[dict]:
     import tempfile
 
@@ -320,14 +309,14 @@ def _swarm_worker(arch: str, yaml: str, n: int, sim_s: float, warmup_s: float) -
     name = f"swarm depot, {n} robots"
     with tempfile.TemporaryDirectory() as tmp:
         scenario_map(load_scenario(depot_scenario_file(yaml, n, tmp)))  # the map, read
-        before = _peak_rss()
+        before = kib_field("/proc/self/status", "VmHWM")
         sim = depot_swarm(yaml, n, tmp)
         sim.run(warmup_s)
         sim.drive.timing = {k: 0.0 for k in sim.drive.timing}
         t0 = time.perf_counter()
         sim.run(warmup_s + sim_s)
         out = _simulation_records(name, sim, sim_s, time.perf_counter() - t0, n)
-        after = _peak_rss()
+        after = kib_field("/proc/self/status", "VmHWM")
     if before is not None and after is not None:
         out.append(entry(name, "memory per robot", (after - before) / n / 2 ** 20, "MiB",
                          robots=n, peak_mib=round(after / 2 ** 20)))

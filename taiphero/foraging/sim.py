@@ -20,6 +20,7 @@ import numpy as np
 from taiphero.core import robot
 from taiphero.core.config import Scenario
 from taiphero.core.errors import InputError, SimulationError
+from taiphero.core.procfs import kib_field
 from taiphero.engine.drive import DriveSim
 from taiphero.engine.tour import robots_map
 from taiphero.foraging import follower, levy
@@ -67,13 +68,9 @@ COSTMAP_BYTES_PER_CELL = 8
 def _available_memory() -> int | None:
     """Bytes of memory available to a new process (Linux's MemAvailable, else the
     physical memory), or None where neither is known."""
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
+    have = kib_field("/proc/meminfo", "MemAvailable")
+    if have is not None:
+        return have
     try:
         return os.sysconf("SC_PHYS_PAGES") * os.sysconf("SC_PAGE_SIZE")
     except (ValueError, OSError, AttributeError):

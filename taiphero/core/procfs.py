@@ -1,0 +1,16 @@
+"""Memory figures from Linux's /proc files."""
+
+from __future__ import annotations
+
+
+def kib_field(path: str, key: str) -> int | None:
+    """Bytes of the "key:  N kB" line of a /proc file (MemAvailable of /proc/meminfo,
+    VmHWM of /proc/self/status), or None where the file or the line is missing."""
+    try:
+        with open(path) as f:
+            for line in f:
+                if line.startswith(key + ":"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
