@@ -83,3 +83,16 @@ def ratio_interval(values, base, stat: str = "median", samples: int = BOOTSTRAP_
                                                                                samples))
     with np.errstate(divide="ignore", invalid="ignore"):
         return _interval(np.where(bottom != 0, 100.0 * top / bottom, np.nan))
+
+
+def difference_interval(values, base, stat: str = "median",
+                        samples: int = BOOTSTRAP_SAMPLES) -> tuple[float, float] | None:
+    """95 % interval of stat(values) - stat(base), both groups resampled: a change
+    between two conditions is told from run-to-run noise where it excludes 0."""
+    v, b = _clean(values), _clean(base)
+    if len(v) < 2 or len(b) < 2:
+        return None
+    rng = np.random.default_rng(BOOTSTRAP_SEED)
+    top, bottom = STATS[stat](_resample(v, rng, samples)), STATS[stat](_resample(b, rng,
+                                                                               samples))
+    return _interval(top - bottom)

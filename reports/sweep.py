@@ -23,6 +23,7 @@ import pandas as pd  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
 
 from taiphero.core.errors import InputError  # noqa: E402
+from taiphero.reports.bootstrap import censored_values, difference_interval  # noqa: E402
 
 #: column -> label; the per-robot ones are derived from the totals and robots
 METRICS = {
@@ -143,30 +144,47 @@ def swarm_size(frame: pd.DataFrame) -> list[str]:
     return lines
 
 
+def _figure_values(rows: pd.DataFrame, metric: str) -> pd.Series:
+    """A figure's values per run; a run that never detects counts at its length for
+    the first detection (censored, as in the reproduction's tables), not left out."""
+    if metric == "time_to_first_detection_s":
+        return pd.Series(censored_values(rows[metric], rows["sim_time_s"]), index=rows.index)
+    return rows[metric]
+
+
 def sensitivity(frame: pd.DataFrame, points: dict) -> list[str]:
     """Per scenario and figure, the keys ranked by how far their smallest and largest
-    value move the median (as % of the shared point's median)."""
+    value move the median (as % of the shared point's median), each with the 95 %
+    bootstrap interval of that change: "beyond noise" where it excludes 0."""
     lines = []
     figures = ("total_collected", "time_to_first_detection_s",
                "collection_rate_after_detection")
     for scenario, part in frame[frame["kind"] == "pheromone"].groupby("scenario"):
         base = part[part["varied"] == "none"]
         for metric in figures:
-            ref = base[metric].median()
+            ref = _figure_values(base, metric).median()
             spread = []
             for key in points["keys"]:
                 x = axis_column(points, key)
                 rows = part[part["varied"] == key]
                 if not len(rows) or not ref:
                     continue
-                med = rows.groupby(x)[metric].median()
-                lo, hi = med.iloc[0], med.iloc[-1]
-                spread.append((abs(hi - lo) / abs(ref), key, lo, hi))
-            spread.sort(reverse=True)
+                values = _figure_values(rows, metric)
+                ends = sorted(rows[x].unique())
+                low, high = (values[rows[x] == v] for v in (ends[0], ends[-1]))
+                lo, hi = low.median(), high.median()
+                ci = difference_interval(high, low)
+                spread.append((abs(hi - lo) / abs(ref), key, lo, hi, ci))
+            spread.sort(key=lambda r: -r[0])
             if spread:
-                lines.append(f"scenario {scenario}, {METRICS[metric]} (shared point {ref:.4g}): "
-                             + "; ".join(f"{k} {lo:.4g} -> {hi:.4g} ({100 * s:.0f} %)"
-                                         for s, k, lo, hi in spread) + ".")
+                lines.append(
+                    f"scenario {scenario}, {METRICS[metric]} (shared point {ref:.4g}): "
+                    + "; ".join(f"{k} {lo:.4g} -> {hi:.4g} ({100 * s:.0f} %"
+                                + ("" if ci is None else
+                                   f", change {ci[0]:.3g} to {ci[1]:.3g}"
+                                   + (", beyond noise" if ci[0] > 0 or ci[1] < 0 else ""))
+                                + ")"
+                                for s, k, lo, hi, ci in spread) + ".")
     return lines
 
 

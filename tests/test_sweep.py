@@ -3,6 +3,7 @@
 import html.parser
 import json
 
+import numpy as np
 import pandas as pd
 import pytest
 
@@ -230,3 +231,29 @@ def test_the_swarm_size_headline_reads_the_medians():
     assert "pheromone: per-robot rate peaks at 2 robots" in lines[0]
     assert "stops growing (< +5% to the next size) at 4 robots" in lines[0]
     assert lines[2].endswith("1: 25 %, 2: 25 %, 4: 25 %, 8: 25 %.")
+
+
+def test_the_sensitivity_headline_ranks_the_keys_and_tells_noise_apart():
+    # a hand-made one-at-a-time table of 16 runs a point: key "a" halves and doubles
+    # the total (50 / 150 around 100), key "b" leaves it alone; at a x0.5 no run
+    # detects within its 600 s, which counts as 600 s, not as a missing run
+    from taiphero.reports.sweep import sensitivity
+
+    rng = np.random.default_rng(3)
+    rows = []
+    for varied, scale, total, first in (("none", 1, 100, 300), ("a", 0.5, 50, None),
+                                        ("a", 2, 150, 200), ("b", 0.5, 100, 300),
+                                        ("b", 2, 100, 300)):
+        for _ in range(16):
+            rows.append({"scenario": "one", "kind": "pheromone", "varied": varied,
+                         "a scale": scale if varied == "a" else 1,
+                         "b scale": scale if varied == "b" else 1,
+                         "total_collected": total + rng.normal(0, 10),
+                         "time_to_first_detection_s": first and first + rng.normal(0, 5),
+                         "collection_rate_after_detection": 0.1, "sim_time_s": 600.0})
+    points = {"keys": ["a", "b"], "scaled": ["a", "b"], "design": "one-at-a-time"}
+    total, first, _ = sensitivity(pd.DataFrame(rows), points)
+    ranked = total.split(": ", 1)[1].split("; ")
+    assert ranked[0].startswith("a ") and ranked[1].startswith("b ")
+    assert "beyond noise" in ranked[0] and "beyond noise" not in ranked[1]
+    assert first.split(": ", 1)[1].startswith("a 600 -> ")  # censored at the run's length
