@@ -182,6 +182,17 @@ def test_a_two_by_two_sweep_writes_its_table_and_report(swept):
 
 
 @pytest.mark.slow
+def test_report_writes_a_sweep_folders_own_report_anew(swept, capsys):
+    _, out = swept
+    (out / "report.md").unlink()
+    assert main(["report", str(out)]) == 0
+    assert "robots.count" in (out / "report.md").read_text()
+    assert not (out / "report" / "report.md").exists()  # not the thesis's report
+    assert main(["report", str(out), "--out", str(out / "elsewhere")]) == 2
+    assert "--out" in capsys.readouterr().err
+
+
+@pytest.mark.slow
 def test_resume_repeats_nothing_and_refuses_another_sweep(swept, tmp_path, capsys):
     path, out = swept
     folders = sorted((out / "runs").glob("*/*"))

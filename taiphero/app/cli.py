@@ -223,7 +223,8 @@ def build_parser() -> argparse.ArgumentParser:
                        "runs/<condition>/<seed>/) and write tables 4.1-4.3 (Markdown and CSV), "
                        "figures 4.1-4.10 (PNG), report.md and a self-contained report.html, "
                        "each beside the thesis's values. Conditions the folder lacks are "
-                       "skipped and listed on stderr.")
+                       "skipped and listed on stderr. A sweep folder (points.json) gets "
+                       "its sweep report written anew, in place.")
     s.add_argument("results", metavar="RESULTS_DIR", help="the results folder")
     s.add_argument("--out", metavar="DIR", help="report folder (default RESULTS_DIR/report)")
     s.set_defaults(func=commands.cmd_report)

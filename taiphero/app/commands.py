@@ -270,6 +270,14 @@ def _write_report(results: Path, out: Path) -> None:
 
 def cmd_report(args) -> int:
     results = Path(args.results)
+    if (results / "points.json").is_file():  # a sweep folder: its own report, in place
+        from taiphero.reports.sweep import write_report
+
+        if args.out:
+            raise InputError("--out", None, "a sweep's report is written into its folder")
+        files = write_report(results)
+        print(f"report in {files[1]} and {files[0]}")
+        return 0
     _write_report(results, Path(args.out) if args.out else results / "report")
     return 0
 
