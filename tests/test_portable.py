@@ -30,6 +30,18 @@ def test_numpy_runs_its_baseline_loops_only_under_the_environment():
     assert active(portable.environment(native)) == []
 
 
+def test_the_module_prints_the_environment_for_processes_started_elsewhere():
+    """`env $(python -m taiphero.core.portable) CMD`, as for a Dask worker elsewhere."""
+    native = {k: v for k, v in os.environ.items() if k != "NPY_DISABLE_CPU_FEATURES"}
+    words = subprocess.run([sys.executable, "-m", "taiphero.core.portable"], env=native,
+                           text=True, capture_output=True, check=True).stdout.split()
+    env = {**native, **dict(w.split("=", 1) for w in words)}
+    assert env[portable.FLAG] == "1"
+    done = subprocess.run([sys.executable, "-c", NUMPY_ACTIVE], env=env, text=True,
+                          capture_output=True, check=True)
+    assert done.stdout.split() == []
+
+
 def test_glibc_drops_its_avx2_and_fma_variants_under_the_environment():
     if not LD_SO.exists() or subprocess.run([str(LD_SO), "--list-diagnostics"],
                                             capture_output=True).returncode != 0:

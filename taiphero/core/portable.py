@@ -12,9 +12,10 @@ does not depend on the processor (fast_math is off, so nothing is fused or reord
 Both libraries choose once, as a process starts, from its environment.
 `environment()` adds what pins them to the baseline paths that every x86-64-v2
 processor has; the `taiphero` command re-executes itself under it once
-(`reexec`), and the worker processes it starts inherit it. The cost is a few per
-cent of speed (README, "Performance"). TAIPHERO_NATIVE_MATH=1 keeps the processor's
-own paths: faster where that matters more than results that match other machines.
+(`reexec`), and the worker processes it starts inherit it (Dask workers started
+elsewhere do not: start them as `env $(python -m taiphero.core.portable) dask worker
+...`). Its cost is within this machine's run-to-run noise (README, "The same
+results on every machine"). TAIPHERO_NATIVE_MATH=1 keeps the processor's own paths.
 """
 
 from __future__ import annotations
@@ -50,9 +51,9 @@ def environment(base: dict | None = None) -> dict:
     """A copy of `base` (default os.environ) with numpy's optional SIMD targets and
     glibc's AVX/FMA variants switched off, and FLAG set."""
     env = dict(os.environ if base is None else base)
-    off = " ".join(_numpy_dispatched())
+    off = ",".join(_numpy_dispatched())  # numpy splits on commas too: no quoting needed
     if off:
-        env["NPY_DISABLE_CPU_FEATURES"] = " ".join(
+        env["NPY_DISABLE_CPU_FEATURES"] = ",".join(
             v for v in (env.get("NPY_DISABLE_CPU_FEATURES", ""), off) if v)
     if _on_glibc_x86_64():
         hwcaps = "glibc.cpu.hwcaps=" + ",".join("-" + f for f in GLIBC_HWCAPS_OFF)
@@ -74,3 +75,9 @@ def reexec(args: list[str]) -> None:
     sys.stdout.flush()
     sys.stderr.flush()
     os.execve(sys.executable, [sys.executable, *args], environment())
+
+
+if __name__ == "__main__":  # the variables, as NAME=VALUE words for `env`
+    own = {k: v for k, v in os.environ.items() if k in ("NPY_DISABLE_CPU_FEATURES",
+                                                          "GLIBC_TUNABLES")}
+    print(" ".join(f"{k}={v}" for k, v in environment(own).items()))
