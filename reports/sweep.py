@@ -196,6 +196,61 @@ def headlines(frame: pd.DataFrame, points: dict) -> list[str]:
     return []
 
 
+OVERVIEW = ("total_collected", "time_to_first_detection_s", "collection_rate_after_detection")
+
+
+def overview_lines(frame: pd.DataFrame, points: dict) -> dict:
+    """{(scenario, figure, key): median by scale as % of the shared point's median} of
+    a one-at-a-time sweep's scaled keys (the shared point is every key's scale 1)."""
+    keys = [k for k in points["keys"] if k in points.get("scaled", [])]
+    if points.get("design") != "one-at-a-time":
+        return {}
+    out = {}
+    part = frame[frame["kind"] == "pheromone"]
+    for scenario, runs in part.groupby("scenario"):
+        base = runs[runs["varied"] == "none"]
+        for metric in OVERVIEW:
+            ref = _figure_values(base, metric).median()
+            for key in keys:
+                rows = runs[runs["varied"] == key]
+                if not len(rows) or not ref or not np.isfinite(ref):
+                    continue
+                med = _figure_values(rows, metric).groupby(rows[axis_column(points, key)]
+                                                           ).median()
+                med.loc[1.0] = ref
+                out[(scenario, metric, key)] = 100 * med.sort_index() / ref
+    return out
+
+
+def overview_figure(frame: pd.DataFrame, points: dict, path: Path) -> Path | None:
+    """The overview_lines side by side: a column per scenario, a row per headline
+    figure, a line per key; None for other sweeps."""
+    lines = overview_lines(frame, points)
+    if not lines:
+        return None
+    scenarios = sorted({s for s, _, _ in lines})
+    fig = Figure(figsize=(4.2 * len(scenarios), 3.0 * len(OVERVIEW)), dpi=100,
+                 layout="constrained")
+    axes = fig.subplots(len(OVERVIEW), len(scenarios), squeeze=False)
+    scales = sorted({float(v) for line in lines.values() for v in line.index})
+    for (scenario, metric, key), line in lines.items():
+        ax = axes[OVERVIEW.index(metric)][scenarios.index(scenario)]
+        ax.plot(line.index, line.to_numpy(), "o-", label=key)
+    for row, metric in enumerate(OVERVIEW):
+        for col, scenario in enumerate(scenarios):
+            ax = axes[row][col]
+            ax.axhline(100, color="0.5", lw=0.8)
+            ax.set_xscale("log", base=2)
+            ax.set_xticks(scales, [f"x{v:g}" for v in scales])
+            ax.set_title(f"scenario {scenario}: {METRICS[metric]}", fontsize=9)
+            ax.set_xlabel("scale of the key's value")
+            ax.set_ylabel("% of the shared point's median")
+            ax.grid(alpha=0.3)
+    axes[0][0].legend(fontsize=7)
+    fig.savefig(path, format="png")
+    return path
+
+
 # --- the page -----------------------------------------------------------------------------
 
 
@@ -210,6 +265,8 @@ def write_report(folder) -> list[Path]:
                 slug = f"fig_{metric}_{key.replace('.', '_')}.png"
                 figs.append((key, metric, figure(frame, points, metric, key, folder / slug)))
     heads = headlines(frame, points) if len(frame) else []
+    overview = overview_figure(frame, points, folder / "fig_overview.png") if len(frame) \
+        else None
     counts = frame.groupby(["scenario", "kind"]).size().to_dict() if len(frame) else {}
     title = f"Sweep {points['name']}"
     runs = ", ".join(f"{s} {k}: {n}" for (s, k), n in counts.items()) or "none finished"
@@ -217,6 +274,8 @@ def write_report(folder) -> list[Path]:
           + ", ".join(f"`{k}`" for k in points["keys"]) + f". Runs: {runs}.", ""]
     if heads:
         md += ["## Headline", ""] + [f"- {h}" for h in heads] + [""]
+    if overview is not None:
+        md += ["## The keys side by side", "", f"![]({overview.name})", ""]
     md += ["## Figures", ""] + [f"### {METRICS[m]} against {k}\n\n![]({p.name})\n"
                                 for k, m, p in figs]
     (folder / "report.md").write_text("\n".join(md) + "\n")
@@ -228,6 +287,10 @@ def write_report(folder) -> list[Path]:
             f"{e(runs)}.</p>"]
     if heads:
         page += ["<h2>Headline</h2><ul>"] + [f"<li>{e(h)}</li>" for h in heads] + ["</ul>"]
+    if overview is not None:
+        data = base64.b64encode(overview.read_bytes()).decode("ascii")
+        page.append("<h2>The keys side by side</h2>"
+                    f"<img alt='overview' src='data:image/png;base64,{data}'>")
     page.append("<h2>Figures</h2>")
     for k, m, p in figs:
         data = base64.b64encode(p.read_bytes()).decode("ascii")
@@ -235,4 +298,5 @@ def write_report(folder) -> list[Path]:
                     f"<img alt='{e(m)}' src='data:image/png;base64,{data}'>")
     page.append("</body></html>\n")
     (folder / "report.html").write_text("\n".join(page))
-    return [folder / "report.md", folder / "report.html"] + [p for _, _, p in figs]
+    return [folder / "report.md", folder / "report.html"] + [p for _, _, p in figs] \
+        + ([overview] if overview is not None else [])

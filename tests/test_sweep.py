@@ -244,12 +244,10 @@ def test_the_swarm_size_headline_reads_the_medians():
     assert lines[2].endswith("1: 25 %, 2: 25 %, 4: 25 %, 8: 25 %.")
 
 
-def test_the_sensitivity_headline_ranks_the_keys_and_tells_noise_apart():
-    # a hand-made one-at-a-time table of 16 runs a point: key "a" halves and doubles
-    # the total (50 / 150 around 100), key "b" leaves it alone; at a x0.5 no run
-    # detects within its 600 s, which counts as 600 s, not as a missing run
-    from taiphero.reports.sweep import sensitivity
-
+def _one_at_a_time_table():
+    """A hand-made one-at-a-time table of 16 runs a point: key "a" halves and doubles
+    the total (50 / 150 around 100), key "b" leaves it alone; at a x0.5 no run detects
+    within its 600 s, which counts as 600 s, not as a missing run."""
     rng = np.random.default_rng(3)
     rows = []
     for varied, scale, total, first in (("none", 1, 100, 300), ("a", 0.5, 50, None),
@@ -263,8 +261,29 @@ def test_the_sensitivity_headline_ranks_the_keys_and_tells_noise_apart():
                          "time_to_first_detection_s": first and first + rng.normal(0, 5),
                          "collection_rate_after_detection": 0.1, "sim_time_s": 600.0})
     points = {"keys": ["a", "b"], "scaled": ["a", "b"], "design": "one-at-a-time"}
-    total, first, _ = sensitivity(pd.DataFrame(rows), points)
+    return pd.DataFrame(rows), points
+
+
+def test_the_sensitivity_headline_ranks_the_keys_and_tells_noise_apart():
+    from taiphero.reports.sweep import sensitivity
+
+    total, first, _ = sensitivity(*_one_at_a_time_table())
     ranked = total.split(": ", 1)[1].split("; ")
     assert ranked[0].startswith("a ") and ranked[1].startswith("b ")
     assert "beyond noise" in ranked[0] and "beyond noise" not in ranked[1]
     assert first.split(": ", 1)[1].startswith("a 600 -> ")  # censored at the run's length
+
+
+def test_the_sensitivity_overview_puts_every_key_against_its_scale(tmp_path):
+    from taiphero.reports.sweep import overview_figure, overview_lines
+
+    frame, points = _one_at_a_time_table()
+    lines = overview_lines(frame, points)
+    a = lines[("one", "total_collected", "a")]
+    assert list(a.index) == [0.5, 1.0, 2.0] and a[1.0] == 100
+    assert 40 < a[0.5] < 60 and 140 < a[2.0] < 160
+    assert 90 < lines[("one", "total_collected", "b")][2.0] < 110
+    assert lines[("one", "time_to_first_detection_s", "a")][0.5] == pytest.approx(
+        100 * 600 / frame[frame["varied"] == "none"]["time_to_first_detection_s"].median())
+    assert overview_figure(frame, points, tmp_path / "o.png").stat().st_size > 1000
+    assert overview_figure(frame, {**points, "design": "grid"}, tmp_path / "g.png") is None
