@@ -85,10 +85,21 @@ def ratio_interval(values, base, stat: str = "median", samples: int = BOOTSTRAP_
         return _interval(np.where(bottom != 0, 100.0 * top / bottom, np.nan))
 
 
-def difference_interval(values, base, stat: str = "median",
+def difference_interval(values, base, stat: str = "median", paired: bool = False,
                         samples: int = BOOTSTRAP_SAMPLES) -> tuple[float, float] | None:
-    """95 % interval of stat(values) - stat(base), both groups resampled: a change
-    between two conditions is told from run-to-run noise where it excludes 0."""
+    """95 % interval of stat(values) - stat(base): a change between two conditions is
+    told from run-to-run noise where it excludes 0. paired: values[i] and base[i] are
+    runs of one seed (a sweep's points share their seeds), so seeds are resampled
+    together, and a pair missing either value is left out; else each group on its own."""
+    if paired:
+        v = np.array([np.nan if x is None else x for x in values], dtype=np.float64)
+        b = np.array([np.nan if x is None else x for x in base], dtype=np.float64)
+        keep = ~(np.isnan(v) | np.isnan(b))
+        v, b = v[keep], b[keep]
+        if len(v) < 2:
+            return None
+        idx = np.random.default_rng(BOOTSTRAP_SEED).integers(0, len(v), (samples, len(v)))
+        return _interval(STATS[stat](v[idx]) - STATS[stat](b[idx]))
     v, b = _clean(values), _clean(base)
     if len(v) < 2 or len(b) < 2:
         return None

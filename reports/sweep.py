@@ -155,7 +155,8 @@ def _figure_values(rows: pd.DataFrame, metric: str) -> pd.Series:
 def sensitivity(frame: pd.DataFrame, points: dict) -> list[str]:
     """Per scenario and figure, the keys ranked by how far their smallest and largest
     value move the median (as % of the shared point's median), each with the 95 %
-    bootstrap interval of that change: "beyond noise" where it excludes 0."""
+    bootstrap interval of that change (seeds resampled in pairs where both ends ran
+    the same seeds, as a sweep's points do): "beyond noise" where it excludes 0."""
     lines = []
     figures = ("total_collected", "time_to_first_detection_s",
                "collection_rate_after_detection")
@@ -171,9 +172,11 @@ def sensitivity(frame: pd.DataFrame, points: dict) -> list[str]:
                     continue
                 values = _figure_values(rows, metric)
                 ends = sorted(rows[x].unique())
-                low, high = (values[rows[x] == v] for v in (ends[0], ends[-1]))
+                low, high = (values[rows[x] == v].groupby(rows["seed"]).first()
+                             for v in (ends[0], ends[-1]))
                 lo, hi = low.median(), high.median()
-                ci = difference_interval(high, low)
+                paired = list(low.index) == list(high.index)  # the same seeds at both ends
+                ci = difference_interval(high.to_numpy(), low.to_numpy(), paired=paired)
                 spread.append((abs(hi - lo) / abs(ref), key, lo, hi, ci))
             spread.sort(key=lambda r: -r[0])
             if spread:

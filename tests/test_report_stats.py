@@ -192,3 +192,18 @@ def test_ratio_interval_resamples_both_groups():
     assert ratio_interval(half, base) == (lo, hi)
     assert ratio_interval([1.0, 2.0], [0.0, 0.0]) is None  # the baseline median is 0
     assert ratio_interval([1.0], base) is None
+
+
+def test_a_paired_difference_of_runs_of_the_same_seeds_tells_a_shift_from_noise():
+    from taiphero.reports.bootstrap import difference_interval
+
+    rng = np.random.default_rng(1)
+    base = rng.normal(100, 30, 16)  # wide run-to-run noise
+    same, shifted = base.copy(), base + 5  # the same seeds: no change, a small shift
+    assert difference_interval(same, base, paired=True) == (0.0, 0.0)
+    lo, hi = difference_interval(shifted, base, paired=True)
+    assert lo == pytest.approx(5) and hi == pytest.approx(5)
+    lo, hi = difference_interval(shifted, base)  # unpaired: the noise hides the shift
+    assert lo < 0 < hi
+    nan = np.r_[np.nan, shifted[1:]]  # a pair missing a value is left out
+    assert difference_interval(nan, base, paired=True) == pytest.approx((5.0, 5.0))

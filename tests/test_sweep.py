@@ -253,8 +253,8 @@ def _one_at_a_time_table():
     for varied, scale, total, first in (("none", 1, 100, 300), ("a", 0.5, 50, None),
                                         ("a", 2, 150, 200), ("b", 0.5, 100, 300),
                                         ("b", 2, 100, 300)):
-        for _ in range(16):
-            rows.append({"scenario": "one", "kind": "pheromone", "varied": varied,
+        for seed in range(16):
+            rows.append({"scenario": "one", "kind": "pheromone", "varied": varied, "seed": seed,
                          "a scale": scale if varied == "a" else 1,
                          "b scale": scale if varied == "b" else 1,
                          "total_collected": total + rng.normal(0, 10),
