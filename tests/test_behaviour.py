@@ -135,3 +135,22 @@ def test_resource_sensor_reads_the_patch_under_the_robot():
     got = rm.at(np.array([5.0, 5.35, 1.1, 3.0]), np.array([5.0, 5.0, 5.1, 3.0]))
     assert got.tolist() == [0, 0, 1, -1]
     assert rm.quality[got[2]] == 15.0
+
+
+@pytest.mark.parametrize("baseline,target", [(False, -1), (True, 0), (True, 1)])
+def test_the_array_transition_equals_the_reference_on_random_inputs(baseline, target):
+    from taiphero.foraging.controller import CODES, STATES, transition_array
+
+    rng = np.random.default_rng(7)
+    shape = (40, 25)  # worlds x robots: every combination many times over
+    state = rng.integers(0, len(STATES), shape).astype(np.int8)
+    resource = rng.integers(-1, 3, shape)
+    seen, home, held = (rng.random(shape) < 0.5 for _ in range(3))
+    got = transition_array(state, resource, seen, home, baseline, target, held)
+    want = [[CODES[transition(STATES[state[b, i]], int(resource[b, i]), bool(seen[b, i]),
+                              bool(home[b, i]), baseline, target, bool(held[b, i]))]
+             for i in range(shape[1])] for b in range(shape[0])]
+    assert got.dtype == np.int8 and (got == np.array(want)).all()
+    none = transition_array(state, resource, seen, home, baseline, target)  # no goal held
+    assert (none == transition_array(state, resource, seen, home, baseline, target,
+                                     np.zeros(shape, bool))).all()

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import enum
 
+import numpy as np
+
 
 class State(enum.Enum):
     IDLE = "idle"  # before the start delay has passed
@@ -42,3 +44,29 @@ def transition(state: State, resource: int, pheromone: bool, at_home: bool,
     if pheromone or (state is State.FOLLOW and following):
         return State.FOLLOW
     return State.RANDOM_WALK
+
+
+#: each state's code in a batch's (B, n) arrays of states
+CODES = {state: k for k, state in enumerate(State)}
+STATES = list(State)
+
+
+def transition_array(state, resource, pheromone, at_home, baseline: bool = False,
+                     target: int = -1, following=None) -> np.ndarray:
+    """transition() for every robot of every world at once: state an array of CODES,
+    the other inputs arrays of its shape (following None: none); int8 codes back.
+    transition() stays the reference (tested equal on random inputs)."""
+    s, res = np.asarray(state), np.asarray(resource)
+    seen, home = np.asarray(pheromone, bool), np.asarray(at_home, bool)
+    held = np.zeros(s.shape, bool) if following is None else np.asarray(following, bool)
+    idle, follow, carry = CODES[State.IDLE], CODES[State.FOLLOW], CODES[State.DRIVE_HOME]
+    restart = CODES[State.TO_RESOURCE] if baseline else CODES[State.RANDOM_WALK]
+    if baseline:
+        rest = np.where((res >= 0) & (res == target), carry, CODES[State.TO_RESOURCE])
+    else:
+        rest = np.where(res >= 0, carry,
+                        np.where(seen | ((s == follow) & held), follow,
+                                 CODES[State.RANDOM_WALK]))
+    out = np.where(s == idle, restart, np.where(s == carry, np.where(home, restart, carry),
+                                                rest))
+    return out.astype(np.int8)

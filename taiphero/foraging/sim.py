@@ -24,7 +24,7 @@ from taiphero.core.procfs import kib_field
 from taiphero.engine.drive import DriveSim
 from taiphero.engine.tour import robots_map
 from taiphero.foraging import follower, levy
-from taiphero.foraging.controller import State, transition
+from taiphero.foraging.controller import CODES, STATES, State, transition_array
 from taiphero.foraging.pheromone import PheromoneMaps
 from taiphero.foraging.recorder import Recorder
 from taiphero.foraging.resources import ResourceMap
@@ -133,6 +133,7 @@ class ForagingSim:
         self.target = int(np.argmax(self.resources.quality))  # the baseline's resource
         self.pheromone = PheromoneMaps(self.robot_maps, n, scenario.pheromone, scenario.sensor)
         self.world_states = [[State.IDLE] * n for _ in range(B)]
+        self.codes = np.full((B, n), CODES[State.IDLE], np.int8)  # the same, as codes
         self.carrying = np.full((B, n), -1)
         self.last_deposit = np.zeros((B, n, 2))
         self.recorders = [Recorder(n) for _ in range(B)]
@@ -153,6 +154,7 @@ class ForagingSim:
         nav, bh, t = self.drive.navs[b][i], self.scenario.behaviour, self.t
         self.recorders[b].event(t, i, "state", state=state.value)
         self.world_states[b][i] = state
+        self.codes[b, i] = CODES[state]
         if state is State.DRIVE_HOME:
             home = self.scenario.home
             nav.set_goal(home.x, home.y, t, timeout_s=bh.home_timeout_s,
@@ -166,7 +168,10 @@ class ForagingSim:
 
     def decide(self, poses: np.ndarray, est: np.ndarray) -> list[dict]:
         """Every robot's FSM transition and action from (B, n, 3) true and estimated
-        poses; returns, per world, the robots driven directly (the reactive follower)."""
+        poses; returns, per world, the robots driven directly (the reactive follower).
+        The transitions and the deposits are array operations over all robots; Python
+        visits only the robots whose state changed or that need a new goal, world by
+        world and robot by robot (the order each world's random stream is drawn in)."""
         sc, bh, t = self.scenario, self.scenario.behaviour, self.t
         if t < sc.robots.start_delay_s:
             return [{}] * self.worlds
@@ -175,38 +180,54 @@ class ForagingSim:
         sums = self.pheromone.sense(pose_cells)
         seen = sums.max(axis=-1) >= bh.detection_threshold
         at_home = np.hypot(est[..., 0] - sc.home.x, est[..., 1] - sc.home.y) <= sc.home.radius
-        direct, amounts = [{} for _ in range(self.worlds)], np.zeros(est.shape[:2], np.float32)
+        navs = self.drive.navs
+        active = np.array([[nav.status is Status.ACTIVE for nav in row] for row in navs])
         # the follower action reads its sensor between goals, not during one
-        goal_end = bh.follow_lost_check == "goal_end" and bh.follower_mode == "nav_goal"
-        for b in range(self.worlds):
-            states, rec = self.world_states[b], self.recorders[b]
-            for i in range(self.n):
-                old = states[i]
-                following = goal_end and old is State.FOLLOW \
-                    and self.drive.navs[b][i].status is Status.ACTIVE
-                new = transition(old, int(under[b, i]), bool(seen[b, i]), bool(at_home[b, i]),
-                                 self.baseline, self.target, following)
-                if old is State.DRIVE_HOME and new is not old:
-                    k = int(self.carrying[b, i])
-                    rec.event(t, i, "delivered", resource=self.resources.names[k],
-                              quality=float(self.resources.quality[k]))
-                    self.carrying[b, i] = -1
-                if new is State.DRIVE_HOME and old is not State.DRIVE_HOME:
-                    k = int(under[b, i])
-                    self.carrying[b, i] = k
-                    rec.event(t, i, "resource_found", resource=self.resources.names[k],
-                              quality=float(self.resources.quality[k]))
-                if new is not old:
-                    self._enter(b, i, new, est[b, i])
-                direct[b].update(self._act(b, i, new, est[b, i], sums[b, i], amounts))
-        if amounts.any():
-            self.pheromone.deposit(pose_cells, amounts)
+        following = None
+        if bh.follow_lost_check == "goal_end" and bh.follower_mode == "nav_goal":
+            following = (self.codes == CODES[State.FOLLOW]) & active
+        new = transition_array(self.codes, under, seen, at_home, self.baseline, self.target,
+                               following)
+        for b, i in np.argwhere(new != self.codes):
+            old, state, rec = STATES[self.codes[b, i]], STATES[new[b, i]], self.recorders[b]
+            if old is State.DRIVE_HOME:
+                k = int(self.carrying[b, i])
+                rec.event(t, i, "delivered", resource=self.resources.names[k],
+                          quality=float(self.resources.quality[k]))
+                self.carrying[b, i] = -1
+            if state is State.DRIVE_HOME:
+                k = int(under[b, i])
+                self.carrying[b, i] = k
+                rec.event(t, i, "resource_found", resource=self.resources.names[k],
+                          quality=float(self.resources.quality[k]))
+            self._enter(b, i, state, est[b, i])
+            active[b, i] = navs[b][i].status is Status.ACTIVE
+        amounts = np.zeros(est.shape[:2], np.float32)
+        home_bound = new == CODES[State.DRIVE_HOME]
+        if not self.baseline:  # drivers home deposit every deposit_spacing_m travelled
+            moved = np.hypot(est[..., 0] - self.last_deposit[..., 0],
+                             est[..., 1] - self.last_deposit[..., 1])
+            lay = home_bound & (moved >= bh.deposit_spacing_m)
+            if lay.any():
+                amounts[lay] = self.resources.quality[self.carrying[lay]]
+                self.last_deposit[lay] = est[lay][:, :2]
+                self.pheromone.deposit(pose_cells, amounts)
+        reactive = bh.follower_mode == "reactive"
+        act = ~active & (new != CODES[State.IDLE])
+        if reactive:
+            act |= new == CODES[State.FOLLOW]
+        direct = [{} for _ in range(self.worlds)]
+        for b, i in np.argwhere(act):
+            command = self._act(b, i, STATES[new[b, i]], est[b, i], sums[b, i])
+            if command is not None:
+                direct[b][i] = command
         return direct
 
-    def _act(self, b: int, i: int, state: State, est, sums, amounts) -> dict:
+    def _act(self, b: int, i: int, state: State, est, sums) -> tuple[float, float] | None:
+        """A new goal for robot i of world b whose navigator has none (or the reactive
+        follower's wheel command, every step)."""
         nav, bh, t = self.drive.navs[b][i], self.scenario.behaviour, self.t
-        idle = nav.status is not Status.ACTIVE
-        if state is State.RANDOM_WALK and idle:
+        if state is State.RANDOM_WALK:
             def fits(xs, ys):  # on this robot's own costmap: its map and what it saw,
                 return nav.costmap.cost_at(xs, ys) < self._walk_cost  # off the walls
 
@@ -216,25 +237,19 @@ class ForagingSim:
             nav.set_goal(gx, gy, t, timeout_s=bh.walk_timeout_s, tolerance=0.1)
         elif state is State.FOLLOW:
             if bh.follower_mode == "reactive":
-                return {i: follower.reactive_command(sums, self.scenario.sensor.angle_deg,
-                                                     robot.MAX_V, robot.MAX_W)}
-            if idle:
-                gx, gy = follower.goal_toward(sums, self.scenario.sensor.angle_deg, est,
-                                              bh.follower_distance_m)
-                nav.set_goal(gx, gy, t, timeout_s=bh.follower_timeout_s, tolerance=0.1)
-        elif state is State.DRIVE_HOME:
-            if not self.baseline and math.hypot(*(est[:2] - self.last_deposit[b, i])) \
-                    >= bh.deposit_spacing_m:
-                amounts[b, i] = self.resources.quality[self.carrying[b, i]]
-                self.last_deposit[b, i] = est[:2]
-            if idle:  # aborted: ask again
-                home = self.scenario.home
-                nav.set_goal(home.x, home.y, t, timeout_s=bh.home_timeout_s,
-                             tolerance=0.5 * home.radius)
-        elif state is State.TO_RESOURCE and idle:
+                return follower.reactive_command(sums, self.scenario.sensor.angle_deg,
+                                                 robot.MAX_V, robot.MAX_W)
+            gx, gy = follower.goal_toward(sums, self.scenario.sensor.angle_deg, est,
+                                          bh.follower_distance_m)
+            nav.set_goal(gx, gy, t, timeout_s=bh.follower_timeout_s, tolerance=0.1)
+        elif state is State.DRIVE_HOME:  # aborted: ask again
+            home = self.scenario.home
+            nav.set_goal(home.x, home.y, t, timeout_s=bh.home_timeout_s,
+                         tolerance=0.5 * home.radius)
+        elif state is State.TO_RESOURCE:
             r = self.scenario.resources[self.target]
             nav.set_goal(r.x, r.y, t, timeout_s=bh.home_timeout_s, tolerance=0.5 * r.radius)
-        return {}
+        return None
 
     # --- the loop ---------------------------------------------------------------------------
 
