@@ -153,42 +153,50 @@ def _figure_values(rows: pd.DataFrame, metric: str) -> pd.Series:
 
 
 def sensitivity(frame: pd.DataFrame, points: dict) -> list[str]:
-    """Per scenario and figure, the keys ranked by how far their smallest and largest
-    value move the median (as % of the shared point's median), each with the 95 %
-    bootstrap interval of that change (seeds resampled in pairs where both ends ran
-    the same seeds, as a sweep's points do): "beyond noise" where it excludes 0."""
+    """Per scenario and figure, the keys ranked by how far one of their ends (the
+    smallest or the largest value) moves the median from the shared point's, in % of
+    it; each end with the 95 % bootstrap interval of its change (seeds resampled in
+    pairs where it ran the shared point's seeds, as a sweep's points do): "beyond
+    noise" where that interval excludes 0. Both ends are given, since an effect need
+    not be monotonic (a value can be best where it is)."""
     lines = []
     figures = ("total_collected", "time_to_first_detection_s",
                "collection_rate_after_detection")
     for scenario, part in frame[frame["kind"] == "pheromone"].groupby("scenario"):
         base = part[part["varied"] == "none"]
         for metric in figures:
-            ref = _figure_values(base, metric).median()
-            spread = []
+            shared = _figure_values(base, metric).groupby(base["seed"]).first()
+            ref = shared.median()
+            moves = []
             for key in points["keys"]:
                 x = axis_column(points, key)
                 rows = part[part["varied"] == key]
-                if not len(rows) or not ref:
+                if not len(rows) or not ref or not np.isfinite(ref):
                     continue
                 values = _figure_values(rows, metric)
-                ends = sorted(rows[x].unique())
-                low, high = (values[rows[x] == v].groupby(rows["seed"]).first()
-                             for v in (ends[0], ends[-1]))
-                lo, hi = low.median(), high.median()
-                paired = list(low.index) == list(high.index)  # the same seeds at both ends
-                ci = difference_interval(high.to_numpy(), low.to_numpy(), paired=paired)
-                spread.append((abs(hi - lo) / abs(ref), key, lo, hi, ci))
-            spread.sort(key=lambda r: -r[0])
-            if spread:
-                lines.append(
-                    f"scenario {scenario}, {METRICS[metric]} (shared point {ref:.4g}): "
-                    + "; ".join(f"{k} {lo:.4g} -> {hi:.4g} ({100 * s:.0f} %"
-                                + ("" if ci is None else
-                                   f", change {ci[0]:.3g} to {ci[1]:.3g}"
-                                   + (", beyond noise" if ci[0] > 0 or ci[1] < 0 else ""))
-                                + ")"
-                                for s, k, lo, hi, ci in spread) + ".")
+                ends = []
+                for v in sorted(rows[x].unique()):
+                    end = values[rows[x] == v].groupby(rows["seed"]).first()
+                    paired = list(end.index) == list(shared.index)
+                    ci = difference_interval(end.to_numpy(), shared.to_numpy(), paired=paired)
+                    ends.append((v, end.median(), ci))
+                moves.append((max(abs(m - ref) for _, m, _ in ends) / abs(ref), key, ends))
+            moves.sort(key=lambda r: -r[0])
+            if moves:
+                lines.append(f"scenario {scenario}, {METRICS[metric]} (shared point {ref:.4g}): "
+                             + "; ".join(f"{key} " + ", ".join(_end(x, m, ref, ci)
+                                                               for x, m, ci in ends)
+                                         for _, key, ends in moves) + ".")
     return lines
+
+
+def _end(x, median, ref, ci) -> str:
+    text = f"x{x:g} {median:.4g} ({100 * (median - ref) / abs(ref):+.0f} %"
+    if ci is not None:
+        text += f", change {ci[0]:.3g} to {ci[1]:.3g}"
+        if ci[0] > 0 or ci[1] < 0:
+            text += ", beyond noise"
+    return text + ")"
 
 
 def headlines(frame: pd.DataFrame, points: dict) -> list[str]:

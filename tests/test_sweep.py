@@ -269,9 +269,22 @@ def test_the_sensitivity_headline_ranks_the_keys_and_tells_noise_apart():
 
     total, first, _ = sensitivity(*_one_at_a_time_table())
     ranked = total.split(": ", 1)[1].split("; ")
-    assert ranked[0].startswith("a ") and ranked[1].startswith("b ")
-    assert "beyond noise" in ranked[0] and "beyond noise" not in ranked[1]
-    assert first.split(": ", 1)[1].startswith("a 600 -> ")  # censored at the run's length
+    assert ranked[0].startswith("a x0.5 ") and ranked[1].startswith("b x0.5 ")
+    assert ranked[0].count("beyond noise") == 2 and "beyond noise" not in ranked[1]
+    assert first.split(": ", 1)[1].startswith("a x0.5 600 (")  # censored at the run's length
+
+
+def test_the_sensitivity_headline_sees_a_value_that_is_best_where_it_is():
+    # key "a" at both ends collects half of the shared point: no change from end to
+    # end, yet a move of -50 % beyond noise at each
+    from taiphero.reports.sweep import sensitivity
+
+    frame, points = _one_at_a_time_table()
+    frame.loc[frame["varied"] == "a", "total_collected"] = 50.0
+    total = sensitivity(frame, points)[0]
+    a = total.split(": ", 1)[1].split("; ")[0]
+    assert a.startswith("a x0.5 50 (-50 %") and "x2 50 (-50 %" in a
+    assert a.count("beyond noise") == 2
 
 
 def test_the_sensitivity_overview_puts_every_key_against_its_scale(tmp_path):
