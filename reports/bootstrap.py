@@ -53,8 +53,13 @@ def _interval(stats: np.ndarray) -> tuple[float, float] | None:
     return float(lo), float(hi)
 
 
+def _floats(values) -> np.ndarray:
+    """float64 values, None as NaN."""
+    return np.array([np.nan if x is None else x for x in values], dtype=np.float64)
+
+
 def _clean(values) -> np.ndarray:
-    v = np.array([np.nan if x is None else x for x in values], dtype=np.float64)
+    v = _floats(values)
     return v[~np.isnan(v)]
 
 
@@ -75,12 +80,10 @@ def interval(values, stat: str = "median", samples: int = BOOTSTRAP_SAMPLES
 def ratio_interval(values, base, stat: str = "median", samples: int = BOOTSTRAP_SAMPLES
                    ) -> tuple[float, float] | None:
     """95 % interval of 100 * stat(values) / stat(base), both groups resampled."""
-    v, b = _clean(values), _clean(base)
-    if len(v) < 2 or len(b) < 2:
+    both = _both_resampled(values, base, stat, samples)
+    if both is None:
         return None
-    rng = np.random.default_rng(BOOTSTRAP_SEED)
-    top, bottom = STATS[stat](_resample(v, rng, samples)), STATS[stat](_resample(b, rng,
-                                                                               samples))
+    top, bottom = both
     with np.errstate(divide="ignore", invalid="ignore"):
         return _interval(np.where(bottom != 0, 100.0 * top / bottom, np.nan))
 
@@ -92,18 +95,22 @@ def difference_interval(values, base, stat: str = "median", paired: bool = False
     runs of one seed (a sweep's points share their seeds), so seeds are resampled
     together, and a pair missing either value is left out; else each group on its own."""
     if paired:
-        v = np.array([np.nan if x is None else x for x in values], dtype=np.float64)
-        b = np.array([np.nan if x is None else x for x in base], dtype=np.float64)
+        v, b = _floats(values), _floats(base)
         keep = ~(np.isnan(v) | np.isnan(b))
         v, b = v[keep], b[keep]
         if len(v) < 2:
             return None
         idx = np.random.default_rng(BOOTSTRAP_SEED).integers(0, len(v), (samples, len(v)))
         return _interval(STATS[stat](v[idx]) - STATS[stat](b[idx]))
+    both = _both_resampled(values, base, stat, samples)
+    return None if both is None else _interval(both[0] - both[1])
+
+
+def _both_resampled(values, base, stat: str, samples: int):
+    """stat over `samples` resamples of each group on its own (values first, from one
+    seeded generator), or None with fewer than two values in either."""
     v, b = _clean(values), _clean(base)
     if len(v) < 2 or len(b) < 2:
         return None
     rng = np.random.default_rng(BOOTSTRAP_SEED)
-    top, bottom = STATS[stat](_resample(v, rng, samples)), STATS[stat](_resample(b, rng,
-                                                                               samples))
-    return _interval(top - bottom)
+    return STATS[stat](_resample(v, rng, samples)), STATS[stat](_resample(b, rng, samples))
