@@ -17,9 +17,13 @@ $(STAMP): $(BIN)/python pyproject.toml
 run: $(STAMP)
 	$(BIN)/taiphero reproduce --resume
 
+# the suite in two processes (pytest-xdist), each test file kept in one of them so that a
+# module's fixtures run once; the slowest tests are listed at the end
+TEST_WORKERS ?= 2
+
 test: $(STAMP)
 	$(BIN)/ruff check .
-	$(BIN)/pytest
+	$(BIN)/pytest -n $(TEST_WORKERS) --dist loadfile --durations=15
 
 bench: $(STAMP)
 	$(BIN)/taiphero bench --json bench.json

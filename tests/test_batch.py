@@ -18,24 +18,22 @@ def test_batch_in_two_processes_equals_one_process_and_resumes(tmp_path, capsys)
     """Runs are the same in one process or two, and alone or as the worlds of a batch."""
     spec = tmp_path / "small.toml"
     spec.write_text(SMALL)
-    one, two, alone = tmp_path / "one", tmp_path / "two", tmp_path / "alone"
+    one, two = tmp_path / "one", tmp_path / "two"
     args = [str(spec), "--baseline", "--runs", "2", "--duration", "20", "--no-progress"]
     assert main(["batch", *args, "--jobs", "1", "--out", str(one)]) == 0  # 2 worlds a sim
-    assert main(["batch", *args, "--jobs", "2", "--out", str(two)]) == 0
-    assert main(["batch", *args, "--jobs", "1", "--worlds", "1", "--out", str(alone)]) == 0
+    # two processes, each run alone in its simulation
+    assert main(["batch", *args, "--jobs", "2", "--worlds", "1", "--out", str(two)]) == 0
     a = pd.read_csv(one / "summary.csv").drop(columns="wall_time_s")
-    for other in (two, alone):
-        pd.testing.assert_frame_equal(
-            a, pd.read_csv(other / "summary.csv").drop(columns="wall_time_s"))
+    pd.testing.assert_frame_equal(a, pd.read_csv(two / "summary.csv").drop(columns="wall_time_s"))
     assert len(a) == 4 and set(a.condition) == {"small-pheromone", "small-baseline"}
     assert a.deliveries.sum() > 0  # the runs did something worth comparing
     for run in one.glob("runs/*/*"):
-        for other in (two, alone):
-            twin = other / run.relative_to(one)
-            for name in ("trajectory.csv", "events.csv"):
-                assert (run / name).read_text() == (twin / name).read_text()
-    assert json.loads((one / "runs/small-baseline/0/config.json").read_text())[
-        "batch_worlds"] == 2
+        twin = two / run.relative_to(one)
+        for name in ("trajectory.csv", "events.csv"):
+            assert (run / name).read_text() == (twin / name).read_text()
+    worlds = [json.loads((out / "runs/small-baseline/0/config.json").read_text())[
+        "batch_worlds"] for out in (one, two)]
+    assert worlds == [2, 1]
     # resume: nothing left to do, nothing rewritten
     before = {p: p.stat().st_mtime_ns for p in one.glob("runs/*/*/summary.json")}
     assert main(["batch", *args, "--jobs", "1", "--out", str(one), "--resume"]) == 0

@@ -81,7 +81,8 @@ def test_a_worker_lost_mid_run_is_retried(spec, local_batch, tmp_path):
     same_batches(local_batch, out)
 
 
-def test_an_unreachable_scheduler_is_one_line(spec, tmp_path, capsys):
+def test_an_unreachable_scheduler_is_one_line(spec, tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(cluster, "CONNECT_TIMEOUT_S", 2)  # the default waits 20 s
     assert main(["batch", spec, *ARGS, "--scheduler", "tcp://127.0.0.1:9", "--out",
                  str(tmp_path / "x")]) == 2
     err = capsys.readouterr().err.strip().splitlines()

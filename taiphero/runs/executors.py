@@ -71,6 +71,10 @@ def install_folder(folder: str, files: dict[str, bytes]) -> None:
     atomic_folder(Path(folder), fill)
 
 
+# seconds to wait for a remote scheduler: a cluster's scheduler may still be starting
+CONNECT_TIMEOUT_S = 20
+
+
 def connect(scheduler: str, jobs: int):
     """A dask Client for the scheduler address, or for a new local cluster ("local")."""
     from distributed import Client, LocalCluster
@@ -81,7 +85,7 @@ def connect(scheduler: str, jobs: int):
                                silence_logs=logging.ERROR)
         return Client(cluster)
     try:
-        return Client(scheduler, timeout=20)
+        return Client(scheduler, timeout=CONNECT_TIMEOUT_S)
     except (OSError, TimeoutError, ValueError) as e:
         raise InputError("--scheduler", None,
                          f"cannot reach a Dask scheduler at {scheduler!r}: {e}") from None
