@@ -131,7 +131,8 @@ def test_built_in_studies_are_listed_and_valid(capsys):
     for name, scenario, key in (("calibrate-walk", "one", "behaviour.levy_min_step_m"),
                                 ("calibrate-trail", "one", "pheromone.update_period_s"),
                                 ("calibrate-trail-three", "three",
-                                 "pheromone.update_period_s")):
+                                 "pheromone.update_period_s"),
+                                ("calibrate-resource-a", "three", "resources.A.x")):
         assert name in listed
         cal = sweep.load_spec(name)
         assert cal.scenarios == (scenario,) and [a.key for a in cal.axes] == [key]
