@@ -13,7 +13,7 @@ from taiphero.engine.goals import random_goals
 from taiphero.robot import reference
 from taiphero.robot.costmap import Costmap
 from taiphero.robot.dwa import arcs
-from taiphero.robot.move_base import Navigator, Status
+from taiphero.robot.move_base import Navigator, PlanRequest, Status, control_batch
 from taiphero.robot.nav_params import NavParams
 from taiphero.world import starts, walls
 from taiphero.world.arena import scenario_map
@@ -338,3 +338,78 @@ def test_a_failed_plan_is_retried_with_patience_then_the_costmap_cleared():
     assert tried[-1] == tried[-2] == 5.0  # the last retry fails, the cleared map's plan works
     assert cmds[-1] != (0.0, 0.0) and not nav.costmap.sensed.any()
     assert nav.stuck_time_s == pytest.approx(5.0)
+
+
+def test_a_batch_of_navigators_steps_each_as_it_would_alone(monkeypatch):
+    """control_batch runs every robot's searches, scorings, fresh plans (no valid arc)
+    and last plans (planner patience spent) in shared launches; each robot must get
+    the commands and outcome it gets when stepped alone."""
+    from taiphero.robot import move_base
+
+    m = scenario_map(load_scenario("one"))
+    ang = np.linspace(0, 2 * math.pi, 360, endpoint=False)
+    # boxed in by marks 1 m around (patience, then the last plan), ringed at 0.3 m at
+    # every scan (recoveries), free (plans and drives), and one without a goal
+    cases = [((2.0, 2.0, 0.0), 1.0, (5.0, 3.0)), ((2.0, 2.0, 0.0), 0.3, (5.0, 3.0)),
+             ((1.0, 2.3, 0.0), np.inf, (6.0, 2.3)), ((1.0, 1.0, 0.0), np.inf, None)]
+    # the free robot finds no valid arc at every 10th step's first scoring, as a robot
+    # meeting another does: move_base's fresh plan and second scoring follow
+    blind: set = set()
+    scored = move_base.best_arcs
+
+    def best_arcs(navs, queries):
+        out = scored(navs, queries)
+        hidden = [k for k, nav in enumerate(navs) if id(nav) in blind]
+        for k in hidden:
+            blind.discard(id(navs[k]))
+            out[k] = None
+        return out
+
+    monkeypatch.setattr(move_base, "best_arcs", best_arcs)
+    seen = {"fresh": 0, "last": 0}
+    fresh, no_path = Navigator.fresh_plan, Navigator._no_path
+
+    def counting_fresh(self, query, cmd):
+        request = fresh(self, query, cmd)
+        seen["fresh"] += request is not None
+        return request
+
+    def counting_no_path(self, step):
+        out = no_path(self, step)
+        seen["last"] += isinstance(out, PlanRequest)
+        return out
+
+    monkeypatch.setattr(Navigator, "fresh_plan", counting_fresh)
+    monkeypatch.setattr(Navigator, "_no_path", counting_no_path)
+
+    def fleet():
+        navs = []
+        for _, _, goal in cases:
+            nav = Navigator(Costmap(m), NavParams(patience_s=1.0, max_recoveries=1))
+            if goal is not None:
+                nav.set_goal(*goal, 0.0, timeout_s=1000)
+            navs.append(nav)
+        return navs
+
+    def observe(navs, k):
+        for nav, (pose, ring, _) in zip(navs, cases, strict=True):
+            if k == 0 or ring < 1.0:
+                reference.observe(nav, np.array(pose), np.full(360, ring), ang, 3.5)
+        if k % 10 == 5:
+            blind.add(id(navs[2]))
+
+    together, alone = fleet(), fleet()
+    for k in range(120):  # 12 s; the robots do not move
+        t = k / 10
+        observe(together, k)
+        batched = control_batch(together, [
+            nav.begin_control(np.array(pose), (0.0, 0.0), t)
+            for nav, (pose, _, _) in zip(together, cases, strict=True)])
+        observe(alone, k)
+        single = [reference.control(nav, np.array(pose), (0.0, 0.0), t)
+                  for nav, (pose, _, _) in zip(alone, cases, strict=True)]
+        assert batched == single, t
+    assert seen["fresh"] >= 2 * 10 and seen["last"] >= 2, seen  # both extra rounds ran
+    for a, b in zip(together, alone, strict=True):
+        assert (a.status, a.reason, a.stuck_time_s) == (b.status, b.reason, b.stuck_time_s)
+    assert together[3].status is Status.IDLE

@@ -31,10 +31,10 @@ from taiphero.kernels.angles import beam_directions
 from taiphero.kernels.lidar import clearance
 from taiphero.robot.amcl import AMCL
 from taiphero.robot.costmap import Costmap, CostmapStack, update_stack
-from taiphero.robot.dwa import ArcQuery, beam_sectors, best_arcs
-from taiphero.robot.move_base import Navigator, PlanRequest, Status
+from taiphero.robot.dwa import beam_sectors
+from taiphero.robot.move_base import Navigator, Status, control_batch
 from taiphero.robot.nav_params import NavParams
-from taiphero.robot.planner_pool import PlannerPool, plan_searches
+from taiphero.robot.planner_pool import PlannerPool
 from taiphero.world import physics
 from taiphero.world.odometry import Odometry, update_worlds
 
@@ -219,31 +219,20 @@ class DriveSim:
         direct = decide(poses, est) if decide is not None else [{}] * self.worlds
         t1 = time.perf_counter()
         cmds = np.zeros((self.worlds, self.n, 2))
-        asked: list[tuple[int, int]] = []
-        queries: list[ArcQuery] = []
-        waiting: list[tuple[int, int, PlanRequest]] = []
-
-        def take(b: int, i: int, step) -> None:
-            if isinstance(step, ArcQuery):
-                asked.append((b, i))
-                queries.append(step)
-            elif isinstance(step, PlanRequest):
-                waiting.append((b, i, step))
-            else:
-                cmds[b, i] = step
-
+        navs, steps, at = [], [], []
         for b, ph in enumerate(self.worlds_physics):
             vel = ph.velocities()
             d = direct[b]
             for i, nav in enumerate(self.navs[b]):
-                take(b, i, d[i] if i in d else nav.begin_control(est[b, i], vel[i], self.t))
-        # every robot's global search in one launch, then every arc scoring in one
-        paths = plan_searches([request.search for _, _, request in waiting])
-        for (b, i, request), path in zip(waiting, paths, strict=True):
-            take(b, i, self.navs[b][i].resume_control(request, path))
-        best = best_arcs([self.navs[b][i] for b, i in asked], queries)
-        for (b, i), query, cmd in zip(asked, queries, best, strict=True):
-            cmds[b, i] = self.navs[b][i].end_control(query, cmd)
+                if i in d:
+                    cmds[b, i] = d[i]
+                else:
+                    navs.append(nav)
+                    steps.append(nav.begin_control(est[b, i], vel[i], self.t))
+                    at.append((b, i))
+        # every robot's global searches in one launch, then every arc scoring in one
+        for (b, i), cmd in zip(at, control_batch(navs, steps), strict=True):
+            cmds[b, i] = cmd
         t2 = time.perf_counter()
         for b, ph in enumerate(self.worlds_physics):
             ph.step(cmds[b])

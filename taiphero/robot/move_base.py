@@ -54,18 +54,21 @@ class Status(enum.Enum):
 
 
 class PlanRequest(NamedTuple):
-    """A control step waiting for its global search (None: no search can succeed)."""
+    """A control step waiting for its global search (None: no search can succeed);
+    last: the plan after clearing the costmap, whose failure aborts the goal."""
 
     step: Step
     search: PlanSearch | None
+    last: bool = False
 
 
 class Navigator:
     """One robot's move_base: `set_goal`; then `take_scan` after each scan reached the
-    costmap, and each control step `begin_control`, the global search it may ask for
-    (`resume_control`) and the arc scoring (`end_control`). A simulation batches the
-    searches and the scorings of all its robots; taiphero.robot.reference.control runs
-    one whole step for a lone navigator.
+    costmap, and each control step `begin_control`, the global searches it may ask for
+    (`resume_control`), the arc scoring (`end_control`) and, the first time no arc is
+    valid, a fresh plan and a second scoring (`fresh_plan`, `requery`). `control_batch`
+    runs each of these for all the robots of a simulation in one launch;
+    taiphero.robot.reference.control runs it for a lone navigator.
 
     planner: (pool, index), the row of a PlannerPool that holds this robot's global
     planner (a simulation shares one pool among all its robots); default a pool of one.
@@ -141,11 +144,6 @@ class Navigator:
         self.costmap.update()
 
     # --- planning -----------------------------------------------------------------------
-
-    def _plan(self, x: float, y: float, t: float) -> bool:
-        """Plan now (a simulation batches the searches of begin_control instead)."""
-        search = self._prepare_plan(x, y, t)
-        return search is not None and self._take_plan(search, plan_searches([search])[0])
 
     def _prepare_plan(self, x: float, y: float, t: float) -> PlanSearch | None:
         """The search a plan needs (planner, start, changed cells and their costs), or
@@ -300,24 +298,39 @@ class Navigator:
         return self._query(step)
 
     def resume_control(self, request: PlanRequest, cells: np.ndarray | None
-                       ) -> tuple[float, float] | ArcQuery:
-        """The control step after the global search: cells is its path, or None."""
+                       ) -> tuple[float, float] | PlanRequest | ArcQuery:
+        """The control step after the global search: cells is its path, or None. A
+        PlanRequest again: the last plan, after clearing the costmap (see _no_path)."""
         step = request.step
         if request.search is None or not self._take_plan(request.search, cells):
-            wait = self._no_path(step.x, step.y, step.t)
+            if request.last:
+                return self._finish(Status.ABORTED, "no path")
+            wait = self._no_path(step)
             if wait is not None:
                 return wait
         self._no_path_since = None
         return self._query(step)
 
+    def fresh_plan(self, query: ArcQuery, cmd: tuple[float, float] | None
+                   ) -> PlanRequest | None:
+        """The first time no arc is valid, move_base plans afresh before it waits: the
+        search for that plan; None when cmd is valid, the robot waits already, or no
+        search can succeed."""
+        if cmd is not None or self._invalid_since is not None:
+            return None
+        step = query.step
+        search = self._prepare_plan(step.x, step.y, step.t)
+        return None if search is None else PlanRequest(step, search)
+
+    def requery(self, request: PlanRequest, cells: np.ndarray | None) -> ArcQuery | None:
+        """The arc query on fresh_plan's new path; None when the search found none."""
+        return self._query(request.step) if self._take_plan(request.search, cells) else None
+
     def end_control(self, query: ArcQuery, cmd: tuple[float, float] | None
                     ) -> tuple[float, float]:
-        """The control step after the scoring: cmd is the best valid arc's (v, w), or
-        None when no arc is valid."""
+        """The control step after the scoring (and the fresh plan's, where one ran):
+        cmd is the best valid arc's (v, w), or None when no arc is valid."""
         step = query.step
-        if cmd is None and self._invalid_since is None and self._plan(step.x, step.y, step.t):
-            # the first time no arc is valid, try a fresh plan before waiting
-            cmd = self._best_arc(self._query(step))
         if cmd is None:
             self.stuck_time_s += self.p.dt
             self._invalid_since = step.t if self._invalid_since is None else self._invalid_since
@@ -327,21 +340,23 @@ class Navigator:
         self._invalid_since = None
         return cmd
 
-    def _no_path(self, x: float, y: float, t: float) -> tuple[float, float] | None:
+    def _no_path(self, step: Step) -> tuple[float, float] | PlanRequest:
         """move_base after a failed plan: stand and retry at the planner frequency for
         planner_patience_s (other robots in the way often move on), then clear the
-        sensed obstacles (they may be stale) and plan once more; abort if that fails
-        too. None: that last plan worked, drive on. A goal that the map itself blocks
+        sensed obstacles (they may be stale) and plan once more (the PlanRequest
+        marked last); abort if that fails too. A goal that the map itself blocks
         aborts at once: nothing can free it."""
+        x, y, t = step.x, step.y, step.t
         if self._no_path_since is None:
             self._no_path_since = t
             if self.costmap.static_blocked[self._free_goal()]:
                 return self._finish(Status.ABORTED, "no path")
         if t - self._no_path_since >= self.p.planner_patience_s:
             self._clear_costmap()
-            if self._plan(x, y, t):
-                return None
-            return self._finish(Status.ABORTED, "no path")
+            search = self._prepare_plan(x, y, t)
+            if search is None:
+                return self._finish(Status.ABORTED, "no path")
+            return PlanRequest(step, search, last=True)
         self._next_plan = t + self.p.retry_period_s
         self.stuck_time_s += self.p.dt
         return 0.0, 0.0
@@ -376,10 +391,6 @@ class Navigator:
         return ArcQuery(step, (x, y, step.th, v_lo, v_hi, w_lo, w_hi, float(cx), float(cy),
                                float(limit)), ahead)
 
-    def _best_arc(self, query: ArcQuery) -> tuple[float, float] | None:
-        """The best valid arc's (v, w), by the arc kernel on this robot alone."""
-        return best_arcs([self], [query])[0]
-
     # --- recoveries ---------------------------------------------------------------------
 
     def _start_recovery(self, t: float, why: str) -> tuple[float, float]:
@@ -407,3 +418,45 @@ class Navigator:
             return 0.0, 0.0
         _, v, w = self._recovery[0]
         return v, w
+
+
+def control_batch(navs: list[Navigator], steps: list) -> list[tuple[float, float]]:
+    """Each navigator's (v, w), from what its begin_control returned (a command, a
+    PlanRequest or an ArcQuery), for all of them at once: each round of global
+    searches in one launch (a failed plan may ask for its last one), every arc scoring
+    in one, then the fresh plans and scorings of the robots left without a valid arc
+    in one each. Each robot's results are those it would get alone: its planner row,
+    costmap and state are its own."""
+    cmds: list = [None] * len(navs)
+    waiting = [(k, s) for k, s in enumerate(steps) if isinstance(s, PlanRequest)]
+    queries = [(k, s) for k, s in enumerate(steps) if isinstance(s, ArcQuery)]
+    for k, s in enumerate(steps):
+        if not isinstance(s, PlanRequest | ArcQuery):
+            cmds[k] = s
+    while waiting:
+        paths = plan_searches([request.search for _, request in waiting])
+        again = []
+        for (k, request), path in zip(waiting, paths, strict=True):
+            step = navs[k].resume_control(request, path)
+            if isinstance(step, PlanRequest):
+                again.append((k, step))
+            elif isinstance(step, ArcQuery):
+                queries.append((k, step))
+            else:
+                cmds[k] = step
+        waiting = again
+    queries.sort(key=lambda kq: kq[0])
+    best = dict(zip((k for k, _ in queries),
+                    best_arcs([navs[k] for k, _ in queries], [q for _, q in queries]),
+                    strict=True))
+    fresh = [(k, r) for k, q in queries if (r := navs[k].fresh_plan(q, best[k])) is not None]
+    if fresh:
+        paths = plan_searches([request.search for _, request in fresh])
+        again = [(k, q) for (k, request), path in zip(fresh, paths, strict=True)
+                 if (q := navs[k].requery(request, path)) is not None]
+        best.update(zip((k for k, _ in again),
+                        best_arcs([navs[k] for k, _ in again], [q for _, q in again]),
+                        strict=True))
+    for k, query in queries:
+        cmds[k] = navs[k].end_control(query, best[k])
+    return cmds

@@ -16,9 +16,8 @@ import numpy as np
 from taiphero.core.geometry import wrap_angle
 from taiphero.core.laser import beam_kinds
 from taiphero.robot.costmap import LETHAL, Costmap
-from taiphero.robot.dwa import FOOTPRINT_POINTS, ArcQuery, arcs, beam_sectors, best_arcs
-from taiphero.robot.move_base import Navigator, PlanRequest
-from taiphero.robot.planner_pool import plan_searches
+from taiphero.robot.dwa import FOOTPRINT_POINTS, ArcQuery, arcs, beam_sectors
+from taiphero.robot.move_base import Navigator, control_batch
 
 
 def mark_and_clear(
@@ -120,12 +119,7 @@ def observe(nav: Navigator, pose, ranges: np.ndarray, angles: np.ndarray, range_
 
 def control(nav: Navigator, pose, velocity, t: float) -> tuple[float, float]:
     """(v, w) for this control step from the (estimated) pose and current velocity."""
-    step = nav.begin_control(pose, velocity, t)
-    if isinstance(step, PlanRequest):
-        step = nav.resume_control(step, plan_searches([step.search])[0])
-    if isinstance(step, ArcQuery):
-        return nav.end_control(step, best_arcs([nav], [step])[0])
-    return step
+    return control_batch([nav], [nav.begin_control(pose, velocity, t)])[0]
 
 
 def best_arc(nav: Navigator, query: ArcQuery) -> tuple[float, float] | None:
