@@ -32,8 +32,9 @@ from taiphero.kernels.lidar import clearance
 from taiphero.robot.amcl import AMCL
 from taiphero.robot.costmap import Costmap, CostmapStack, update_stack
 from taiphero.robot.dwa import beam_sectors
-from taiphero.robot.move_base import Navigator, Status, control_batch
+from taiphero.robot.move_base import Navigator, Status, control_all
 from taiphero.robot.nav_params import NavParams
+from taiphero.robot.path_tracking import PathTracks
 from taiphero.robot.planner_pool import PlannerPool
 from taiphero.world import physics
 from taiphero.world.odometry import Odometry, update_worlds
@@ -86,6 +87,7 @@ class DriveSim:
         H, W = self.frame.shape
         self.layers = CostmapStack(B, n, (H, W))  # every robot's costmap layers
         self.planners = PlannerPool(B * n, (H, W))  # every robot's D* Lite, one pool
+        self.tracks = PathTracks(B * n)  # every robot's global path, tracked at once
         self.navs = []
         for b in range(B):
             first = None
@@ -96,7 +98,8 @@ class DriveSim:
                              cost_scaling=nav.cost_scaling, stack=self.layers, at=(b, i),
                              like=first)
                 first = first or cm
-                navs.append(Navigator(cm, nav, planner=(self.planners, b * n + i)))
+                navs.append(Navigator(cm, nav, planner=(self.planners, b * n + i),
+                                      tracks=(self.tracks, b * n + i)))
             self.navs.append(navs)
         self._costmaps = [nav.costmap for navs in self.navs for nav in navs]
         self._blind = np.ascontiguousarray(
@@ -219,7 +222,7 @@ class DriveSim:
         direct = decide(poses, est) if decide is not None else [{}] * self.worlds
         t1 = time.perf_counter()
         cmds = np.zeros((self.worlds, self.n, 2))
-        navs, steps, at = [], [], []
+        navs, poses, vels, at = [], [], [], []
         for b, ph in enumerate(self.worlds_physics):
             vel = ph.velocities()
             d = direct[b]
@@ -228,10 +231,12 @@ class DriveSim:
                     cmds[b, i] = d[i]
                 else:
                     navs.append(nav)
-                    steps.append(nav.begin_control(est[b, i], vel[i], self.t))
+                    poses.append(est[b, i])
+                    vels.append(vel[i])
                     at.append((b, i))
-        # every robot's global searches in one launch, then every arc scoring in one
-        for (b, i), cmd in zip(at, control_batch(navs, steps), strict=True):
+        # every robot's path tracking at once, its global searches in one launch, then
+        # every arc scoring in one
+        for (b, i), cmd in zip(at, control_all(navs, poses, vels, self.t), strict=True):
             cmds[b, i] = cmd
         t2 = time.perf_counter()
         for b, ph in enumerate(self.worlds_physics):

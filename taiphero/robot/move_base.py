@@ -36,9 +36,17 @@ from typing import NamedTuple
 
 import numpy as np
 
-from taiphero.robot.costmap import INSCRIBED, NO_INFORMATION, Costmap, cost_of_distance, step_cost
+from taiphero.robot.costmap import (
+    INSCRIBED,
+    NO_INFORMATION,
+    Costmap,
+    cost_of_distance,
+    costmap_stack,
+    step_cost,
+)
 from taiphero.robot.dwa import CIRCUMSCRIBED_RADIUS, PATH_AHEAD, ArcQuery, Step, best_arcs
 from taiphero.robot.nav_params import NavParams
+from taiphero.robot.path_tracking import PathTracks, Tracked, along_path, track
 from taiphero.robot.planner_pool import PlannerPool, PlanSearch, PooledDStarLite, plan_searches
 
 # due times are sums of control periods: a period's rounding must not skip a step
@@ -72,12 +80,18 @@ class Navigator:
 
     planner: (pool, index), the row of a PlannerPool that holds this robot's global
     planner (a simulation shares one pool among all its robots); default a pool of one.
+    tracks: (PathTracks, row), where this robot's path is kept for `control_all` to
+    track all robots at once (taiphero.robot.path_tracking); default none: the
+    navigator tracks its path itself.
     """
 
     def __init__(self, costmap: Costmap, params: NavParams | None = None,
-                 planner: tuple[PlannerPool, int] | None = None):
+                 planner: tuple[PlannerPool, int] | None = None,
+                 tracks: tuple[PathTracks, int] | None = None):
         self.costmap = costmap
         self._planner = planner
+        self.tracks = tracks
+        self._tracked: tuple | None = None  # (path, x, y, Tracked) from control_all
         self.p = params or NavParams()
         self.frame = costmap.frame
         self.status = Status.IDLE
@@ -102,6 +116,8 @@ class Navigator:
         self.footprint_cost = float(cost_of_distance(
             CIRCUMSCRIBED_RADIUS + math.sqrt(2) * self.frame.resolution,
             costmap.inscribed_radius, costmap.inflation_radius, costmap.cost_scaling))
+        # the path cells beyond the nearest point checked for obstacles: the next metre
+        self.blocked_cells = int(1.0 / self.frame.resolution)
         self._vfrac = np.repeat(np.linspace(0.0, 1.0, self.p.v_samples), self.p.w_samples)
         self._wfrac = np.tile(np.linspace(0.0, 1.0, self.p.w_samples), self.p.v_samples)
 
@@ -177,12 +193,26 @@ class Navigator:
             pts[-1] = self.goal  # end exactly at the goal, not its cell centre
         self.path = pts
         self._path_cells = iy * self.costmap.shape[1] + ix  # the cell of each point
+        self._path_along = (pts, along_path(pts))
         self._nearest_at = None
+        if self.tracks is not None:
+            pool, row = self.tracks
+            pool.set(row, pts, self._path_cells, self._path_along[1])
         return True
+
+    def _tracking(self, x: float, y: float) -> Tracked | None:
+        """control_all's answers for this path and pose, if it gave them."""
+        c = self._tracked
+        if c is not None and c[0] is self.path and c[1] == x and c[2] == y:
+            return c[3]
+        return None
 
     def _nearest(self, x: float, y: float) -> tuple[int, float]:
         """Index of the path point nearest to (x, y) and its distance; the controller
         asks twice a step (blocked? carrot?) for one position."""
+        tracked = self._tracking(x, y)
+        if tracked is not None:
+            return tracked.index, tracked.distance
         c = self._nearest_at
         if c is None or c[0] is not self.path or c[1] != x or c[2] != y:
             d = np.hypot(self.path[:, 0] - x, self.path[:, 1] - y)
@@ -235,18 +265,23 @@ class Navigator:
 
     def _path_blocked(self, x: float, y: float) -> bool:
         """Strayed from the path, or an obstacle on it within the next metre."""
+        tracked = self._tracking(x, y)
+        if tracked is not None:
+            return tracked.blocked
         i, d = self._nearest(x, y)
         if d > self.p.stray_distance_m:
             return True
-        ahead = self._path_cells[i + 1:i + 1 + int(1.0 / self.frame.resolution)]
+        ahead = self._path_cells[i + 1:i + 1 + self.blocked_cells]
         return bool((self.costmap.cost.ravel()[ahead] >= INSCRIBED).any())
 
     def _carrot(self, x: float, y: float) -> np.ndarray:
         """The path point lookahead_m beyond the one closest to the robot."""
+        tracked = self._tracking(x, y)
+        if tracked is not None:
+            return tracked.carrot
         i, _ = self._nearest(x, y)
         if self._path_along is None or self._path_along[0] is not self.path:
-            seg = np.hypot(*np.diff(self.path, axis=0).T)
-            self._path_along = (self.path, np.concatenate([[0.0], np.cumsum(seg)]))
+            self._path_along = (self.path, along_path(self.path))
         along = self._path_along[1]
         j = int(along.searchsorted(along[i] + self.p.lookahead_m))
         return self.path[min(j, len(self.path) - 1)]
@@ -386,8 +421,12 @@ class Navigator:
         limit = INSCRIBED if here < INSCRIBED else (
             INSCRIBED + 1 if here == INSCRIBED else NO_INFORMATION + 1)
         cx, cy = self._carrot(x, y)
-        i, _ = self._nearest(x, y)
-        ahead = self.path[np.minimum(np.arange(i, i + PATH_AHEAD), len(self.path) - 1)]
+        tracked = self._tracking(x, y)
+        if tracked is not None:
+            ahead = tracked.ahead
+        else:
+            i, _ = self._nearest(x, y)
+            ahead = self.path[np.minimum(np.arange(i, i + PATH_AHEAD), len(self.path) - 1)]
         return ArcQuery(step, (x, y, step.th, v_lo, v_hi, w_lo, w_hi, float(cx), float(cy),
                                float(limit)), ahead)
 
@@ -459,4 +498,40 @@ def control_batch(navs: list[Navigator], steps: list) -> list[tuple[float, float
                         strict=True))
     for k, query in queries:
         cmds[k] = navs[k].end_control(query, best[k])
+    return cmds
+
+
+def track_paths(navs: list[Navigator], poses: np.ndarray) -> None:
+    """Hand every navigator that follows a path its tracking answers for its pose
+    (navs[k] at poses[k], (N, 3)), computed for all of them at once
+    (taiphero.robot.path_tracking.track), where they keep their paths in one
+    PathTracks; the others track their paths themselves."""
+    live = [k for k, nav in enumerate(navs) if nav.tracks is not None
+            and nav.status is Status.ACTIVE and nav.path is not None]
+    if not live:
+        return
+    pool = navs[live[0]].tracks[0]
+    if any(navs[k].tracks[0] is not pool for k in live):
+        raise ValueError("track_paths: the navigators keep their paths in different tracks")
+    p = navs[live[0]].p
+    x = np.array([float(poses[k][0]) for k in live])
+    y = np.array([float(poses[k][1]) for k in live])
+    costs, which = costmap_stack([navs[k].costmap for k in live])
+    answers = track(pool, np.array([navs[k].tracks[1] for k in live]), x, y, costs, which,
+                    p.stray_distance_m, navs[live[0]].blocked_cells, p.lookahead_m,
+                    PATH_AHEAD)
+    for k, xk, yk, answer in zip(live, x.tolist(), y.tolist(), answers, strict=True):
+        navs[k]._tracked = (navs[k].path, xk, yk, answer)
+
+
+def control_all(navs: list[Navigator], poses, velocities, t: float
+                ) -> list[tuple[float, float]]:
+    """Each navigator's (v, w) for this control step, from its (estimated) pose and
+    velocity: the path tracking of all of them at once (track_paths), then each one's
+    begin_control, then control_batch."""
+    track_paths(navs, poses)
+    cmds = control_batch(navs, [nav.begin_control(pose, vel, t)
+                                for nav, pose, vel in zip(navs, poses, velocities, strict=True)])
+    for nav in navs:
+        nav._tracked = None  # the answers hold for this step's costmaps only
     return cmds
