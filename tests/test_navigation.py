@@ -11,9 +11,10 @@ from taiphero.core.robot import FOOTPRINT
 from taiphero.engine.drive import DriveSim
 from taiphero.engine.goals import random_goals
 from taiphero.robot import reference
+from taiphero.robot.control_step import control_batch
 from taiphero.robot.costmap import Costmap
 from taiphero.robot.dwa import arcs
-from taiphero.robot.move_base import Navigator, PlanRequest, Status, control_batch
+from taiphero.robot.move_base import Navigator, PlanRequest, Status
 from taiphero.robot.nav_params import NavParams
 from taiphero.world import starts, walls
 from taiphero.world.arena import scenario_map
@@ -344,7 +345,7 @@ def test_a_batch_of_navigators_steps_each_as_it_would_alone(monkeypatch):
     """control_batch runs every robot's searches, scorings, fresh plans (no valid arc)
     and last plans (planner patience spent) in shared launches; each robot must get
     the commands and outcome it gets when stepped alone."""
-    from taiphero.robot import move_base
+    from taiphero.robot import control_step
 
     m = scenario_map(load_scenario("one"))
     ang = np.linspace(0, 2 * math.pi, 360, endpoint=False)
@@ -355,7 +356,7 @@ def test_a_batch_of_navigators_steps_each_as_it_would_alone(monkeypatch):
     # the free robot finds no valid arc at every 10th step's first scoring, as a robot
     # meeting another does: move_base's fresh plan and second scoring follow
     blind: set = set()
-    scored = move_base.best_arcs
+    scored = control_step.best_arcs
 
     def best_arcs(navs, queries):
         out = scored(navs, queries)
@@ -365,7 +366,7 @@ def test_a_batch_of_navigators_steps_each_as_it_would_alone(monkeypatch):
             out[k] = None
         return out
 
-    monkeypatch.setattr(move_base, "best_arcs", best_arcs)
+    monkeypatch.setattr(control_step, "best_arcs", best_arcs)
     seen = {"fresh": 0, "last": 0}
     fresh, no_path = Navigator.fresh_plan, Navigator._no_path
 

@@ -7,9 +7,10 @@ import types
 import numpy as np
 
 from taiphero.core.config import load_scenario
+from taiphero.robot.control_step import track_paths
 from taiphero.robot.costmap import Costmap, CostmapStack
 from taiphero.robot.dwa import Step
-from taiphero.robot.move_base import Navigator, Status, track_paths
+from taiphero.robot.move_base import Navigator, Status
 from taiphero.robot.path_tracking import PathTracks
 from taiphero.world.arena import scenario_map
 

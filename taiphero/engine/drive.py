@@ -30,9 +30,10 @@ from taiphero.kernels import costmap as obstacle_layer
 from taiphero.kernels.angles import beam_directions
 from taiphero.kernels.lidar import clearance
 from taiphero.robot.amcl import AMCL
+from taiphero.robot.control_step import control_all
 from taiphero.robot.costmap import Costmap, CostmapStack, update_stack
 from taiphero.robot.dwa import beam_sectors
-from taiphero.robot.move_base import Navigator, Status, control_all
+from taiphero.robot.move_base import Navigator, Status
 from taiphero.robot.nav_params import NavParams
 from taiphero.robot.path_tracking import PathTracks
 from taiphero.robot.planner_pool import PlannerPool

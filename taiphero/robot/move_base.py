@@ -41,13 +41,13 @@ from taiphero.robot.costmap import (
     NO_INFORMATION,
     Costmap,
     cost_of_distance,
-    costmap_stack,
     step_cost,
 )
-from taiphero.robot.dwa import CIRCUMSCRIBED_RADIUS, PATH_AHEAD, ArcQuery, Step, best_arcs
+from taiphero.robot.dwa import CIRCUMSCRIBED_RADIUS, PATH_AHEAD, ArcQuery, Step
 from taiphero.robot.nav_params import NavParams
-from taiphero.robot.path_tracking import PathTracks, Tracked, along_path, track
-from taiphero.robot.planner_pool import PlannerPool, PlanSearch, PooledDStarLite, plan_searches
+from taiphero.robot.path_tracking import PathTracks, Tracked, along_path
+from taiphero.robot.planner_pool import PlannerPool, PlanSearch, PooledDStarLite
+from taiphero.robot.recovery import recovery_command, recovery_phases
 
 # due times are sums of control periods: a period's rounding must not skip a step
 TIME_EPS = 1e-6
@@ -74,13 +74,13 @@ class Navigator:
     """One robot's move_base: `set_goal`; then `take_scan` after each scan reached the
     costmap, and each control step `begin_control`, the global searches it may ask for
     (`resume_control`), the arc scoring (`end_control`) and, the first time no arc is
-    valid, a fresh plan and a second scoring (`fresh_plan`, `requery`). `control_batch`
-    runs each of these for all the robots of a simulation in one launch;
-    taiphero.robot.reference.control runs it for a lone navigator.
+    valid, a fresh plan and a second scoring (`fresh_plan`, `requery`).
+    taiphero.robot.control_step runs each of these for all the robots of a simulation
+    in one launch, and taiphero.robot.reference.control for a lone navigator.
 
     planner: (pool, index), the row of a PlannerPool that holds this robot's global
     planner (a simulation shares one pool among all its robots); default a pool of one.
-    tracks: (PathTracks, row), where this robot's path is kept for `control_all` to
+    tracks: (PathTracks, row), where this robot's path is kept for control_step to
     track all robots at once (taiphero.robot.path_tracking); default none: the
     navigator tracks its path itself.
     """
@@ -91,7 +91,7 @@ class Navigator:
         self.costmap = costmap
         self._planner = planner
         self.tracks = tracks
-        self._tracked: tuple | None = None  # (path, x, y, Tracked) from control_all
+        self._tracked: tuple | None = None  # (path, x, y, Tracked) from control_step
         self.p = params or NavParams()
         self.frame = costmap.frame
         self.status = Status.IDLE
@@ -201,7 +201,7 @@ class Navigator:
         return True
 
     def _tracking(self, x: float, y: float) -> Tracked | None:
-        """control_all's answers for this path and pose, if it gave them."""
+        """control_step's answers for this path and pose, if it gave them."""
         c = self._tracked
         if c is not None and c[0] is self.path and c[1] == x and c[2] == y:
             return c[3]
@@ -304,7 +304,7 @@ class Navigator:
             return self._finish(Status.ABORTED, "timeout")
         if self._recovery:
             self.stuck_time_s += self.p.dt
-            return self._recover(t)
+            return recovery_command(self._recovery, t)
         if self._anchor is None:
             self._anchor, self._stuck_at_anchor = (t, x, y), self.stuck_time_s
         elif math.hypot(x - self._anchor[1], y - self._anchor[2]) >= self.p.oscillation_distance_m:
@@ -438,100 +438,7 @@ class Navigator:
             return self._finish(Status.ABORTED, f"stuck ({why})")
         self._clear_costmap()
         self._next_plan = t  # replan on the cleared costmap
-        p = self.p
-        steps = [(2 * math.pi / p.rotate_speed, 0.0, p.rotate_speed)]
-        if self.rear_clearance > 0.3:
-            steps.append((p.backoff_s, -p.backoff_speed, 0.0))
-        self._recovery, until = [], t
-        for duration, v, w in steps:
-            until += duration
-            self._recovery.append((until, v, w))
+        self._recovery = recovery_phases(self.p, t, self.rear_clearance)
         self._anchor = None
         self._invalid_since = None
-        return self._recover(t)
-
-    def _recover(self, t: float) -> tuple[float, float]:
-        while self._recovery and t >= self._recovery[0][0]:
-            self._recovery.pop(0)
-        if not self._recovery:
-            return 0.0, 0.0
-        _, v, w = self._recovery[0]
-        return v, w
-
-
-def control_batch(navs: list[Navigator], steps: list) -> list[tuple[float, float]]:
-    """Each navigator's (v, w), from what its begin_control returned (a command, a
-    PlanRequest or an ArcQuery), for all of them at once: each round of global
-    searches in one launch (a failed plan may ask for its last one), every arc scoring
-    in one, then the fresh plans and scorings of the robots left without a valid arc
-    in one each. Each robot's results are those it would get alone: its planner row,
-    costmap and state are its own."""
-    cmds: list = [None] * len(navs)
-    waiting = [(k, s) for k, s in enumerate(steps) if isinstance(s, PlanRequest)]
-    queries = [(k, s) for k, s in enumerate(steps) if isinstance(s, ArcQuery)]
-    for k, s in enumerate(steps):
-        if not isinstance(s, PlanRequest | ArcQuery):
-            cmds[k] = s
-    while waiting:
-        paths = plan_searches([request.search for _, request in waiting])
-        again = []
-        for (k, request), path in zip(waiting, paths, strict=True):
-            step = navs[k].resume_control(request, path)
-            if isinstance(step, PlanRequest):
-                again.append((k, step))
-            elif isinstance(step, ArcQuery):
-                queries.append((k, step))
-            else:
-                cmds[k] = step
-        waiting = again
-    queries.sort(key=lambda kq: kq[0])
-    best = dict(zip((k for k, _ in queries),
-                    best_arcs([navs[k] for k, _ in queries], [q for _, q in queries]),
-                    strict=True))
-    fresh = [(k, r) for k, q in queries if (r := navs[k].fresh_plan(q, best[k])) is not None]
-    if fresh:
-        paths = plan_searches([request.search for _, request in fresh])
-        again = [(k, q) for (k, request), path in zip(fresh, paths, strict=True)
-                 if (q := navs[k].requery(request, path)) is not None]
-        best.update(zip((k for k, _ in again),
-                        best_arcs([navs[k] for k, _ in again], [q for _, q in again]),
-                        strict=True))
-    for k, query in queries:
-        cmds[k] = navs[k].end_control(query, best[k])
-    return cmds
-
-
-def track_paths(navs: list[Navigator], poses: np.ndarray) -> None:
-    """Hand every navigator that follows a path its tracking answers for its pose
-    (navs[k] at poses[k], (N, 3)), computed for all of them at once
-    (taiphero.robot.path_tracking.track), where they keep their paths in one
-    PathTracks; the others track their paths themselves."""
-    live = [k for k, nav in enumerate(navs) if nav.tracks is not None
-            and nav.status is Status.ACTIVE and nav.path is not None]
-    if not live:
-        return
-    pool = navs[live[0]].tracks[0]
-    if any(navs[k].tracks[0] is not pool for k in live):
-        raise ValueError("track_paths: the navigators keep their paths in different tracks")
-    p = navs[live[0]].p
-    x = np.array([float(poses[k][0]) for k in live])
-    y = np.array([float(poses[k][1]) for k in live])
-    costs, which = costmap_stack([navs[k].costmap for k in live])
-    answers = track(pool, np.array([navs[k].tracks[1] for k in live]), x, y, costs, which,
-                    p.stray_distance_m, navs[live[0]].blocked_cells, p.lookahead_m,
-                    PATH_AHEAD)
-    for k, xk, yk, answer in zip(live, x.tolist(), y.tolist(), answers, strict=True):
-        navs[k]._tracked = (navs[k].path, xk, yk, answer)
-
-
-def control_all(navs: list[Navigator], poses, velocities, t: float
-                ) -> list[tuple[float, float]]:
-    """Each navigator's (v, w) for this control step, from its (estimated) pose and
-    velocity: the path tracking of all of them at once (track_paths), then each one's
-    begin_control, then control_batch."""
-    track_paths(navs, poses)
-    cmds = control_batch(navs, [nav.begin_control(pose, vel, t)
-                                for nav, pose, vel in zip(navs, poses, velocities, strict=True)])
-    for nav in navs:
-        nav._tracked = None  # the answers hold for this step's costmaps only
-    return cmds
+        return recovery_command(self._recovery, t)

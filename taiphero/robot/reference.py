@@ -15,9 +15,10 @@ import numpy as np
 
 from taiphero.core.geometry import wrap_angle
 from taiphero.core.laser import beam_kinds
+from taiphero.robot.control_step import control_batch
 from taiphero.robot.costmap import LETHAL, Costmap
 from taiphero.robot.dwa import FOOTPRINT_POINTS, ArcQuery, arcs, beam_sectors
-from taiphero.robot.move_base import Navigator, control_batch
+from taiphero.robot.move_base import Navigator
 
 
 def mark_and_clear(
