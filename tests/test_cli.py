@@ -203,6 +203,8 @@ def test_bench_simulation_reports_the_rate_and_the_phases(monkeypatch):
     rate = next(r for r in core if r["impl"] == "robot-seconds per second")
     assert rate["value"] > 0 and rate["worlds"] == 2 and rate["sim_s"] == 0.5
     records = [r for r in records if r not in core]
+    assert {r["name"] for r in records} == {"simulation scenario one, 3 robots, 1 world in "
+                                            "one process"}  # each size named apart
     by = {r["impl"]: r for r in records}
     rate, factor = by["robot-seconds per second"], by["real-time factor per world"]
     assert rate["value"] > 0 and rate["worlds"] == 1 and rate["robots"] == 3

@@ -150,7 +150,8 @@ def bench_simulation(sim_s: float, worlds: Iterable[int], progress,
         sim.drive.timing = {k: 0.0 for k in sim.drive.timing}
         t0 = time.perf_counter()
         sim.run(WARMUP_S + sim_s)
-        out += _simulation_records("simulation scenario one, 3 robots", sim, sim_s,
+        out += _simulation_records(f"simulation scenario one, 3 robots, {w} world"
+                                   f"{'s' if w > 1 else ''} in one process", sim, sim_s,
                                    time.perf_counter() - t0, 3)
     return out
 
