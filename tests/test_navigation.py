@@ -414,3 +414,22 @@ def test_a_batch_of_navigators_steps_each_as_it_would_alone(monkeypatch):
     for a, b in zip(together, alone, strict=True):
         assert (a.status, a.reason, a.stuck_time_s) == (b.status, b.reason, b.stuck_time_s)
     assert together[3].status is Status.IDLE
+
+
+def test_no_search_runs_toward_a_goal_the_costmap_blocks():
+    """A goal inside a sensed obstacle's inscribed zone (another robot parked on it):
+    the plan is skipped, as a full search would find no path either, and the robot
+    waits with planner patience instead of aborting (the map itself does not block it)."""
+    from taiphero.robot.dstar_lite import DStarLite
+
+    m = scenario_map(load_scenario("one"))
+    nav = Navigator(Costmap(m))
+    ix, iy = (int(v) for v in m.frame.cell_of(5.0, 3.0))
+    nav.costmap.sensed[iy - 2:iy + 3, ix - 2:ix + 3] = True  # a robot's size
+    nav.costmap.update()
+    nav.set_goal(5.0, 3.0, 0.0, timeout_s=100)
+    assert nav._prepare_plan(1.0, 1.0, 0.0) is None and nav.path is None
+    cost = nav.costmap.traversal_cost()
+    assert DStarLite(cost, nav._free_goal()).plan(nav._free_start(1.0, 1.0)) is None
+    assert reference.control(nav, np.array([1.0, 1.0, 0.0]), (0.0, 0.0), 0.0) == (0.0, 0.0)
+    assert nav.status is Status.ACTIVE and nav._no_path_since == 0.0

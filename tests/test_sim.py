@@ -13,7 +13,6 @@ from taiphero.app.cli import main
 from taiphero.core.config import load_scenario
 from taiphero.core.maps import load_ros_map
 from taiphero.foraging.sim import ForagingSim
-from taiphero.robot.dstar_lite import DStarLite
 from taiphero.world import walls
 
 SMALL = """
@@ -297,27 +296,17 @@ def test_run_command_writes_the_run_folder(small, tmp_path, capsys):
 @pytest.mark.slow
 def test_skipped_work_leaves_the_run_unchanged(small, pheromone_run, monkeypatch):
     """Costmaps recompute their inflation (one kernel for all robots) only after a scan
-    changed their obstacle layer, and only where it changed, and the planner searches
-    no path to a blocked goal: doing that work anyway (each costmap's whole grid in
-    numpy at every scan) gives the same run."""
+    changed their obstacle layer, and only where it changed: doing that work anyway
+    (each costmap's whole grid in numpy at every scan) gives the same run. (The
+    planner's skipped search toward a goal the costmap blocks is checked in
+    test_navigation: such a run has none in its first 60 s.)"""
     from taiphero.engine import drive
-    from taiphero.robot import move_base
 
     def update_everything(stack, costmaps, box):
         for cm in costmaps:
             cm.update()
 
     monkeypatch.setattr(drive, "update_stack", update_everything)
-    plan = move_base.Navigator._plan
-
-    def plan_always(self, x, y, t):  # search even toward a blocked goal
-        goal = self._free_goal()
-        if not np.isfinite(self.costmap.traversal_cost()[goal]):
-            dstar = DStarLite(self.costmap.traversal_cost(), goal)
-            assert dstar.plan(self._free_start(x, y)) is None
-        return plan(self, x, y, t)
-
-    monkeypatch.setattr(move_base.Navigator, "_plan", plan_always)
     sim = ForagingSim(load_scenario(small), seed=3)
     sim.run(60.0)
     ours = pheromone_run.recorders[0].trajectory_frame()
