@@ -28,24 +28,24 @@ def control_batch(navs: list[Navigator], steps: list) -> list[tuple[float, float
     in one each. Each robot's results are those it would get alone: its planner row,
     costmap and state are its own."""
     cmds: list = [None] * len(navs)
-    waiting = [(k, s) for k, s in enumerate(steps) if isinstance(s, PlanRequest)]
-    queries = [(k, s) for k, s in enumerate(steps) if isinstance(s, ArcQuery)]
-    for k, s in enumerate(steps):
-        if not isinstance(s, PlanRequest | ArcQuery):
-            cmds[k] = s
+    queries: list[tuple[int, ArcQuery]] = []
+    waiting: list[tuple[int, PlanRequest]] = []
+
+    def take(k: int, step) -> None:
+        if isinstance(step, PlanRequest):
+            waiting.append((k, step))
+        elif isinstance(step, ArcQuery):
+            queries.append((k, step))
+        else:
+            cmds[k] = step
+
+    for k, step in enumerate(steps):
+        take(k, step)
     while waiting:
-        paths = plan_searches([request.search for _, request in waiting])
-        again = []
-        for (k, request), path in zip(waiting, paths, strict=True):
-            step = navs[k].resume_control(request, path)
-            if isinstance(step, PlanRequest):
-                again.append((k, step))
-            elif isinstance(step, ArcQuery):
-                queries.append((k, step))
-            else:
-                cmds[k] = step
-        waiting = again
-    queries.sort(key=lambda kq: kq[0])
+        rounds, waiting = waiting, []
+        paths = plan_searches([request.search for _, request in rounds])
+        for (k, request), path in zip(rounds, paths, strict=True):
+            take(k, navs[k].resume_control(request, path))
     best = dict(zip((k for k, _ in queries),
                     best_arcs([navs[k] for k, _ in queries], [q for _, q in queries]),
                     strict=True))
@@ -75,8 +75,8 @@ def track_paths(navs: list[Navigator], poses: np.ndarray) -> None:
     if any(navs[k].tracks[0] is not pool for k in live):
         raise ValueError("track_paths: the navigators keep their paths in different tracks")
     p = navs[live[0]].p
-    x = np.array([float(poses[k][0]) for k in live])
-    y = np.array([float(poses[k][1]) for k in live])
+    x = np.array([poses[k][0] for k in live], np.float64)
+    y = np.array([poses[k][1] for k in live], np.float64)
     costs, which = costmap_stack([navs[k].costmap for k in live])
     answers = track(pool, np.array([navs[k].tracks[1] for k in live]), x, y, costs, which,
                     p.stray_distance_m, navs[live[0]].blocked_cells, p.lookahead_m,

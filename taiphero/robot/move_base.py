@@ -340,9 +340,7 @@ class Navigator:
         if request.search is None or not self._take_plan(request.search, cells):
             if request.last:
                 return self._finish(Status.ABORTED, "no path")
-            wait = self._no_path(step)
-            if wait is not None:
-                return wait
+            return self._no_path(step)
         self._no_path_since = None
         return self._query(step)
 

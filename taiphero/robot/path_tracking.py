@@ -89,8 +89,7 @@ def track(tracks: PathTracks, rows: np.ndarray, x: np.ndarray, y: np.ndarray,
     along = tracks.along[rows]
     # searchsorted(along[:n], along[i] + lookahead): the count of distances below it
     target = along[k, i] + lookahead_m
-    c = np.minimum((along < target[:, None]).sum(axis=1), n - 1)
-    carrot = pts[k, c]
+    carrot = pts[k, np.minimum((along < target[:, None]).sum(axis=1), n - 1)]
     ahead = pts[k[:, None], np.minimum(i[:, None] + np.arange(ahead_points), n[:, None] - 1)]
-    return [Tracked(int(a), float(b), bool(c), p, q) for a, b, c, p, q
-            in zip(i.tolist(), dist.tolist(), blocked.tolist(), carrot, ahead, strict=True)]
+    return [Tracked(*answer) for answer in zip(i.tolist(), dist.tolist(), blocked.tolist(),
+                                                carrot, ahead, strict=True)]
