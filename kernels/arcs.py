@@ -26,9 +26,12 @@ carrot (heading 0 within 5 cm); the best is the first sample of least score
 taiphero.robot.reference.best_arc, the reference.
 
 ``cost`` (M, H, W) uint8 stacks every robot's costmap; ``which[q]`` picks query q's.
-``query`` (Q, 10) f64: x, y, theta, v_lo, v_hi, w_lo, w_hi, carrot x, carrot y, limit.
-``frame`` (7,) f64: origin x, origin y, cos(yaw), sin(yaw), resolution, max_v,
-footprint test cost. ``footprint`` (P, 2) f64.
+``query`` (Q, 11) f64: x, y, theta, v_lo, v_hi, w_lo, w_hi, carrot x, carrot y, limit,
+align (the heading term's factor: 0 near the goal, where DWA drops its alignment costs).
+``frame`` (9,) f64: origin x, origin y, cos(yaw), sin(yaw), resolution, max_v,
+footprint test cost, min_vel_trans, min_vel_theta: as DWA's trajectory generator, a
+sample slower than both minimums (|V| and |W|, within MIN_VEL_EPS) is refused, so a
+robot never "drives" by standing still. ``footprint`` (P, 2) f64.
 ``ahead`` (Q, K, 2) f64: path points. ``weights`` (5,) f64: W_DIST, W_HEADING,
 W_COST, W_SPEED, W_PATH. ``out`` (Q, 3) f64: v, w of
 the best arc and 1.0, or 0.0 in the last column when no arc is valid. The samples
@@ -44,6 +47,7 @@ from taiphero.kernels.angles import wrap
 
 LETHAL = 254
 NO_INFORMATION = 255
+MIN_VEL_EPS = 1e-4  # SimpleTrajectoryGenerator's eps
 
 
 @ti.func
@@ -89,6 +93,7 @@ def best_arcs(cost: ti.types.ndarray(dtype=ti.u8, ndim=3),
         v_lo, v_hi, w_lo, w_hi = query[q, 3], query[q, 4], query[q, 5], query[q, 6]
         gx, gy = query[q, 7], query[q, 8]
         limit = ti.cast(query[q, 9], ti.i32)
+        align = query[q, 10]
         c, s = ti.cos(th), ti.sin(th)
         # a footprint that touches a lethal cell already (another robot pressed against
         # it) may escape: no footprint test for this query, as the centre's limit
@@ -111,6 +116,8 @@ def best_arcs(cost: ti.types.ndarray(dtype=ti.u8, ndim=3),
             if k // nw == j0:
                 v = 0.0
             om = w_lo + (w_hi - w_lo) * wfrac[k]
+            if ti.abs(v) + MIN_VEL_EPS < frame[7] and ti.abs(om) + MIN_VEL_EPS < frame[8]:
+                continue
             small = ti.abs(om) < ti.f64(1e-6)
             safe = ti.f64(1.0)
             if not small:
@@ -146,7 +153,8 @@ def best_arcs(cost: ti.types.ndarray(dtype=ti.u8, ndim=3),
                 off2 = ti.f64(math.inf)
                 for k2 in range(ahead.shape[1]):
                     off2 = ti.min(off2, (ex - ahead[q, k2, 0]) ** 2 + (ey - ahead[q, k2, 1]) ** 2)
-                score = (weights[4] * ti.sqrt(off2) + weights[0] * dist + weights[1] * heading
+                score = (weights[4] * ti.sqrt(off2) + weights[0] * dist
+                         + align * weights[1] * heading
                          + weights[2] * ti.cast(top, ti.f64) / 252.0
                          + weights[3] * (frame[5] - v) / frame[5])
                 if score < best:

@@ -250,9 +250,12 @@ def test_a_robot_nose_to_a_wall_backs_away():
 
 
 def test_a_window_across_zero_samples_standing_still():
-    """DWA's velocity iterator puts a 0 between the negative and positive samples:
-    a robot at rest whose window spans -0.22..0.22 may still turn on the spot, the
-    best arc toward a goal straight behind it in an open room."""
+    """DWA's velocity iterator puts a 0 between the negative and positive samples: a
+    robot at rest whose window spans -0.22..0.22 may turn (nearly) on the spot toward a
+    goal straight behind it in an open room, at a turn rate of at least min_vel_theta
+    (1.37 rad/s); turning slower, it may not stand or creep (|v| < min_vel_trans
+    0.11), as DWA's trajectory generator refuses it, and the best arc drives. The kernel
+    and the numpy scoring agree."""
     from taiphero.robot.dwa import Step, best_arcs
 
     m = scenario_map(load_scenario("one"))
@@ -262,10 +265,31 @@ def test_a_window_across_zero_samples_standing_still():
     reference.control(nav, pose, (0.0, 0.0), 0.0)
     q = nav._query(Step(3.0, 2.3, 0.0, 0.0, 0.0, 0.1))
     assert q.row[3] < 0 < q.row[4]
-    vs = {reference.best_arc(nav, q._replace(row=(*q.row[:5], w, w, *q.row[7:])))[0]
-          for w in (-1.0, 1.0)}
-    assert vs & {0.0}, vs
+    for w, spins in ((1.5, True), (-1.5, True), (1.0, False), (-1.0, False)):
+        at = q._replace(row=(*q.row[:5], w, w, *q.row[7:]))
+        got = reference.best_arc(nav, at)
+        assert best_arcs([nav], [at]) == [got]
+        assert (abs(got[0]) < nav.p.min_vel_trans) is spins, (w, got)
     assert best_arcs([nav], [q]) == [reference.best_arc(nav, q)]
+
+
+def test_dwa_refuses_every_sample_slower_than_both_minimums():
+    """min_vel_trans 0.11 and min_vel_theta 1.37 (dwa_local_planner_params_burger): a
+    window holding only slow samples has no valid arc (the robot stops, and move_base
+    counts it toward its patience), where with both minimums 0 it creeps."""
+    from taiphero.robot.dwa import Step, best_arcs
+
+    m = scenario_map(load_scenario("one"))
+    for mins, valid in (((0.11, 1.37), False), ((0.0, 0.0), True)):
+        nav = Navigator(Costmap(m), params=NavParams(min_vel_trans=mins[0],
+                                                     min_vel_theta=mins[1]))
+        nav.set_goal(4.0, 2.3, 0.0)
+        reference.control(nav, np.array([3.0, 2.3, 0.0]), (0.0, 0.0), 0.0)
+        q = nav._query(Step(3.0, 2.3, 0.0, 0.0, 0.0, 0.1))
+        slow = q._replace(row=(*q.row[:3], 0.0, 0.1, -1.0, 1.0, *q.row[7:]))
+        got = reference.best_arc(nav, slow)
+        assert best_arcs([nav], [slow]) == [got]
+        assert (got is not None) is valid, (mins, got)
 
 
 def test_levy_goal_leaves_an_inflated_zone():

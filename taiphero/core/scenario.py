@@ -248,6 +248,7 @@ class NavigationConfig:
     cost_scaling_factor, obstacle_range, raytrace_range. DWA
     (dwa_local_planner_params_burger): sim_time_s, vx_samples x vth_samples velocity
     samples, max_vel_x, min_vel_x (negative: DWA may reverse), max_vel_theta,
+    min_vel_trans and min_vel_theta (a sample slower than both is refused; 0: none is),
     acc_lim_x, acc_lim_theta, xy_goal_tolerance;
     the arc score is path_distance_bias x (distance from the path) +
     goal_distance_bias x (distance to the carrot) + occdist_scale x (the arc's
@@ -273,6 +274,9 @@ class NavigationConfig:
     max_vel_x: float = _f(0.22, gt=0, le=0.22)
     min_vel_x: float = _f(-0.22, ge=-0.22, le=0)
     max_vel_theta: float = _f(2.75, gt=0, le=2.84)
+    min_vel_trans: float = _f(0.11, ge=0, le=0.22)
+    min_vel_theta: float = _f(1.37, ge=0, le=2.84)
+    align_off_near_goal: bool = True
     acc_lim_x: float = _f(2.5, gt=0)
     acc_lim_theta: float = _f(3.2, gt=0)
     xy_goal_tolerance: float = _f(0.05, gt=0)

@@ -68,7 +68,7 @@ def best_arcs(navs: list, queries: list[ArcQuery]) -> list[tuple[float, float] |
     f = nav.frame
     ox, oy, yaw = f.origin
     frame = np.array([ox, oy, math.cos(yaw), math.sin(yaw), f.resolution, nav.p.max_v,
-                      nav.footprint_cost])
+                      nav.footprint_cost, nav.p.min_vel_trans, nav.p.min_vel_theta])
     out = np.empty((len(queries), 3))
     trig = np.empty((len(queries), nav.p.w_samples, nav._times.size, 2))
     ahead = np.ascontiguousarray(np.stack([q.ahead for q in queries]), np.float64)

@@ -405,7 +405,8 @@ class Navigator:
                 p.slow_distance_m - p.stop_distance_m)
             v_top *= min(max(room, 0.1), 1.0)
         dist_goal = math.hypot(self.goal[0] - x, self.goal[1] - y)
-        v_top = min(v_top, max(0.6 * dist_goal, 0.03))  # arrive, don't overshoot
+        # arrive, don't overshoot; no slower than DWA's least speed, or no arc is left
+        v_top = min(v_top, max(0.6 * dist_goal, 0.03, p.min_vel_trans))
         v_lo = max(p.min_v, v0 - p.acc_v * p.dt)
         v_hi = max(min(v_top, v0 + p.acc_v * p.dt), v_lo)
         w_lo = max(-p.max_w, w0 - p.acc_w * p.dt)
@@ -425,8 +426,11 @@ class Navigator:
         else:
             i, _ = self._nearest(x, y)
             ahead = self.path[np.minimum(np.arange(i, i + PATH_AHEAD), len(self.path) - 1)]
+        # DWAPlanner stops scoring the nose's alignment within forward_point_distance of
+        # the goal ("trying to keep the nose close to anything destabilizes behavior")
+        align = 0.0 if p.align_off_near_goal and dist_goal <= p.lookahead_m else 1.0
         return ArcQuery(step, (x, y, step.th, v_lo, v_hi, w_lo, w_hi, float(cx), float(cy),
-                               float(limit)), ahead)
+                               float(limit), align), ahead)
 
     # --- recoveries ---------------------------------------------------------------------
 

@@ -34,6 +34,10 @@ class NavParams:
     max_v: float = robot.MAX_V
     min_v: float = -0.22  # DWA min_vel_x: below 0 the window reaches into reversing
     max_w: float = 2.75  # DWA max_vel_theta
+    # DWA min_vel_trans, min_vel_theta: a sample slower than both is refused
+    min_vel_trans: float = 0.11
+    min_vel_theta: float = 1.37
+    align_off_near_goal: bool = True
     acc_v: float = robot.ACC_V
     acc_w: float = robot.ACC_W
     slow_distance_m: float = 0.0  # free distance ahead below which the top speed shrinks
@@ -78,6 +82,8 @@ class NavParams:
             sim_time_s=c.sim_time_s, obstacle_range_m=c.obstacle_range,
             raytrace_range_m=c.raytrace_range, v_samples=c.vx_samples,
             w_samples=c.vth_samples, max_v=c.max_vel_x, min_v=c.min_vel_x, max_w=c.max_vel_theta,
+            min_vel_trans=c.min_vel_trans, min_vel_theta=c.min_vel_theta,
+            align_off_near_goal=c.align_off_near_goal,
             acc_v=c.acc_lim_x, acc_w=c.acc_lim_theta, slow_distance_m=c.slow_distance_m,
             stop_distance_m=c.stop_distance_m, oscillation_timeout_s=c.oscillation_timeout_s,
             oscillation_distance_m=c.oscillation_distance_m, patience_s=c.no_arc_patience_s,

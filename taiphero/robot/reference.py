@@ -15,6 +15,7 @@ import numpy as np
 
 from taiphero.core.geometry import wrap_angle
 from taiphero.core.laser import beam_kinds
+from taiphero.kernels.arcs import MIN_VEL_EPS
 from taiphero.robot.control_step import control_batch
 from taiphero.robot.costmap import LETHAL, Costmap
 from taiphero.robot.dwa import FOOTPRINT_POINTS, ArcQuery, arcs, beam_sectors
@@ -126,18 +127,20 @@ def control(nav: Navigator, pose, velocity, t: float) -> tuple[float, float]:
 def best_arc(nav: Navigator, query: ArcQuery) -> tuple[float, float] | None:
     """The arc kernel's scoring in numpy, for one robot: its reference."""
     p = nav.p
-    x, y, th, v_lo, v_hi, w_lo, w_hi, cx, cy, limit = query.row
+    x, y, th, v_lo, v_hi, w_lo, w_hi, cx, cy, limit, align = query.row
     # the (v, w) grid, v-major: linspace(v_lo, v_hi) x linspace(w_lo, w_hi)
     V = v_lo + (v_hi - v_lo) * nav._vfrac
     if v_lo < 0.0 < v_hi:  # DWA samples v = 0 too: the row nearest it moves there
         j0 = math.floor(-v_lo / (v_hi - v_lo) * (p.v_samples - 1) + 0.5)
         V[j0 * p.w_samples:(j0 + 1) * p.w_samples] = 0.0
     Wm = w_lo + (w_hi - w_lo) * nav._wfrac
+    eps = MIN_VEL_EPS  # slower than both minimums: refused, as DWA does
+    slow = (np.abs(V) + eps < p.min_vel_trans) & (np.abs(Wm) + eps < p.min_vel_theta)
     ax, ay, ath = arcs(V, Wm, nav._times)
     c, s = math.cos(th), math.sin(th)
     wx, wy = x + c * ax - s * ay, y + s * ax + c * ay
     cost = nav.costmap.cost_at(wx, wy)
-    ok = (cost < limit).all(axis=1)
+    ok = (cost < limit).all(axis=1) & ~slow
     # DWA's footprint check where the centre is near enough to a lethal cell
     near = (cost >= nav.footprint_cost) & (cost < limit)
     px, py = FOOTPRINT_POINTS[:, 0], FOOTPRINT_POINTS[:, 1]
@@ -160,7 +163,7 @@ def best_arc(nav: Navigator, query: ArcQuery) -> tuple[float, float] | None:
     heading = np.where(dist < 0.05, 0.0, heading)
     off_path = np.hypot(ex[:, None] - query.ahead[None, :, 0],
                         ey[:, None] - query.ahead[None, :, 1]).min(axis=1)
-    score = (p.w_path * off_path + p.w_dist * dist + p.w_heading * heading
+    score = (p.w_path * off_path + p.w_dist * dist + align * p.w_heading * heading
              + p.w_cost * np.minimum(cost, 252).max(axis=1) / 252.0
              + p.w_speed * (p.max_v - V) / p.max_v)
     score[~ok] = np.inf
