@@ -292,6 +292,25 @@ def test_dwa_refuses_every_sample_slower_than_both_minimums():
         assert (got is not None) is valid, (mins, got)
 
 
+def test_near_its_goal_a_robot_drives_on_instead_of_backing_off():
+    """DWAPlanner drops its alignment costs within forward_point_distance of the goal:
+    a robot at 0.11 m/s (DWA's least speed) 8 cm short of its goal, straight ahead,
+    drives on; scoring the nose's heading there (align_off_near_goal false), every
+    forward arc overshoots and faces back, and the best arc reverses: the forward-back
+    oscillation that stalled robots at their goals' doorstep. Kernel and numpy agree."""
+    from taiphero.robot.dwa import Step, best_arcs
+
+    m = scenario_map(load_scenario("one"))
+    for off, forward in ((True, True), (False, False)):
+        nav = Navigator(Costmap(m), params=NavParams(align_off_near_goal=off))
+        nav.set_goal(3.08, 2.3, 0.0)
+        reference.control(nav, np.array([3.0, 2.3, 0.0]), (0.0, 0.0), 0.0)
+        q = nav._query(Step(3.0, 2.3, 0.0, 0.11, 0.0, 0.1))
+        got = reference.best_arc(nav, q)
+        assert best_arcs([nav], [q]) == [got]
+        assert (got[0] > 0) is forward, (off, got)
+
+
 def test_levy_goal_leaves_an_inflated_zone():
     from taiphero.foraging import levy
 
