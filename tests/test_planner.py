@@ -372,7 +372,7 @@ def test_scenario_two_home_to_resource(arena_two):
     path = assert_matches_reference(d, cost, start, goal)
     assert path is not None
     xs, ys = cm.frame.cell_center(np.array([p[1] for p in path]), np.array([p[0] for p in path]))
-    # it goes through the corridor (x in 2.8..3.8, y in 2.9..5.6), the only way up
+    # it goes through the corridor (x in 2.8..3.8, y in 2.9..4.8), the only way up
     in_corridor = (xs > 2.8) & (xs < 3.8) & (ys > 3.1) & (ys < 4.3)
     assert in_corridor.sum() >= 20
     # it never enters the inscribed zone of a wall
