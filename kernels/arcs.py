@@ -16,7 +16,7 @@ cell can touch the footprint), and not at all when the footprint at the start po
 touches a lethal cell already (the escape, as ``limit`` allows for the centre).
 A valid arc's score is
 
-    W_PATH off_path + W_DIST dist + W_HEADING heading
+    W_PATH off_path + W_DIST dist + align W_HEADING heading
         + W_COST min(max cost, 252) / 252 + W_SPEED (max_v - V) / max_v
 
 with off_path the distance from the arc's end to the nearest of the query's path

@@ -254,7 +254,9 @@ class NavigationConfig:
     goal_distance_bias x (distance to the carrot) + occdist_scale x (the arc's
     highest cost), distances per 0.05 m cell as DWA scores them, plus
     heading_bias (rad) and speed_bias (the speed deficit as a share of max_vel_x),
-    which stand for DWA's forward point and its preference for speed;
+    which stand for DWA's forward point and its preference for speed (with
+    align_off_near_goal, no heading term within forward_point_distance of the goal,
+    as DWAPlanner drops its alignment costs there);
     forward_point_distance is the carrot's distance along the path. Where
     slow_distance_m > 0, the top speed shrinks linearly from slow_distance_m to
     stop_distance_m of free laser range ahead (not DWA's: off by default). move_base

@@ -134,8 +134,9 @@ def best_arc(nav: Navigator, query: ArcQuery) -> tuple[float, float] | None:
         j0 = math.floor(-v_lo / (v_hi - v_lo) * (p.v_samples - 1) + 0.5)
         V[j0 * p.w_samples:(j0 + 1) * p.w_samples] = 0.0
     Wm = w_lo + (w_hi - w_lo) * nav._wfrac
-    eps = MIN_VEL_EPS  # slower than both minimums: refused, as DWA does
-    slow = (np.abs(V) + eps < p.min_vel_trans) & (np.abs(Wm) + eps < p.min_vel_theta)
+    # slower than both minimums: refused, as DWA's trajectory generator does
+    slow = ((np.abs(V) + MIN_VEL_EPS < p.min_vel_trans)
+            & (np.abs(Wm) + MIN_VEL_EPS < p.min_vel_theta))
     ax, ay, ath = arcs(V, Wm, nav._times)
     c, s = math.cos(th), math.sin(th)
     wx, wy = x + c * ax - s * ay, y + s * ax + c * ay
