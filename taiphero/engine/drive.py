@@ -79,6 +79,7 @@ class DriveSim:
         self.seed = self.seeds[0]
         self.worlds_physics = [physics.PhysicsWorld(occ_map, n, start[b], dt=dt,
                                                     substeps=substeps) for b in range(B)]
+        self._poses = None  # (each world's physics version, their poses)
         # the map the robots know (a recorded one, where given) for costmaps and amcl;
         # physics and the laser keep the true walls
         self.robot_maps = list(robot_maps) if robot_maps is not None \
@@ -142,8 +143,14 @@ class DriveSim:
     # --- state ----------------------------------------------------------------------------
 
     def poses(self) -> np.ndarray:
-        """(B, n, 3) true poses."""
-        return np.stack([ph.poses() for ph in self.worlds_physics])
+        """(B, n, 3) true poses, read-only: a step asks for them several times, and
+        they change only when a world steps or a robot is placed."""
+        key = tuple(ph.version for ph in self.worlds_physics)
+        if self._poses is None or self._poses[0] != key:
+            poses = np.stack([ph.poses() for ph in self.worlds_physics])
+            poses.flags.writeable = False
+            self._poses = (key, poses)
+        return self._poses[1]
 
     def odometry_poses(self) -> np.ndarray:
         """(B, n, 3) the odometry poses (the true ones, for amcl on "world" odometry)."""

@@ -203,6 +203,7 @@ class PhysicsWorld:
 
         self._read = pmb.Buffer()
         self._reads: dict = {}  # fields -> records of the current state (see _get)
+        self.version = 0  # counts the states: step() and set_pose() make a new one
         lay = pmb.get_body_layout(_F_ANGLE_VEL)
         self._lay_a = lay[pmb.BodyFields.ANGLE][0]
         self._lay_v = lay[pmb.BodyFields.VELOCITY][0]
@@ -238,13 +239,20 @@ class PhysicsWorld:
             self._reads[fields] = rec
         return rec
 
+    def _forget(self) -> None:
+        self._reads.clear()
+        self.version += 1
+
     def poses(self) -> np.ndarray:
         """True ``(x, y, theta)`` float64 (n, 3), theta wrapped to [-pi, pi)."""
-        rec = self._get(_F_POSE, self._stride_pose)[: self.n]
-        out = np.empty((self.n, 3), dtype=np.float64)
-        out[:, 0:2] = rec[:, self._pose_p : self._pose_p + 2]
-        out[:, 2] = wrap_angle(rec[:, self._pose_a])
-        return out
+        out = self._reads.get("poses")
+        if out is None:
+            rec = self._get(_F_POSE, self._stride_pose)[: self.n]
+            out = np.empty((self.n, 3), dtype=np.float64)
+            out[:, 0:2] = rec[:, self._pose_p : self._pose_p + 2]
+            out[:, 2] = wrap_angle(rec[:, self._pose_a])
+            self._reads["poses"] = out
+        return out.copy()
 
     def velocities(self) -> np.ndarray:
         """Actual ``(v, w)`` float64 (n, 2): forward speed in the robot frame, yaw rate."""
@@ -293,7 +301,7 @@ class PhysicsWorld:
             arr[n : 2 * n, 1] = lim[:, 0] * np.sin(heading)
             arr[n : 2 * n, 2] = lim[:, 1]
             pmb.set_space_bodies(self.space, _F_VEL, self._write)
-        self._reads.clear()
+        self._forget()
         space, h = self.space, self.h
         for _ in range(self.substeps):
             space.step(h)
@@ -308,5 +316,5 @@ class PhysicsWorld:
             b.velocity = (0.0, 0.0)
             b.angular_velocity = 0.0
         self.space.reindex_shapes_for_body(body)
-        self._reads.clear()
+        self._forget()
         self._cmd[i] = 0.0
