@@ -62,6 +62,16 @@ def scenario_facts(spec) -> tuple[tuple, dict]:
                                           for r in data["resources"]}
 
 
+XY_GOAL_TOLERANCE = 0.05  # m: dwa_local_planner_params_burger's xy_goal_tolerance
+
+
+def home_reached(spec) -> str:
+    """How a robot of the scenario file knows it is home: "goal" (the default: move_base
+    reached the drive-home goal) or "disc"."""
+    with open(spec, "rb") as f:
+        return tomllib.load(f).get("behaviour", {}).get("home_reached", "goal")
+
+
 class Watch:
     """The input of every decision in world 0, taken by wrapping the simulation's
     decide: t, true and estimated poses (n, 3), and each robot's state before it."""
@@ -125,8 +135,16 @@ def check_invariants(sim):
         in_res |= _inside(est, resources[name])
     want_found = {(t[k], i) for k, i in zip(*np.nonzero(free & in_res), strict=True)}
     carrying = before == "drive_home"
-    want_delivered = {(t[k], i) for k, i in zip(*np.nonzero(carrying & _inside(est, home)),
-                                                 strict=True)}
+    if home_reached(sim.spec) == "goal":
+        # move_base reports the goal reached when, at the last control step, the
+        # estimate lay within its xy_goal_tolerance of home's centre; a robot that
+        # enters the disc without that is not home
+        near = np.zeros(before.shape, bool)
+        near[1:] = _inside(est[:-1], (home[0], home[1], XY_GOAL_TOLERANCE))
+        arrived = carrying & near
+    else:
+        arrived = carrying & _inside(est, home)
+    want_delivered = {(t[k], i) for k, i in zip(*np.nonzero(arrived), strict=True)}
     got = {kind: {(round(e.t, 3), e.robot) for e in ev[ev.event == kind].itertuples()}
            for kind in ("resource_found", "delivered")}
     assert got["resource_found"] == want_found
@@ -252,6 +270,27 @@ def test_baseline_run_keeps_its_invariants(small):
     ev, s = check_invariants(sim)
     assert s["deliveries"] >= 3 and s["baseline"] is True
     assert sim.pheromone.local_numpy().max() == 0  # the baseline lays no pheromone
+
+
+@pytest.mark.slow
+def test_with_a_home_disc_robots_are_home_on_entering_it(tmp_path):
+    """behaviour.home_reached = "disc": a delivery comes exactly when a carrying
+    robot's estimate enters the home disc (check_invariants reads the rule from the
+    file), and sooner than move_base's goal would have it."""
+    spec = tmp_path / "disc.toml"
+    spec.write_text(SMALL + '[behaviour]\nhome_reached = "disc"\n')
+    sim = watched_run(str(spec), str(spec), 120, seed=4, baseline=True)
+    _, s = check_invariants(sim)
+    assert s["deliveries"] >= 3
+    _, _, est, before = sim.watch.arrays()
+    home, _ = scenario_facts(str(spec))
+    ev = sim.recorders[0].events_frame()
+    at = {round(e.t, 3) for e in ev[ev.event == "delivered"].itertuples()}
+    t = sim.watch.arrays()[0]
+    gaps = [math.hypot(*(est[k, e.robot, :2] - home[:2])) for k in range(len(t))
+            if t[k] in at for e in ev[(ev.event == "delivered") & (ev.t.round(3) == t[k])]
+            .itertuples()]
+    assert max(gaps) > XY_GOAL_TOLERANCE  # at the disc's rim, not at its centre
 
 
 @pytest.mark.slow

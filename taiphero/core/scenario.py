@@ -158,7 +158,10 @@ class BehaviourConfig:
     sees pheromone goes back to the walk at once (follow_lost_check "every_step"), or,
     with nav goals, when its follower goal has ended ("goal_end": the follower action
     reads its sensor between goals). Driving home, a robot deposits every
-    deposit_spacing_m travelled.
+    deposit_spacing_m travelled. Home is reached when move_base reports the drive-home
+    goal, the home's centre, reached within its xy_goal_tolerance (home_reached
+    "goal": the thesis's robots have no home sensor), or on entering the home disc
+    ("disc").
     """
 
     levy_mu: float = _f(1.5, gt=1)
@@ -174,6 +177,7 @@ class BehaviourConfig:
     detection_threshold: float = _f(100.0, gt=0)
     deposit_spacing_m: float = _f(0.1, gt=0)
     home_timeout_s: float = _f(120.0, gt=0)
+    home_reached: Literal["goal", "disc"] = "goal"
 
     def _problems(self) -> Iterator[tuple[str | None, str]]:
         yield from _must_exceed(self, "levy_max_step_m", "levy_min_step_m")

@@ -156,15 +156,22 @@ class ForagingSim:
         self.world_states[b][i] = state
         self.codes[b, i] = CODES[state]
         if state is State.DRIVE_HOME:
-            home = self.scenario.home
-            nav.set_goal(home.x, home.y, t, timeout_s=bh.home_timeout_s,
-                         tolerance=0.5 * home.radius)
+            self._home_goal(nav)
             self.last_deposit[b, i] = est[:2]
         elif state is State.TO_RESOURCE:
             r = self.scenario.resources[self.target]
             nav.set_goal(r.x, r.y, t, timeout_s=bh.home_timeout_s, tolerance=0.5 * r.radius)
         else:
             nav.cancel()
+
+    def _home_goal(self, nav) -> None:
+        """The drive-home goal: the home's centre, within move_base's own tolerance
+        where reaching it is how a robot knows it is home, else within half the
+        home disc (the robot is home on entering the disc anyway)."""
+        home, bh = self.scenario.home, self.scenario.behaviour
+        tolerance = None if bh.home_reached == "goal" else 0.5 * home.radius
+        nav.set_goal(home.x, home.y, self.t, timeout_s=bh.home_timeout_s,
+                     tolerance=tolerance)
 
     def decide(self, poses: np.ndarray, est: np.ndarray) -> list[dict]:
         """Every robot's FSM transition and action from (B, n, 3) true and estimated
@@ -179,9 +186,14 @@ class ForagingSim:
         under = self.resources.at(est[..., 0].ravel(), est[..., 1].ravel()).reshape(est.shape[:2])
         sums = self.pheromone.sense(pose_cells)
         seen = sums.max(axis=-1) >= bh.detection_threshold
-        at_home = np.hypot(est[..., 0] - sc.home.x, est[..., 1] - sc.home.y) <= sc.home.radius
         navs = self.drive.navs
         active = np.array([[nav.status is Status.ACTIVE for nav in row] for row in navs])
+        if bh.home_reached == "goal":  # move_base reported the drive-home goal reached
+            at_home = (self.codes == CODES[State.DRIVE_HOME]) & np.array(
+                [[nav.status is Status.SUCCEEDED for nav in row] for row in navs])
+        else:
+            at_home = np.hypot(est[..., 0] - sc.home.x,
+                               est[..., 1] - sc.home.y) <= sc.home.radius
         # the follower action reads its sensor between goals, not during one
         following = None
         if bh.follow_lost_check == "goal_end" and bh.follower_mode == "nav_goal":
@@ -243,9 +255,7 @@ class ForagingSim:
                                           bh.follower_distance_m)
             nav.set_goal(gx, gy, t, timeout_s=bh.follower_timeout_s, tolerance=0.1)
         elif state is State.DRIVE_HOME:  # aborted: ask again
-            home = self.scenario.home
-            nav.set_goal(home.x, home.y, t, timeout_s=bh.home_timeout_s,
-                         tolerance=0.5 * home.radius)
+            self._home_goal(nav)
         elif state is State.TO_RESOURCE:
             r = self.scenario.resources[self.target]
             nav.set_goal(r.x, r.y, t, timeout_s=bh.home_timeout_s, tolerance=0.5 * r.radius)
