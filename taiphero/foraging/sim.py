@@ -184,7 +184,8 @@ class ForagingSim:
             return [{}] * self.worlds
         pose_cells = self.drive.pose_cells(est)
         under = self.resources.at(est[..., 0].ravel(), est[..., 1].ravel()).reshape(est.shape[:2])
-        sums = self.pheromone.sense(pose_cells)
+        # the baseline's robots use no pheromone (and lay none: its maps stay empty)
+        sums = self.pheromone.sums if self.baseline else self.pheromone.sense(pose_cells)
         seen = sums.max(axis=-1) >= bh.detection_threshold
         navs = self.drive.navs
         active = np.array([[nav.status is Status.ACTIVE for nav in row] for row in navs])
@@ -268,10 +269,12 @@ class ForagingSim:
         t0 = time.perf_counter()
         t, pc = self.t, self.scenario.pheromone
         if t >= self._next_evaporation - 1e-9:
-            self.pheromone.evaporate()
+            if not self.baseline:  # empty maps stay empty
+                self.pheromone.evaporate()
             self._next_evaporation += pc.update_period_s
         if t >= self._next_broadcast - 1e-9:
-            self.pheromone.broadcast()
+            if not self.baseline:
+                self.pheromone.broadcast()
             self._next_broadcast += pc.broadcast_period_s
         t1 = time.perf_counter()
         record = t >= self._next_record - 1e-9
