@@ -75,6 +75,27 @@ def test_two_robots_crossing_in_the_corridor_both_arrive():
     assert saw_other
 
 
+def test_the_true_poses_follow_every_step_and_placement():
+    """DriveSim.poses() is read once per physics state: it is each world's physics
+    poses after every step and every set_pose, and read-only (a step shares it)."""
+    m = scenario_map(load_scenario("one"))
+    sim = DriveSim(m, [[(0.6, 0.6, 0.0)], [(1.5, 1.0, 1.0)]], seeds=[0, 1])
+    for nav, goal in zip((sim.navs[0][0], sim.navs[1][0]), ((3.0, 2.0), (4.0, 1.0)),
+                         strict=True):
+        nav.set_goal(*goal, 0.0)
+    for _ in range(5):
+        before = sim.poses().copy()
+        sim.step()
+        now = sim.poses()
+        np.testing.assert_array_equal(now, [ph.poses() for ph in sim.worlds_physics])
+        assert (now != before).any()
+    with pytest.raises(ValueError):
+        now[0, 0, 0] = 0.0
+    sim.worlds_physics[1].set_pose(0, 2.0, 2.0, 0.5)
+    np.testing.assert_array_equal(sim.poses()[1, 0], (2.0, 2.0, 0.5))
+    np.testing.assert_array_equal(sim.poses()[0], now[0])
+
+
 def test_unreachable_goal_and_timeout_are_reported():
     m = scenario_map(load_scenario("one"))
     sim = DriveSim(m, [(0.6, 0.6, 0.0)])
