@@ -282,14 +282,12 @@ def test_with_a_home_disc_robots_are_home_on_entering_it(tmp_path):
     sim = watched_run(str(spec), str(spec), 120, seed=4, baseline=True)
     _, s = check_invariants(sim)
     assert s["deliveries"] >= 3
-    _, _, est, before = sim.watch.arrays()
+    t, _, est, _ = sim.watch.arrays()
+    step = {v: k for k, v in enumerate(t)}
     home, _ = scenario_facts(str(spec))
     ev = sim.recorders[0].events_frame()
-    at = {round(e.t, 3) for e in ev[ev.event == "delivered"].itertuples()}
-    t = sim.watch.arrays()[0]
-    gaps = [math.hypot(*(est[k, e.robot, :2] - home[:2])) for k in range(len(t))
-            if t[k] in at for e in ev[(ev.event == "delivered") & (ev.t.round(3) == t[k])]
-            .itertuples()]
+    gaps = [math.hypot(*(est[step[round(e.t, 3)], e.robot, :2] - home[:2]))
+            for e in ev[ev.event == "delivered"].itertuples()]
     assert max(gaps) > XY_GOAL_TOLERANCE  # at the disc's rim, not at its centre
 
 
