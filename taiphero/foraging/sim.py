@@ -188,10 +188,10 @@ class ForagingSim:
         sums = self.pheromone.sums if self.baseline else self.pheromone.sense(pose_cells)
         seen = sums.max(axis=-1) >= bh.detection_threshold
         navs = self.drive.navs
-        active = np.array([[nav.status is Status.ACTIVE for nav in row] for row in navs])
+        status = np.array([[nav.status for nav in row] for row in navs], dtype=object)
+        active = status == Status.ACTIVE
         if bh.home_reached == "goal":  # move_base reported the drive-home goal reached
-            at_home = (self.codes == CODES[State.DRIVE_HOME]) & np.array(
-                [[nav.status is Status.SUCCEEDED for nav in row] for row in navs])
+            at_home = (self.codes == CODES[State.DRIVE_HOME]) & (status == Status.SUCCEEDED)
         else:
             at_home = np.hypot(est[..., 0] - sc.home.x,
                                est[..., 1] - sc.home.y) <= sc.home.radius
@@ -268,14 +268,13 @@ class ForagingSim:
         self.drive.step(self.decide)
         t0 = time.perf_counter()
         t, pc = self.t, self.scenario.pheromone
-        if t >= self._next_evaporation - 1e-9:
-            if not self.baseline:  # empty maps stay empty
+        if not self.baseline:  # the baseline lays no pheromone: its maps stay empty
+            if t >= self._next_evaporation - 1e-9:
                 self.pheromone.evaporate()
-            self._next_evaporation += pc.update_period_s
-        if t >= self._next_broadcast - 1e-9:
-            if not self.baseline:
+                self._next_evaporation += pc.update_period_s
+            if t >= self._next_broadcast - 1e-9:
                 self.pheromone.broadcast()
-            self._next_broadcast += pc.broadcast_period_s
+                self._next_broadcast += pc.broadcast_period_s
         t1 = time.perf_counter()
         record = t >= self._next_record - 1e-9
         snapshot = t >= self._next_snapshot - 1e-9

@@ -245,14 +245,11 @@ class PhysicsWorld:
 
     def poses(self) -> np.ndarray:
         """True ``(x, y, theta)`` float64 (n, 3), theta wrapped to [-pi, pi)."""
-        out = self._reads.get("poses")
-        if out is None:
-            rec = self._get(_F_POSE, self._stride_pose)[: self.n]
-            out = np.empty((self.n, 3), dtype=np.float64)
-            out[:, 0:2] = rec[:, self._pose_p : self._pose_p + 2]
-            out[:, 2] = wrap_angle(rec[:, self._pose_a])
-            self._reads["poses"] = out
-        return out.copy()
+        rec = self._get(_F_POSE, self._stride_pose)[: self.n]
+        out = np.empty((self.n, 3), dtype=np.float64)
+        out[:, 0:2] = rec[:, self._pose_p : self._pose_p + 2]
+        out[:, 2] = wrap_angle(rec[:, self._pose_a])
+        return out
 
     def velocities(self) -> np.ndarray:
         """Actual ``(v, w)`` float64 (n, 2): forward speed in the robot frame, yaw rate."""
