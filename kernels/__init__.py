@@ -10,12 +10,13 @@ from taiphero.kernels.lidar import RobotLayer, scan
 from taiphero.kernels.pheromone import (
     accumulate,
     deposit,
+    deposit_boxes,
     evaporate_diffuse,
     gaussian_blob,
     merge,
 )
 from taiphero.kernels.sectors import sector_sums
 
-__all__ = ["RobotLayer", "accumulate", "deposit",
+__all__ = ["RobotLayer", "accumulate", "deposit", "deposit_boxes",
            "evaporate_diffuse", "gaussian_blob", "merge", "scan",
            "sector_sums"]

@@ -112,12 +112,55 @@ def _accumulate(local: ti.template(), central: ti.template(), integer: ti.templa
         central[b, 0, i, j] = v
 
 
-def accumulate(local, central, integer: bool = True) -> None:
+@ti.kernel
+def _accumulate_boxes(local: ti.template(), central: ti.template(),
+                      box: ti.types.ndarray(dtype=ti.i32, ndim=3), integer: ti.template()):
+    for b in range(local.shape[0]):  # worlds in parallel; robots in order within one
+        for r in range(local.shape[1]):
+            for i in range(box[b, r, 0], box[b, r, 1] + 1):
+                for j in range(box[b, r, 2], box[b, r, 3] + 1):
+                    central[b, 0, i, j] = clamp_p(central[b, 0, i, j] + local[b, r, i, j],
+                                                  integer)
+                    local[b, r, i, j] = 0.0
+
+
+def accumulate(local, central, integer: bool = True, boxes: np.ndarray | None = None) -> None:
     """The thesis's central_p_map: for each robot's map P_r received, in robot order,
     P = clamp_i(P + P_r, 0, 100) (2.3.1). The robots' maps hold what they laid since
-    their last message and are emptied once sent, so each deposit is added once."""
+    their last message and are emptied once sent, so each deposit is added once.
+
+    boxes: int32 (B, R, 4), (y_min, y_max, x_min, x_max) of each robot's map holding
+    all its nonzero cells (empty where y_min > y_max): only they are added. Adding a
+    zero leaves a central value as it is (it lies within 0..100, and is an integer in
+    integer mode), so the result is the whole grid's, at the cost of the boxes
+    rather than of every robot's whole map (a swarm of 100 on the depot: about 18
+    million cells a broadcast)."""
+    if boxes is not None:
+        _accumulate_boxes(local, central, np.ascontiguousarray(boxes, np.int32), bool(integer))
+        return
     serial = local.shape[0] * local.shape[1] * local.shape[2] * local.shape[3] < SERIAL_BELOW_CELLS
     _accumulate(local, central, bool(integer), serial)
+
+
+def deposit_boxes(boxes: np.ndarray, pose: np.ndarray, amount: np.ndarray, blob_size: int,
+                  shape: tuple[int, int]) -> None:
+    """Grow boxes (B, R, 4) in place by the cells `deposit` writes for pose and amount
+    (the blob around each depositing robot's cell, cut at the map's edge)."""
+    H, W = shape
+    half = blob_size // 2
+    lay = np.asarray(amount, np.float32) > 0
+    if not lay.any():
+        return
+    pose = np.asarray(pose, np.float32)
+    cx = np.floor(pose[..., 0]).astype(np.int64)
+    cy = np.floor(pose[..., 1]).astype(np.int64)
+    for k, (c, hi) in enumerate(((cy, H), (cx, W))):
+        lo_edge = np.clip(c - half, 0, hi - 1)
+        hi_edge = np.clip(c + half, 0, hi - 1)
+        boxes[..., 2 * k] = np.where(lay, np.minimum(boxes[..., 2 * k], lo_edge),
+                                     boxes[..., 2 * k])
+        boxes[..., 2 * k + 1] = np.where(lay, np.maximum(boxes[..., 2 * k + 1], hi_edge),
+                                         boxes[..., 2 * k + 1])
 
 
 @ti.func

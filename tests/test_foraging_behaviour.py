@@ -376,12 +376,12 @@ def test_maps_evaporate_and_broadcast_exactly_on_schedule(room, merge):
     first, second = square(sim, 1.5, 1.0, 2, 80.0), square(sim, 2.5, 0.8, 1, 90.0)
     local = first.copy()
     central = np.zeros_like(local)
-    sim.pheromone.local.from_numpy(local)
+    sim.pheromone.set_local(local)
     changed = []
     for k in range(1, 36):
         if k == 17:  # t = 1.6: a second deposit, after the broadcast at 1.5
             local = local + second
-            sim.pheromone.local.from_numpy(sim.pheromone.local_numpy() + second)
+            sim.pheromone.set_local(sim.pheromone.local_numpy() + second)
         before = sim.pheromone.central_numpy()
         sim.step()
         assert sim.t == pytest.approx(k * DT)
@@ -423,7 +423,7 @@ def test_a_robot_senses_a_deposit_only_after_the_broadcast(room, merge, period,
     central node broadcasts it: the robot walks until the first broadcast (the first
     control step at or after broadcast_period_s) and follows from the decision after."""
     sim = make_sim(room, [f"pheromone.merge={merge}", f"pheromone.broadcast_period_s={period}"])
-    sim.pheromone.local.from_numpy(square(sim, 1.2, 1.0, 20, 10.0))  # 2 m x 2 m (walls cut)
+    sim.pheromone.set_local(square(sim, 1.2, 1.0, 20, 10.0))  # 2 m x 2 m (walls cut)
     rows = probe(sim)
     sim.run(1.5)
     follow = [e["t"] for e in events(sim, "state") if e["state"] == State.FOLLOW.value]

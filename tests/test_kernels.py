@@ -148,6 +148,41 @@ def test_accumulate_adds_each_robots_map_in_turn_clamped():
     np.testing.assert_array_equal(cf.to_numpy(), before)
 
 
+@pytest.mark.parametrize("integer", [True, False])
+def test_accumulate_over_the_deposits_boxes_is_the_whole_grids(integer):
+    """Deposits tracked by deposit_boxes (some cut at the map's edge or off it, some
+    robots laying nothing), then accumulate over those boxes only: every deposit lies
+    in its robot's box, and the central maps are the whole grid's (the numpy
+    reference), bit for bit, with every local map emptied."""
+    gen = np.random.default_rng(11)
+    B, R, H, W = 2, 4, 30, 41
+    blob = field(K.gaussian_blob(11, 1.2, "peak"))
+    lf = field(np.zeros((B, R, H, W), np.float32))
+    start = gen.uniform(0, 100, (B, 1, H, W)).astype(np.float32)
+    start = np.floor(start) if integer else start
+    cf = field(start.copy())
+    boxes = np.empty((B, R, 4), np.int32)
+    boxes[...] = (H, -1, W, -1)
+    for _ in range(5):
+        pose = gen.uniform(-8, [W + 8, H + 8], (B, R, 2)).astype(np.float32)
+        amount = np.where(gen.random((B, R)) < 0.6, gen.choice([15.0, 100.0], (B, R)),
+                          0.0).astype(np.float32)
+        K.deposit(lf, blob, pose, amount, integer)
+        K.deposit_boxes(boxes, pose, amount, 11, (H, W))
+    local = lf.to_numpy()
+    outside = np.ones(local.shape, bool)
+    for b in range(B):
+        for r in range(R):
+            y0, y1, x0, x1 = boxes[b, r]
+            outside[b, r, y0:y1 + 1, x0:x1 + 1] = False
+    assert local.any() and not local[outside].any()
+    want_local, want = local.copy(), start.copy()
+    ref.accumulate(want_local, want, integer)
+    K.accumulate(lf, cf, integer, boxes=boxes)
+    np.testing.assert_array_equal(cf.to_numpy(), want)
+    assert not lf.to_numpy().any()
+
+
 # --- evaporation and diffusion ---------------------------------------------------
 
 

@@ -248,7 +248,7 @@ def drive_errors(m, home, duration_s, seed, localization="amcl", initial=None):
             k += 1
         sim.step()
         if sim.steps % 10 == 0:
-            p = sim.worlds_physics[0].poses()
+            p = sim.physics.poses()[0]
             errors.append(float(np.hypot(*(p[0, :2] - sim.estimates(p)[0, :2]))))
     return np.array(errors), sim
 
@@ -298,8 +298,8 @@ def test_a_symmetric_arena_locks_amcl_onto_the_mirror_pose():
     room = rasterize_walls([[0, 0, 6, 0], [6, 0, 6, 4], [6, 4, 0, 4], [0, 4, 0, 0]])
     room = mark_outside_unknown(room, 3.0, 2.0)
     err, sim = drive_errors(room, (1.5, 1.0), 60, seed=4, initial=(4.5, 3.0, math.pi))
-    p = sim.worlds_physics[0].poses()[0]
-    est = sim.estimates(sim.worlds_physics[0].poses())[0]
+    p = sim.physics.poses()[0][0]
+    est = sim.estimates(sim.physics.poses()[0])[0]
     mirror = (6.0 - p[0], 4.0 - p[1])
     assert np.median(err) > 2.0  # wrong by metres all along ...
     assert math.hypot(est[0] - mirror[0], est[1] - mirror[1]) < 0.2  # ... at the mirror image

@@ -29,8 +29,8 @@ def drive_to_goals(m, home, n_goals, seed):
         sim.navs[0][0].set_goal(gx, gy, sim.t, timeout_s=120)
         while sim.navs[0][0].status is Status.ACTIVE:
             sim.step()
-            deepest |= bool(walls.penetrates_wall(m, sim.worlds_physics[0].poses()).any())
-        pose = sim.worlds_physics[0].poses()[0]
+            deepest |= bool(walls.penetrates_wall(m, sim.physics.poses()[0]).any())
+        pose = sim.physics.poses()[0][0]
         if sim.navs[0][0].status is Status.SUCCEEDED:
             assert math.hypot(pose[0] - gx, pose[1] - gy) <= 0.05 + 1e-9
             reached += 1
@@ -63,7 +63,7 @@ def test_two_robots_crossing_in_the_corridor_both_arrive():
     saw_other = False
     while any(n.status is Status.ACTIVE for n in sim.navs[0]):
         sim.step()
-        p = sim.worlds_physics[0].poses()
+        p = sim.physics.poses()[0]
         assert not walls.penetrates_wall(m, p).any()
         gap = math.hypot(*(p[0, :2] - p[1, :2]))
         if sim.steps % sim.scan_every == 1 and gap < 2.0:
@@ -87,11 +87,11 @@ def test_the_true_poses_follow_every_step_and_placement():
         before = sim.poses().copy()
         sim.step()
         now = sim.poses()
-        np.testing.assert_array_equal(now, [ph.poses() for ph in sim.worlds_physics])
+        np.testing.assert_array_equal(now, sim.physics.poses())
         assert (now != before).any()
     with pytest.raises(ValueError):
         now[0, 0, 0] = 0.0
-    sim.worlds_physics[1].set_pose(0, 2.0, 2.0, 0.5)
+    sim.physics.set_pose(1, 0, 2.0, 2.0, 0.5)
     np.testing.assert_array_equal(sim.poses()[1, 0], (2.0, 2.0, 0.5))
     np.testing.assert_array_equal(sim.poses()[0], now[0])
 
@@ -105,14 +105,14 @@ def test_unreachable_goal_and_timeout_are_reported():
     # aborted at the first control step (t = 0), without waiting for planner patience
     assert (nav.status, nav.reason) == (Status.ABORTED, "no path")
     assert sim.steps == 1 and sim.t == pytest.approx(0.1)
-    start = sim.worlds_physics[0].poses()[0].copy()
+    start = sim.physics.poses()[0][0].copy()
     np.testing.assert_allclose(start[:2], (0.6, 0.6), atol=0.01)  # it stood still
     nav.set_goal(6.0, 3.5, sim.t, timeout_s=3.0)  # 6.2 m away: 3 s are not enough
     sim.run_until_done(10)
     assert (nav.status, nav.reason) == (Status.ABORTED, "timeout")
     # the deadline is t = 0.1 + 3.0 = 3.1 s: the control step at 3.1 s (the 32nd) aborts
     assert sim.steps == 32 and sim.t == pytest.approx(3.2)
-    pose = sim.worlds_physics[0].poses()[0]
+    pose = sim.physics.poses()[0][0]
     before, after = (math.hypot(6.0 - p[0], 3.5 - p[1]) for p in (start, pose))
     # it drove toward the goal meanwhile (at most 0.22 m/s for 3 s), far from arriving
     assert 0.2 < before - after <= 0.22 * 3.1 + 1e-6 and after > 5.0

@@ -249,6 +249,35 @@ def test_bad_inputs(one):
         w.step([[0.1, 0.0], [math.nan, 0.0]])
 
 
+def test_a_batch_of_worlds_moves_each_world_as_it_moves_alone(one):
+    """PhysicsBatch's (B, n) rows are each world's own: two worlds stepped together
+    (one crowded at home, robots pushing each other) give the trajectories each gives
+    alone, bit for bit, through a teleport too."""
+    sc, m = one
+    home = [sc.home.x, sc.home.y, 0.0]
+    starts = np.array([[home] * 3, [[1.0, 1.0, 0.0], [2.0, 1.0, 1.0], [1.5, 2.0, -1.0]]])
+    batch = ph.PhysicsBatch(m, starts)
+    alone = [ph.PhysicsWorld(m, 3, s) for s in starts]
+    rng = np.random.default_rng(3)
+    for k in range(80):
+        cmd = rng.uniform([-0.1, -2.0], [0.22, 2.0], size=(2, 3, 2))
+        batch.step(cmd)
+        for b, w in enumerate(alone):
+            w.step(cmd[b])
+        if k == 40:
+            batch.set_pose(1, 2, 3.0, 2.0, 0.5)
+            alone[1].set_pose(2, 3.0, 2.0, 0.5)
+        np.testing.assert_array_equal(batch.poses(), np.stack([w.poses() for w in alone]))
+        np.testing.assert_array_equal(batch.velocities(),
+                                      np.stack([w.velocities() for w in alone]))
+        np.testing.assert_array_equal(batch.commanded(),
+                                      np.stack([w.commanded() for w in alone]))
+    with pytest.raises(ValueError, match="shape"):
+        batch.step(np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="start_poses"):
+        ph.PhysicsBatch(m, starts[0])
+
+
 def _run(m, starts, steps):
     n = len(starts)
     w = ph.PhysicsWorld(m, n, starts)

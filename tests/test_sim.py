@@ -356,7 +356,7 @@ def test_a_robot_out_of_the_map_or_a_bad_pheromone_value_is_an_error(small):
     sim = ForagingSim(load_scenario(small), seed=1)
     sim.run(2.0)
     assert sim.summary(0)["status"] == "ok" and sim.summary(0)["stuck_time_s"] >= 0
-    sim.drive.worlds_physics[0].set_pose(1, 50.0, 1.0, 0.0)  # tunnelled far out of the 3.2 m room
+    sim.drive.physics.set_pose(0, 1, 50.0, 1.0, 0.0)  # tunnelled far out of the 3.2 m room
     with pytest.raises(SimulationError, match="robot 1 left the map at t = 3"):
         sim.run(4.0)  # caught at the next 1 Hz sample
     central = sim.pheromone.central_numpy()

@@ -76,7 +76,7 @@ class Frame:
 
 def frame_of(sim, rays: bool = False, particles: bool = False, paths: bool = False) -> Frame:
     """The Frame of a ForagingSim now (read-only: copies of its state)."""
-    poses = sim.drive.worlds_physics[0].poses()
+    poses = sim.drive.physics.poses()[0]
     collected = sum(e["quality"] for e in sim.recorders[0].events if e["event"] == "delivered")
     f = Frame(t=sim.t, poses=poses, estimates=sim.drive.estimates(poses),
               states=list(sim.world_states[0]), pheromone=sim.pheromone.central_numpy()[0],

@@ -49,7 +49,8 @@ FOOTPRINT_BOX = (float(robot.FOOTPRINT[:, 0].min()), float(robot.FOOTPRINT[:, 0]
 class DriveSim:
     """B worlds of `n` Burgers each on `occ_map`, in lockstep; each robot has a laser
     and a navigator. Every kernel (laser, amcl, the costmaps' obstacle layers) runs
-    once for all robots of all worlds; physics, odometry and navigators are per world.
+    once for all robots of all worlds, and so does physics (one PhysicsBatch);
+    odometry and navigators are per world.
 
     start_poses: (n, 3) for one world, or (B, n, 3); seeds: one per world (default
     [seed]); robot_maps: the map the robots of each world know (default robot_map,
@@ -77,9 +78,8 @@ class DriveSim:
         if len(self.seeds) != B:
             raise ValueError(f"need one seed per world: {B} worlds, {len(self.seeds)} seeds")
         self.seed = self.seeds[0]
-        self.worlds_physics = [physics.PhysicsWorld(occ_map, n, start[b], dt=dt,
-                                                    substeps=substeps) for b in range(B)]
-        self._poses = None  # (each world's physics version, their poses)
+        self.physics = physics.PhysicsBatch(occ_map, start, dt=dt, substeps=substeps)
+        self._poses = None  # (the physics version, the poses)
         # the map the robots know (a recorded one, where given) for costmaps and amcl;
         # physics and the laser keep the true walls
         self.robot_maps = list(robot_maps) if robot_maps is not None \
@@ -114,8 +114,8 @@ class DriveSim:
             self.odometries = [
                 Odometry(n, rng=np.random.default_rng(np.random.SeedSequence(s).spawn(1)[0]))
                 for s in self.seeds]
-            for od, ph in zip(self.odometries, self.worlds_physics, strict=True):
-                od.reset(ph.poses())
+            for od, pose in zip(self.odometries, self.poses(), strict=True):
+                od.reset(pose)
         if localization == "amcl":
             self.amcl = AMCL(self.robot_maps, n, self.lidar.beams, self.lidar.range_max, amcl,
                              seeds=self.seeds)
@@ -145,9 +145,9 @@ class DriveSim:
     def poses(self) -> np.ndarray:
         """(B, n, 3) true poses, read-only: a step asks for them several times, and
         they change only when a world steps or a robot is placed."""
-        key = tuple(ph.version for ph in self.worlds_physics)
+        key = self.physics.version
         if self._poses is None or self._poses[0] != key:
-            poses = np.stack([ph.poses() for ph in self.worlds_physics])
+            poses = self.physics.poses()
             poses.flags.writeable = False
             self._poses = (key, poses)
         return self._poses[1]
@@ -230,25 +230,23 @@ class DriveSim:
         direct = decide(poses, est) if decide is not None else [{}] * self.worlds
         t1 = time.perf_counter()
         cmds = np.zeros((self.worlds, self.n, 2))
+        vel = self.physics.velocities()
         navs, poses, vels, at = [], [], [], []
-        for b, ph in enumerate(self.worlds_physics):
-            vel = ph.velocities()
-            d = direct[b]
+        for b, d in enumerate(direct):
             for i, nav in enumerate(self.navs[b]):
                 if i in d:
                     cmds[b, i] = d[i]
                 else:
                     navs.append(nav)
                     poses.append(est[b, i])
-                    vels.append(vel[i])
+                    vels.append(vel[b, i])
                     at.append((b, i))
         # every robot's path tracking at once, its global searches in one launch, then
         # every arc scoring in one
         for (b, i), cmd in zip(at, control_all(navs, poses, vels, self.t), strict=True):
             cmds[b, i] = cmd
         t2 = time.perf_counter()
-        for b, ph in enumerate(self.worlds_physics):
-            ph.step(cmds[b])
+        self.physics.step(cmds)
         if self.odometries is not None:
             update_worlds(self.odometries, self.poses())
         self.steps += 1

@@ -24,6 +24,7 @@ from taiphero import kernels as K
 from taiphero.core import backend
 from taiphero.core.config import PheromoneConfig, SensorConfig
 from taiphero.core.maps import OccupancyMap
+from taiphero.kernels.costmap import marked_boxes
 
 
 class PheromoneMaps:
@@ -44,11 +45,20 @@ class PheromoneMaps:
         self.blob.from_numpy(K.gaussian_blob(cfg.blob_size, cfg.blob_sigma_cells,
                                              cfg.blob_normalization))
         self.sums = np.zeros((B, n_robots, sensor.sectors), np.float32)
+        # the cells each robot laid since its last message (see broadcast)
+        self._laid = self._no_boxes()
+
+    def _no_boxes(self) -> np.ndarray:
+        B, R, H, W = self.local.shape
+        box = np.empty((B, R, 4), np.int32)
+        box[...] = (H, -1, W, -1)
+        return box
 
     def deposit(self, pose_cells: np.ndarray, amount: np.ndarray) -> None:
         """Blobs of amount[b, r] (the resource quality; 0: none) at each robot's cell."""
-        K.deposit(self.local, self.blob, pose_cells, np.asarray(amount, np.float32),
-                  self.cfg.integer)
+        amount = np.asarray(amount, np.float32)
+        K.deposit(self.local, self.blob, pose_cells, amount, self.cfg.integer)
+        K.deposit_boxes(self._laid, pose_cells, amount, self.cfg.blob_size, self.frame.shape)
 
     def evaporate(self) -> None:
         """One evaporation-diffusion update of the maps that evaporate (see merge)."""
@@ -61,8 +71,9 @@ class PheromoneMaps:
 
     def broadcast(self) -> None:
         """central_p_map takes the robots' maps; the robots now sense the result."""
-        if self.cfg.merge == "accumulate":
-            K.accumulate(self.local, self.central, self.cfg.integer)
+        if self.cfg.merge == "accumulate":  # only where the robots laid something
+            K.accumulate(self.local, self.central, self.cfg.integer, boxes=self._laid)
+            self._laid = self._no_boxes()
         else:
             K.merge(self.local, self.central)
 
@@ -79,3 +90,10 @@ class PheromoneMaps:
 
     def local_numpy(self) -> np.ndarray:
         return self.local.to_numpy()
+
+    def set_local(self, maps: np.ndarray) -> None:
+        """Replace the robots' local maps (B, R, H, W), e.g. to start from a state;
+        the boxes of what each robot laid since its last message follow them."""
+        maps = np.asarray(maps, np.float32)
+        self.local.from_numpy(maps)
+        self._laid = marked_boxes(maps)  # each map's nonzero cells

@@ -1,4 +1,4 @@
-"""Rigid-body world of TurtleBot3 Burgers: one pymunk Space per world.
+"""Rigid-body worlds of TurtleBot3 Burgers: one pymunk Space per world.
 
 Walls are static boxes merged from the occupancy grid's occupied cells
 (:func:`wall_boxes`); robots are dynamic polygons with the Burger's navigation
@@ -78,15 +78,21 @@ _F_VEL = pmb.BodyFields.VELOCITY | pmb.BodyFields.ANGULAR_VELOCITY
 _F_POSE = pmb.BodyFields.ANGLE | pmb.BodyFields.POSITION
 
 
-class PhysicsWorld:
-    """A pymunk Space with the map's walls and ``n_robots`` Burgers.
+class PhysicsBatch:
+    """B worlds of n Burgers on one map, a pymunk space each, read and written as
+    (B, n, ...) arrays: `poses()`, `velocities()`, `step(cmd)`, `commanded()`.
+
+    One space per world, not all worlds in one: a shared space whose worlds never
+    touch (a shape filter category per world) steps 16 worlds of scenario one about
+    30 % faster, but a world's contacts are then solved in an order that depends on
+    the other worlds' shapes, and its results on its batch (see the README's
+    Performance).
 
     Parameters
     ----------
-    occ_map: the world's occupancy map (unrotated).
-    n_robots: number of robots.
-    start_poses: (n, 3) world ``(x, y, theta)``. Robots that start on the same
-        point as an earlier robot (within 1 mm) are moved by
+    occ_map: the worlds' occupancy map (unrotated).
+    start_poses: (B, n, 3) world ``(x, y, theta)``. Robots that start on the same
+        point as an earlier robot of their world (within 1 mm) are moved by
         :func:`spawn_jitter` (1-10 mm); physics then pushes them apart.
     dt: control step (s); ``substeps`` fixed pymunk steps of ``dt/substeps``.
     unknown_is_wall: unknown cells (-1) become walls as well as occupied ones.
@@ -96,7 +102,6 @@ class PhysicsWorld:
     def __init__(
         self,
         occ_map: OccupancyMap,
-        n_robots: int,
         start_poses,
         dt: float = 0.1,
         substeps: int = 10,
@@ -114,21 +119,18 @@ class PhysicsWorld:
         iterations: int = 10,
         friction: float = 0.5,
     ):
-        n = int(n_robots)
-        if n < 0 or n != n_robots:
-            raise ValueError(f"n_robots must be a non-negative integer, got {n_robots!r}")
         if not (math.isfinite(dt) and dt > 0):
             raise ValueError(f"dt must be > 0 seconds, got {dt!r}")
         if int(substeps) != substeps or substeps < 1:
             raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
         poses = np.asarray(start_poses, dtype=np.float64)
-        if poses.shape != (n, 3) or not np.isfinite(poses).all():
-            raise ValueError(f"start_poses must be finite (n_robots, 3) = ({n}, 3), "
+        if poses.ndim != 3 or poses.shape[2] != 3 or not np.isfinite(poses).all():
+            raise ValueError(f"start_poses must be finite (worlds, robots, 3), "
                              f"got shape {poses.shape}")
         check_unrotated(occ_map.frame)
 
         self.occ_map = occ_map
-        self.n = n
+        self.worlds, self.n = B, n = poses.shape[:2]
         self.dt = float(dt)
         self.substeps = int(substeps)
         self.h = self.dt / self.substeps
@@ -136,73 +138,49 @@ class PhysicsWorld:
         self.acc_v, self.acc_w = float(acc_v), float(acc_w)
         self._maxcmd = np.array([self.max_v, self.max_w])
         self._dcmd = np.array([self.acc_v, self.acc_w]) * self.dt
-
-        space = pymunk.Space()
-        space.collision_slop = float(collision_slop)
-        space.iterations = int(iterations)
-        space.gravity = (0.0, 0.0)
-        space.damping = 1.0  # no drag: the drive joints hold robots still
-        self.space = space
-
         self.wall_rects = wall_rects(occ_map, unknown_is_wall, border)
-        static = space.static_body
-        walls = []
-        for x0, y0, x1, y1 in self.wall_rects.tolist():
-            shape = pymunk.Poly(static, [(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
-            shape.friction = friction
-            walls.append(shape)
-        space.add(*walls)
-        self.n_wall_shapes = len(walls)
 
         verts = [tuple(v) for v in FOOTPRINT.tolist()]
         moment = pymunk.moment_for_poly(mass, verts)  # about base_link, the CoG
-        self.bodies: list[pymunk.Body] = []
-        self.controls: list[pymunk.Body] = []
-        starts = poses.copy()
-        for i in range(n):
-            for j in range(i):
-                if math.hypot(*(starts[i, :2] - poses[j, :2])) < 1e-3:
-                    jx, jy = spawn_jitter(i)
-                    starts[i, 0] += jx
-                    starts[i, 1] += jy
-                    break
-        for i in range(n):
-            body = pymunk.Body(mass, moment)
-            body.position = (starts[i, 0], starts[i, 1])
-            body.angle = starts[i, 2]
-            shape = pymunk.Poly(body, verts)
-            shape.friction = friction
-            space.add(body, shape)
-            self.bodies.append(body)
-        for i in range(n):
-            ctrl = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
-            ctrl.position = (starts[i, 0], starts[i, 1])
-            ctrl.angle = starts[i, 2]
-            space.add(ctrl)
-            pivot = pymunk.PivotJoint(ctrl, self.bodies[i], (0.0, 0.0), (0.0, 0.0))
-            pivot.max_bias = 0.0
-            pivot.max_force = float(drive_force)
-            gear = pymunk.GearJoint(ctrl, self.bodies[i], 0.0, 1.0)
-            gear.max_bias = 0.0
-            gear.max_force = float(drive_torque)
-            space.add(pivot, gear)
-            self.controls.append(ctrl)
+        self.spaces: list[pymunk.Space] = []
+        self.bodies: list[list[pymunk.Body]] = []  # [world][robot]
+        self.controls: list[list[pymunk.Body]] = []
+        for b in range(B):
+            space = pymunk.Space()
+            space.collision_slop = float(collision_slop)
+            space.iterations = int(iterations)
+            space.gravity = (0.0, 0.0)
+            space.damping = 1.0  # no drag: the drive joints hold robots still
+            walls = []
+            for x0, y0, x1, y1 in self.wall_rects.tolist():
+                shape = pymunk.Poly(space.static_body, [(x0, y0), (x1, y0), (x1, y1), (x0, y1)])
+                shape.friction = friction
+                walls.append(shape)
+            space.add(*walls)
+            self.n_wall_shapes = len(walls)
+            bodies, controls = _add_robots(space, poses[b], verts, mass, moment, friction,
+                                           drive_force, drive_torque)
+            self.spaces.append(space)
+            self.bodies.append(bodies)
+            self.controls.append(controls)
 
         # pymunk.batch walks bodies in native order: dynamic and kinematic ones in
         # insertion order (robots rows 0..n-1, control bodies rows n..2n-1), then
         # static ones (the walls' static body). Checked here, not assumed.
-        ids = pmb.Buffer()
-        pmb.get_space_bodies(space, pmb.BodyFields.BODY_ID, ids)
-        native = list(memoryview(ids.int_buf()).cast("P"))
-        expected = [b.id for b in self.bodies + self.controls]
-        if native[: 2 * n] != expected or any(
-            b.body_type != pymunk.Body.STATIC for b in space.bodies if b.id in native[2 * n :]
-        ):
-            raise RuntimeError("unexpected pymunk body order; batch I/O would mix robots up")
-        n_native = len(native)
+        self._natives = []
+        for b, space in enumerate(self.spaces):
+            ids = pmb.Buffer()
+            pmb.get_space_bodies(space, pmb.BodyFields.BODY_ID, ids)
+            native = list(memoryview(ids.int_buf()).cast("P"))
+            if native[: 2 * n] != [body.id for body in self.bodies[b] + self.controls[b]] or any(
+                    body.body_type != pymunk.Body.STATIC for body in space.bodies
+                    if body.id in native[2 * n:]):
+                raise RuntimeError("unexpected pymunk body order; batch I/O would mix "
+                                   "robots up")
+            self._natives.append(len(native))
 
         self._read = pmb.Buffer()
-        self._reads: dict = {}  # fields -> records of the current state (see _get)
+        self._reads: dict = {}  # fields -> each space's records of the current state
         self.version = 0  # counts the states: step() and set_pose() make a new one
         lay = pmb.get_body_layout(_F_ANGLE_VEL)
         self._lay_a = lay[pmb.BodyFields.ANGLE][0]
@@ -215,27 +193,32 @@ class PhysicsWorld:
         self._stride_pose = lay.float_stride
         lay = pmb.get_body_layout(_F_VEL)
         assert lay.float_stride == 3
-        self._set_vx = lay[pmb.BodyFields.VELOCITY][0]
-        self._set_w = lay[pmb.BodyFields.ANGULAR_VELOCITY][0]
-        self._set_arr = np.zeros((n_native, 3), dtype=np.float64)  # static rows stay 0
-        self._write = pmb.Buffer()
-        if n:
-            self._write.set_float_buf(self._set_arr.reshape(-1))
-        self._cmd = np.zeros((n, 2), dtype=np.float64)  # last applied (v, w)
+        self._set_arrs, self._writes = [], []
+        for rows in self._natives:
+            arr = np.zeros((rows, 3), dtype=np.float64)  # static rows stay 0
+            write = pmb.Buffer()
+            if n:
+                write.set_float_buf(arr.reshape(-1))
+            self._set_arrs.append(arr)
+            self._writes.append(write)
+        self._cmd = np.zeros((B, n, 2), dtype=np.float64)  # last applied (v, w)
         self.time = 0.0
 
     # --- batched reads --------------------------------------------------------
 
     def _get(self, fields, stride: int) -> np.ndarray:
-        """The bodies' records of `fields`, read once per physics state: a step reads
-        the velocities twice and the poses twice (before and after), so step() and
-        set_pose() are what forget them."""
+        """The robot and control rows of `fields`, (B, 2n, stride), read once per
+        physics state: a step reads the velocities twice and the poses twice (before
+        and after), so step() and set_pose() are what forget them."""
         rec = self._reads.get(fields)
         if rec is None:
-            buf = self._read
-            buf.clear()
-            pmb.get_space_bodies(self.space, fields, buf)
-            rec = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(-1, stride).copy()
+            buf, rows = self._read, 2 * self.n
+            rec = np.empty((self.worlds, rows, stride))
+            for b, space in enumerate(self.spaces):
+                buf.clear()
+                pmb.get_space_bodies(space, fields, buf)
+                rec[b] = np.frombuffer(buf.float_buf(), dtype=np.float64).reshape(
+                    -1, stride)[:rows]
             self._reads[fields] = rec
         return rec
 
@@ -244,35 +227,35 @@ class PhysicsWorld:
         self.version += 1
 
     def poses(self) -> np.ndarray:
-        """True ``(x, y, theta)`` float64 (n, 3), theta wrapped to [-pi, pi)."""
-        rec = self._get(_F_POSE, self._stride_pose)[: self.n]
-        out = np.empty((self.n, 3), dtype=np.float64)
-        out[:, 0:2] = rec[:, self._pose_p : self._pose_p + 2]
-        out[:, 2] = wrap_angle(rec[:, self._pose_a])
+        """True ``(x, y, theta)`` float64 (B, n, 3), theta wrapped to [-pi, pi)."""
+        rec = self._get(_F_POSE, self._stride_pose)[:, : self.n]
+        out = np.empty((self.worlds, self.n, 3), dtype=np.float64)
+        out[..., 0:2] = rec[..., self._pose_p : self._pose_p + 2]
+        out[..., 2] = wrap_angle(rec[..., self._pose_a])
         return out
 
     def velocities(self) -> np.ndarray:
-        """Actual ``(v, w)`` float64 (n, 2): forward speed in the robot frame, yaw rate."""
-        rec = self._get(_F_ANGLE_VEL, self._stride_read)[: self.n]
-        a = rec[:, self._lay_a]
-        vx, vy = rec[:, self._lay_v], rec[:, self._lay_v + 1]
-        out = np.empty((self.n, 2), dtype=np.float64)
-        out[:, 0] = vx * np.cos(a) + vy * np.sin(a)
-        out[:, 1] = rec[:, self._lay_w]
+        """Actual ``(v, w)`` float64 (B, n, 2): forward speed in the robot frame, yaw rate."""
+        rec = self._get(_F_ANGLE_VEL, self._stride_read)[:, : self.n]
+        a = rec[..., self._lay_a]
+        vx, vy = rec[..., self._lay_v], rec[..., self._lay_v + 1]
+        out = np.empty((self.worlds, self.n, 2), dtype=np.float64)
+        out[..., 0] = vx * np.cos(a) + vy * np.sin(a)
+        out[..., 1] = rec[..., self._lay_w]
         return out
 
     def commanded(self) -> np.ndarray:
-        """The ``(v, w)`` (n, 2) applied in the last step, after the limits."""
+        """The ``(v, w)`` (B, n, 2) applied in the last step, after the limits."""
         return self._cmd.copy()
 
     # --- stepping -------------------------------------------------------------
 
     def limit(self, cmd) -> np.ndarray:
-        """``cmd`` (n, 2) clipped to the speed limits, then to the acceleration
+        """``cmd`` (B, n, 2) clipped to the speed limits, then to the acceleration
         limits relative to the last applied command (a velocity smoother)."""
         c = np.asarray(cmd, dtype=np.float64)
-        if c.shape != (self.n, 2):
-            raise ValueError(f"cmd must have shape ({self.n}, 2), got {c.shape}")
+        if c.shape != self._cmd.shape:
+            raise ValueError(f"cmd must have shape {self._cmd.shape}, got {c.shape}")
         if not np.isfinite(c).all():
             raise ValueError("cmd contains non-finite values")
         # prev lies within the speed limits, so one clip to the intersection of the
@@ -283,35 +266,127 @@ class PhysicsWorld:
         return np.minimum(np.maximum(c, lo), hi)
 
     def step(self, cmd) -> None:
-        """Advance one control step with commanded ``(v, w)`` per robot (n, 2)."""
+        """Advance every world one control step with commanded ``(v, w)`` (B, n, 2)."""
         lim = self.limit(cmd)
         self._cmd = lim
         n = self.n
         if n:
             rec = self._get(_F_ANGLE_VEL, self._stride_read)
-            arr = self._set_arr
-            # robots keep their own velocities (written back unchanged)
-            arr[:n, 0:2] = rec[:n, self._lay_v : self._lay_v + 2]
-            arr[:n, 2] = rec[:n, self._lay_w]
-            heading = rec[:n, self._lay_a] + lim[:, 1] * (0.5 * self.dt)
-            arr[n : 2 * n, 0] = lim[:, 0] * np.cos(heading)
-            arr[n : 2 * n, 1] = lim[:, 0] * np.sin(heading)
-            arr[n : 2 * n, 2] = lim[:, 1]
-            pmb.set_space_bodies(self.space, _F_VEL, self._write)
+            heading = rec[:, :n, self._lay_a] + lim[..., 1] * (0.5 * self.dt)
+            vx, vy = lim[..., 0] * np.cos(heading), lim[..., 0] * np.sin(heading)
+            for b, (space, arr, write) in enumerate(zip(self.spaces, self._set_arrs,
+                                                        self._writes, strict=True)):
+                # robots keep their own velocities (written back unchanged)
+                arr[:n, 0:2] = rec[b, :n, self._lay_v : self._lay_v + 2]
+                arr[:n, 2] = rec[b, :n, self._lay_w]
+                arr[n : 2 * n, 0] = vx[b]
+                arr[n : 2 * n, 1] = vy[b]
+                arr[n : 2 * n, 2] = lim[b, :, 1]
+                pmb.set_space_bodies(space, _F_VEL, write)
         self._forget()
-        space, h = self.space, self.h
-        for _ in range(self.substeps):
-            space.step(h)
+        h = self.h
+        for space in self.spaces:
+            for _ in range(self.substeps):
+                space.step(h)
         self.time += self.dt
 
-    def set_pose(self, i: int, x: float, y: float, theta: float) -> None:
-        """Teleport robot ``i`` (at rest, command state cleared)."""
-        body, ctrl = self.bodies[i], self.controls[i]
+    def set_pose(self, world: int, i: int, x: float, y: float, theta: float) -> None:
+        """Teleport robot ``i`` of ``world`` (at rest, command state cleared)."""
+        body, ctrl = self.bodies[world][i], self.controls[world][i]
         for b in (body, ctrl):
             b.position = (float(x), float(y))
             b.angle = float(theta)
             b.velocity = (0.0, 0.0)
             b.angular_velocity = 0.0
-        self.space.reindex_shapes_for_body(body)
+        self.spaces[world].reindex_shapes_for_body(body)
         self._forget()
-        self._cmd[i] = 0.0
+        self._cmd[world, i] = 0.0
+
+
+def _add_robots(space: pymunk.Space, poses: np.ndarray, verts, mass: float, moment: float,
+                friction: float, drive_force: float, drive_torque: float
+                ) -> tuple[list[pymunk.Body], list[pymunk.Body]]:
+    """One world's Burgers at poses (n, 3), then their control bodies and drive joints."""
+    n = len(poses)
+    starts = poses.copy()
+    for i in range(n):
+        for j in range(i):
+            if math.hypot(*(starts[i, :2] - poses[j, :2])) < 1e-3:
+                jx, jy = spawn_jitter(i)
+                starts[i, 0] += jx
+                starts[i, 1] += jy
+                break
+    bodies, controls = [], []
+    for i in range(n):
+        body = pymunk.Body(mass, moment)
+        body.position = (starts[i, 0], starts[i, 1])
+        body.angle = starts[i, 2]
+        shape = pymunk.Poly(body, verts)
+        shape.friction = friction
+        space.add(body, shape)
+        bodies.append(body)
+    for i in range(n):
+        ctrl = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+        ctrl.position = (starts[i, 0], starts[i, 1])
+        ctrl.angle = starts[i, 2]
+        space.add(ctrl)
+        pivot = pymunk.PivotJoint(ctrl, bodies[i], (0.0, 0.0), (0.0, 0.0))
+        pivot.max_bias = 0.0
+        pivot.max_force = float(drive_force)
+        gear = pymunk.GearJoint(ctrl, bodies[i], 0.0, 1.0)
+        gear.max_bias = 0.0
+        gear.max_force = float(drive_torque)
+        space.add(pivot, gear)
+        controls.append(ctrl)
+    return bodies, controls
+
+
+class PhysicsWorld:
+    """One world of ``n_robots`` Burgers: a :class:`PhysicsBatch` of one world, with
+    (n, ...) arrays; the keyword arguments are PhysicsBatch's."""
+
+    def __init__(self, occ_map: OccupancyMap, n_robots: int, start_poses, dt: float = 0.1,
+                 substeps: int = 10, **kwargs):
+        n = int(n_robots)
+        if n < 0 or n != n_robots:
+            raise ValueError(f"n_robots must be a non-negative integer, got {n_robots!r}")
+        poses = np.asarray(start_poses, dtype=np.float64)
+        if poses.shape != (n, 3) or not np.isfinite(poses).all():
+            raise ValueError(f"start_poses must be finite (n_robots, 3) = ({n}, 3), "
+                             f"got shape {poses.shape}")
+        self.batch = PhysicsBatch(occ_map, poses[None], dt, substeps, **kwargs)
+        self.occ_map, self.n, self.dt, self.substeps = occ_map, n, self.batch.dt, substeps
+        self.space = self.batch.spaces[0]
+        self.bodies, self.controls = self.batch.bodies[0], self.batch.controls[0]
+        self.wall_rects, self.n_wall_shapes = self.batch.wall_rects, self.batch.n_wall_shapes
+
+    @property
+    def version(self) -> int:
+        return self.batch.version
+
+    @property
+    def time(self) -> float:
+        return self.batch.time
+
+    def poses(self) -> np.ndarray:
+        """True ``(x, y, theta)`` float64 (n, 3), theta wrapped to [-pi, pi)."""
+        return self.batch.poses()[0]
+
+    def velocities(self) -> np.ndarray:
+        """Actual ``(v, w)`` float64 (n, 2): forward speed in the robot frame, yaw rate."""
+        return self.batch.velocities()[0]
+
+    def commanded(self) -> np.ndarray:
+        """The ``(v, w)`` (n, 2) applied in the last step, after the limits."""
+        return self.batch.commanded()[0]
+
+    def step(self, cmd) -> None:
+        """Advance one control step with commanded ``(v, w)`` per robot (n, 2)."""
+        c = np.asarray(cmd, dtype=np.float64)
+        if c.shape != (self.n, 2):
+            raise ValueError(f"cmd must have shape ({self.n}, 2), got {c.shape}")
+        self.batch.step(c[None])
+
+    def set_pose(self, i: int, x: float, y: float, theta: float) -> None:
+        """Teleport robot ``i`` (at rest, command state cleared)."""
+        self.batch.set_pose(0, i, x, y, theta)
