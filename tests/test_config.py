@@ -107,7 +107,7 @@ def test_minimal_scenario_typed_values_and_defaults(minimal):
     assert (s.robots.count, s.robots.start_delay_s) == (3, 2.0)
     assert s.pheromone == PheromoneConfig()
     p = s.pheromone
-    assert (p.evaporation, p.diffusion, p.update_period_s, p.integer) == (0.002, 0.01, 20.0, True)
+    assert (p.evaporation, p.diffusion, p.update_period_s, p.integer) == (0.002, 0.01, 15.0, True)
     assert (p.blob_size, p.blob_sigma_cells, p.blob_normalization) == (11, 1.2, "peak")
     assert p.broadcast_period_s == 1.0
     assert (s.sensor.sectors, s.sensor.angle_deg, s.sensor.radius_m) == (5, 180.0, 0.5)

@@ -96,7 +96,7 @@ class PheromoneConfig:
 
     evaporation: float = _f(0.002, ge=0)
     diffusion: float = _f(0.01, ge=0)
-    update_period_s: float = _f(20.0, gt=0)
+    update_period_s: float = _f(15.0, gt=0)
     integer: bool = True
     blob_size: int = _f(11, ge=1, odd=True)
     blob_sigma_cells: float = _f(1.2, gt=0)
