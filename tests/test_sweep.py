@@ -124,7 +124,9 @@ def test_built_in_studies_are_listed_and_valid(capsys):
     assert set(size.scenarios) == {"one", "two"} and set(size.kinds) == {"pheromone", "baseline"}
     sens = sweep.load_spec("sensitivity")
     assert sens.design == "one-at-a-time" and len(sens.axes) == 5
-    assert all(a.scaled and a.values == (0.5, 1, 2) for a in sens.axes)
+    # twice the diffusion would be unstable at the default update period
+    assert all(a.scaled and a.values == ((0.5, 1, 1.5) if a.key == "pheromone.diffusion"
+                                         else (0.5, 1, 2)) for a in sens.axes)
     assert len(sweep.points(sens, "two")) == 1 + 5 * 2
     # the calibrations: one scenario each, on seeds neither reproduction range uses
     reproduced = set(range(31)) | set(range(100, 131))
