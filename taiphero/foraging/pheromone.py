@@ -24,7 +24,7 @@ from taiphero import kernels as K
 from taiphero.core import backend
 from taiphero.core.config import PheromoneConfig, SensorConfig
 from taiphero.core.maps import OccupancyMap
-from taiphero.kernels.costmap import marked_boxes
+from taiphero.kernels.costmap import empty_boxes, marked_boxes
 
 
 class PheromoneMaps:
@@ -46,13 +46,7 @@ class PheromoneMaps:
                                              cfg.blob_normalization))
         self.sums = np.zeros((B, n_robots, sensor.sectors), np.float32)
         # the cells each robot laid since its last message (see broadcast)
-        self._laid = self._no_boxes()
-
-    def _no_boxes(self) -> np.ndarray:
-        B, R, H, W = self.local.shape
-        box = np.empty((B, R, 4), np.int32)
-        box[...] = (H, -1, W, -1)
-        return box
+        self._laid = empty_boxes(B, n_robots, (H, W))
 
     def deposit(self, pose_cells: np.ndarray, amount: np.ndarray) -> None:
         """Blobs of amount[b, r] (the resource quality; 0: none) at each robot's cell."""
@@ -73,7 +67,7 @@ class PheromoneMaps:
         """central_p_map takes the robots' maps; the robots now sense the result."""
         if self.cfg.merge == "accumulate":  # only where the robots laid something
             K.accumulate(self.local, self.central, self.cfg.integer, boxes=self._laid)
-            self._laid = self._no_boxes()
+            self._laid = empty_boxes(*self.local.shape[:2], self.frame.shape)
         else:
             K.merge(self.local, self.central)
 
