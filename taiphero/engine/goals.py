@@ -56,7 +56,7 @@ def goal_run(occ_map: OccupancyMap, home: tuple[float, float], n_robots: int, n_
         nav.set_goal(*goals[i][0], 0.0, timeout_s=timeout_s)
     while any(n.status is Status.ACTIVE for n in sim.navs[0]):
         sim.step()
-        poses = sim.physics.poses()[0]
+        poses = sim.poses()[0]
         est = sim.estimates(poses)
         for i, nav in enumerate(sim.navs[0]):
             if nav.status is Status.ACTIVE or done[i] >= n_goals:

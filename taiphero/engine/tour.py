@@ -169,7 +169,7 @@ def mapping_tour(occ_map: OccupancyMap, start, seed: int = 0, duration_s: float 
         alphas = tuple(drift * a for a in AMCL_ALPHAS)
         rng = np.random.default_rng(np.random.SeedSequence(seed).spawn(1)[0])
         sim.odometries[0] = Odometry(1, alphas=alphas, rng=rng)
-        sim.odometries[0].reset(sim.physics.poses()[0])
+        sim.odometries[0].reset(sim.poses()[0])
 
     if goals is None:
         goals = coverage_goals(occ_map, start, n_goals)
@@ -180,7 +180,7 @@ def mapping_tour(occ_map: OccupancyMap, start, seed: int = 0, duration_s: float 
     believed, truth, scans = [], [], []
     reached = 0
     length = 0.0
-    last = sim.physics.poses()[0][0, :2].copy()
+    last = sim.poses()[0][0, :2].copy()
     nav = sim.navs[0][0]
     end = sim.t + duration_s
     for gx, gy in goals:
@@ -190,13 +190,13 @@ def mapping_tour(occ_map: OccupancyMap, start, seed: int = 0, duration_s: float 
         while nav.status is Status.ACTIVE and sim.t < end:
             scanned = sim.steps % sim.scan_every == 0
             if scanned:
-                true_pose = sim.physics.poses()[0]
+                true_pose = sim.poses()[0]
                 believed.append(np.array(sim.estimates(true_pose)[0], dtype=np.float64))
                 truth.append(true_pose[0].copy())
             sim.step()
             if scanned:
                 scans.append(sim.ranges[0, 0].copy())
-            now = sim.physics.poses()[0][0, :2]
+            now = sim.poses()[0][0, :2]
             length += float(np.hypot(*(now - last)))
             last = now.copy()
         reached += nav.status is Status.SUCCEEDED
@@ -207,7 +207,7 @@ def mapping_tour(occ_map: OccupancyMap, start, seed: int = 0, duration_s: float 
     t_map = time.perf_counter()
     recorded = occupancy_from_scans(occ_map.frame, believed, scans, sim.lidar.range_max,
                                     angles=sim.angles, **model)
-    final_true = sim.physics.poses()[0]
+    final_true = sim.poses()[0]
     final_est = np.asarray(sim.estimates(final_true))
     err = np.hypot(*(believed[:, :2] - truth[:, :2]).T) if len(believed) else np.zeros(1)
     dth = angle_diff(final_est[0, 2], final_true[0, 2])

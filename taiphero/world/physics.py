@@ -166,8 +166,9 @@ class PhysicsBatch:
 
         # pymunk.batch walks bodies in native order: dynamic and kinematic ones in
         # insertion order (robots rows 0..n-1, control bodies rows n..2n-1), then
-        # static ones (the walls' static body). Checked here, not assumed.
-        self._natives = []
+        # static ones (the walls' static body). Checked here, not assumed. Each space
+        # gets the velocity rows it is written from: robots, controls, static (stay 0).
+        self._set_arrs, self._writes = [], []
         for b, space in enumerate(self.spaces):
             ids = pmb.Buffer()
             pmb.get_space_bodies(space, pmb.BodyFields.BODY_ID, ids)
@@ -177,10 +178,15 @@ class PhysicsBatch:
                     if body.id in native[2 * n:]):
                 raise RuntimeError("unexpected pymunk body order; batch I/O would mix "
                                    "robots up")
-            self._natives.append(len(native))
+            arr = np.zeros((len(native), 3), dtype=np.float64)
+            write = pmb.Buffer()
+            if n:
+                write.set_float_buf(arr.reshape(-1))
+            self._set_arrs.append(arr)
+            self._writes.append(write)
 
         self._read = pmb.Buffer()
-        self._reads: dict = {}  # fields -> each space's records of the current state
+        self._reads: dict = {}  # fields -> (B, 2n, stride) records of the current state
         self.version = 0  # counts the states: step() and set_pose() make a new one
         lay = pmb.get_body_layout(_F_ANGLE_VEL)
         self._lay_a = lay[pmb.BodyFields.ANGLE][0]
@@ -192,15 +198,7 @@ class PhysicsBatch:
         self._pose_p = lay[pmb.BodyFields.POSITION][0]
         self._stride_pose = lay.float_stride
         lay = pmb.get_body_layout(_F_VEL)
-        assert lay.float_stride == 3
-        self._set_arrs, self._writes = [], []
-        for rows in self._natives:
-            arr = np.zeros((rows, 3), dtype=np.float64)  # static rows stay 0
-            write = pmb.Buffer()
-            if n:
-                write.set_float_buf(arr.reshape(-1))
-            self._set_arrs.append(arr)
-            self._writes.append(write)
+        assert lay.float_stride == 3  # the rows of _set_arrs
         self._cmd = np.zeros((B, n, 2), dtype=np.float64)  # last applied (v, w)
         self.time = 0.0
 
