@@ -12,11 +12,17 @@ import contextlib
 import io
 import logging
 import os
+import time
+from pathlib import Path
 
 import taichi as ti
 
 log = logging.getLogger(__name__)
 _arch: str | None = None
+# Taichi holds its offline cache's lock file for the moment it reads or writes the
+# cache's index; a process killed in that moment leaves the file behind, and every
+# later process then compiles every kernel anew (a minute or more) without saying why
+STALE_LOCK_S = 120.0
 
 ARCHS = ("cpu", "gpu")
 
@@ -40,6 +46,7 @@ def init(arch: str | None = None, threads: int | None = None, profile: bool = Fa
         kwargs["cpu_max_num_threads"] = int(threads)
     if profile:
         kwargs["kernel_profiler"] = True
+    clear_stale_cache_lock()
     # CUDA, not ti.gpu: probing the other GPU backends can crash a machine without one
     target = ti.cpu if arch == "cpu" else ti.cuda
     with contextlib.redirect_stdout(io.StringIO()):  # Taichi prints "Starting on arch=..."
@@ -49,6 +56,23 @@ def init(arch: str | None = None, threads: int | None = None, profile: bool = Fa
         log.warning("no GPU backend available; Taichi fell back to the CPU")
     _arch = actual
     return _arch
+
+
+def clear_stale_cache_lock(now: float | None = None) -> bool:
+    """Remove the offline cache's lock file when it is older than STALE_LOCK_S (left by a
+    killed process); True if one was removed."""
+    root = os.environ.get("TI_OFFLINE_CACHE_FILE_PATH") or \
+        ti.lang.impl.default_cfg().offline_cache_file_path
+    lock = Path(root) / "ticache.lock"
+    try:
+        age = (time.time() if now is None else now) - lock.stat().st_mtime
+        if age > STALE_LOCK_S:
+            lock.unlink()
+            log.warning("removed a stale Taichi cache lock (%.0f s old): %s", age, lock)
+            return True
+    except OSError:  # no lock, or another process took it away first
+        pass
+    return False
 
 
 def current() -> str | None:
