@@ -30,11 +30,12 @@ from taiphero.kernels import costmap as obstacle_layer
 from taiphero.kernels.angles import beam_directions
 from taiphero.kernels.lidar import clearance
 from taiphero.robot.amcl import AMCL
-from taiphero.robot.control_step import control_all
+from taiphero.robot.control_step import control_state
 from taiphero.robot.costmap import Costmap, CostmapStack, update_stack
 from taiphero.robot.dwa import beam_sectors
 from taiphero.robot.move_base import Navigator, Status
 from taiphero.robot.nav_params import NavParams
+from taiphero.robot.nav_state import NavState
 from taiphero.robot.path_tracking import PathTracks
 from taiphero.robot.planner_pool import PlannerPool
 from taiphero.world import physics
@@ -90,6 +91,7 @@ class DriveSim:
         self.layers = CostmapStack(B, n, (H, W))  # every robot's costmap layers
         self.planners = PlannerPool(B * n, (H, W))  # every robot's D* Lite, one pool
         self.tracks = PathTracks(B * n)  # every robot's global path, tracked at once
+        self.nav_state = NavState(B * n)  # every robot's goal lifecycle, row b * n + i
         self.navs = []
         for b in range(B):
             first = None
@@ -101,9 +103,13 @@ class DriveSim:
                              like=first)
                 first = first or cm
                 navs.append(Navigator(cm, nav, planner=(self.planners, b * n + i),
-                                      tracks=(self.tracks, b * n + i)))
+                                      tracks=(self.tracks, b * n + i),
+                                      state=(self.nav_state, b * n + i)))
             self.navs.append(navs)
         self._costmaps = [nav.costmap for navs in self.navs for nav in navs]
+        self._navs_flat = [nav for navs in self.navs for nav in navs]  # row b * n + i
+        self._rows = np.arange(B * n)
+        self._cost_stack = self.layers.cost.reshape(-1, H, W)  # a view: row b * n + i
         self._blind = np.ascontiguousarray(
             np.stack([nv[0].costmap.mark_blind for nv in self.navs]).astype(np.uint8))
         self.odometries = None
@@ -207,11 +213,10 @@ class DriveSim:
                                       p.obstacle_range_m, p.raytrace_range_m)
         update_stack(self.layers, self._costmaps, box)
         r = np.where(np.isneginf(self.ranges), 0.0, self.ranges)
-        front = r[..., self._front].min(axis=-1).tolist()
-        rear = r[..., self._rear].min(axis=-1).tolist()
-        for b, navs in enumerate(self.navs):
-            for i, nav in enumerate(navs):
-                nav.take_scan(front[b][i], rear[b][i])
+        front = r[..., self._front].min(axis=-1)
+        rear = r[..., self._rear].min(axis=-1)
+        self.nav_state.front_clearance[:] = front.ravel()
+        self.nav_state.rear_clearance[:] = rear.ravel()
 
     def step(self, decide=None) -> None:
         """One control step: laser (every scan_every steps), decide, navigators, physics.
@@ -231,20 +236,21 @@ class DriveSim:
         t1 = time.perf_counter()
         cmds = np.zeros((self.worlds, self.n, 2))
         vel = self.physics.velocities()
-        navs, poses, vels, at = [], [], [], []
-        for b, d in enumerate(direct):
-            for i, nav in enumerate(self.navs[b]):
-                if i in d:
-                    cmds[b, i] = d[i]
-                else:
-                    navs.append(nav)
-                    poses.append(est[b, i])
-                    vels.append(vel[b, i])
-                    at.append((b, i))
-        # every robot's path tracking at once, its global searches in one launch, then
-        # every arc scoring in one
-        for (b, i), cmd in zip(at, control_all(navs, poses, vels, self.t), strict=True):
-            cmds[b, i] = cmd
+        # the robots decide drives directly, then every other robot's move_base: the
+        # goal lifecycles as arrays, global searches in one launch, arc scorings in one
+        navs, rows = self._navs_flat, self._rows
+        if any(direct):
+            driven = np.zeros(self.worlds * self.n, bool)
+            for b, d in enumerate(direct):
+                for i, cmd in d.items():
+                    cmds[b, i] = cmd
+                    driven[b * self.n + i] = True
+            rows = np.flatnonzero(~driven)
+            navs = [self._navs_flat[k] for k in rows.tolist()]
+        flat = cmds.reshape(-1, 2)
+        flat[rows] = control_state(navs, rows, est.reshape(-1, 3)[rows],
+                                   vel.reshape(-1, 2)[rows], self.t, self.tracks,
+                                   self._cost_stack)
         t2 = time.perf_counter()
         self.physics.step(cmds)
         if self.odometries is not None:

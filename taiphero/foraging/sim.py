@@ -29,9 +29,8 @@ from taiphero.foraging.pheromone import PheromoneMaps
 from taiphero.foraging.recorder import Recorder
 from taiphero.foraging.resources import ResourceMap
 from taiphero.kernels.pheromone import P_MAX
-from taiphero.robot import amcl, planner_pool
+from taiphero.robot import amcl, nav_state, planner_pool
 from taiphero.robot.costmap import cost_of_distance
-from taiphero.robot.move_base import Status
 from taiphero.robot.nav_params import NavParams
 from taiphero.world import starts
 from taiphero.world.arena import scenario_map
@@ -187,11 +186,10 @@ class ForagingSim:
         # the baseline's robots use no pheromone (and lay none: its maps stay empty)
         sums = self.pheromone.sums if self.baseline else self.pheromone.sense(pose_cells)
         seen = sums.max(axis=-1) >= bh.detection_threshold
-        navs = self.drive.navs
-        status = np.array([[nav.status for nav in row] for row in navs], dtype=object)
-        active = status == Status.ACTIVE
+        status = self.drive.nav_state.status.reshape(est.shape[:2])  # a view
+        active = status == nav_state.ACTIVE
         if bh.home_reached == "goal":  # move_base reported the drive-home goal reached
-            at_home = (self.codes == CODES[State.DRIVE_HOME]) & (status == Status.SUCCEEDED)
+            at_home = (self.codes == CODES[State.DRIVE_HOME]) & (status == nav_state.SUCCEEDED)
         else:
             at_home = np.hypot(est[..., 0] - sc.home.x,
                                est[..., 1] - sc.home.y) <= sc.home.radius
@@ -214,7 +212,7 @@ class ForagingSim:
                 rec.event(t, i, "resource_found", resource=self.resources.names[k],
                           quality=float(self.resources.quality[k]))
             self._enter(b, i, state, est[b, i])
-            active[b, i] = navs[b][i].status is Status.ACTIVE
+            active[b, i] = status[b, i] == nav_state.ACTIVE
         amounts = np.zeros(est.shape[:2], np.float32)
         home_bound = new == CODES[State.DRIVE_HOME]
         if not self.baseline:  # drivers home deposit every deposit_spacing_m travelled

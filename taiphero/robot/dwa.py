@@ -62,20 +62,29 @@ def best_arcs(navs: list, queries: list[ArcQuery]) -> list[tuple[float, float] |
     costmaps are views of one stacked array, as a simulation's are (see costmap_stack)."""
     if not queries:
         return []
-    backend.init()
-    nav = navs[0]
     stack, which = costmap_stack([n.costmap for n in navs])
+    out = score_rows(navs[0], stack, which, np.array([q.row for q in queries], np.float64),
+                     np.stack([q.ahead for q in queries]))
+    return [(float(v), float(w)) if ok else None for v, w, ok in out.tolist()]
+
+
+def score_rows(nav, stack: np.ndarray, which: np.ndarray, rows: np.ndarray,
+               ahead: np.ndarray) -> np.ndarray:
+    """best_arcs for queries given as arrays: rows (Q, 11) (ArcQuery.row), ahead
+    (Q, PATH_AHEAD, 2), scored on stack[which[q]] with nav's settings (all navigators
+    of a simulation share them); (Q, 3) v, w and 1.0 where an arc is valid."""
+    backend.init()
     f = nav.frame
     ox, oy, yaw = f.origin
     frame = np.array([ox, oy, math.cos(yaw), math.sin(yaw), f.resolution, nav.p.max_v,
                       nav.footprint_cost, nav.p.min_vel_trans, nav.p.min_vel_theta])
-    out = np.empty((len(queries), 3))
-    trig = np.empty((len(queries), nav.p.w_samples, nav._times.size, 2))
-    ahead = np.ascontiguousarray(np.stack([q.ahead for q in queries]), np.float64)
-    arc_kernel.best_arcs(stack, which, np.array([q.row for q in queries], np.float64),
-                         ahead, nav._vfrac, nav._wfrac, nav._times, frame, nav.p.weights,
-                         FOOTPRINT_POINTS, out, trig)
-    return [(float(v), float(w)) if ok else None for v, w, ok in out.tolist()]
+    out = np.empty((len(rows), 3))
+    trig = np.empty((len(rows), nav.p.w_samples, nav._times.size, 2))
+    arc_kernel.best_arcs(stack, np.ascontiguousarray(which, np.int32),
+                         np.ascontiguousarray(rows, np.float64),
+                         np.ascontiguousarray(ahead, np.float64), nav._vfrac, nav._wfrac,
+                         nav._times, frame, nav.p.weights, FOOTPRINT_POINTS, out, trig)
+    return out
 
 
 def _outline(polygon: np.ndarray, spacing: float) -> np.ndarray:

@@ -64,6 +64,21 @@ class PathTracks:
         self.length[row] = n
 
 
+class TrackArrays(NamedTuple):
+    """Tracked's fields for K robots: (K,) index, distance and blocked, (K, 2) carrot,
+    (K, ahead_points, 2) ahead."""
+
+    index: np.ndarray
+    distance: np.ndarray
+    blocked: np.ndarray
+    carrot: np.ndarray
+    ahead: np.ndarray
+
+    def answer(self, k: int) -> Tracked:
+        return Tracked(int(self.index[k]), float(self.distance[k]), bool(self.blocked[k]),
+                       self.carrot[k], self.ahead[k])
+
+
 def track(tracks: PathTracks, rows: np.ndarray, x: np.ndarray, y: np.ndarray,
           costs: np.ndarray, which: np.ndarray, stray_m: float, blocked_cells: int,
           lookahead_m: float, ahead_points: int) -> list[Tracked]:
@@ -72,6 +87,17 @@ def track(tracks: PathTracks, rows: np.ndarray, x: np.ndarray, y: np.ndarray,
     costmap_stack), which[k] the index of row k's costmap in it; blocked_cells: the
     path cells beyond the nearest point that are checked; ahead_points: the length of
     the path ahead."""
+    a = track_arrays(tracks, rows, x, y, costs, which, stray_m, blocked_cells, lookahead_m,
+                     ahead_points)
+    return [Tracked(*answer) for answer in zip(a.index.tolist(), a.distance.tolist(),
+                                                a.blocked.tolist(), a.carrot, a.ahead,
+                                                strict=True)]
+
+
+def track_arrays(tracks: PathTracks, rows: np.ndarray, x: np.ndarray, y: np.ndarray,
+                 costs: np.ndarray, which: np.ndarray, stray_m: float, blocked_cells: int,
+                 lookahead_m: float, ahead_points: int) -> TrackArrays:
+    """track's answers as arrays."""
     rows = np.asarray(rows, np.int64)
     n = tracks.length[rows]
     pts = tracks.points[rows]
@@ -91,5 +117,4 @@ def track(tracks: PathTracks, rows: np.ndarray, x: np.ndarray, y: np.ndarray,
     target = along[k, i] + lookahead_m
     carrot = pts[k, np.minimum((along < target[:, None]).sum(axis=1), n - 1)]
     ahead = pts[k[:, None], np.minimum(i[:, None] + np.arange(ahead_points), n[:, None] - 1)]
-    return [Tracked(*answer) for answer in zip(i.tolist(), dist.tolist(), blocked.tolist(),
-                                                carrot, ahead, strict=True)]
+    return TrackArrays(i, dist, blocked, carrot, ahead)
