@@ -44,10 +44,10 @@ from taiphero.robot.costmap import (
 )
 from taiphero.robot.dwa import CIRCUMSCRIBED_RADIUS, PATH_AHEAD, ArcQuery, Step
 from taiphero.robot.nav_params import NavParams
-from taiphero.robot.nav_state import CODE, MAX_PHASES, STATUSES, NavState, Status
+from taiphero.robot.nav_state import NavRow, NavState, Status
 from taiphero.robot.path_tracking import PathTracks, Tracked, along_path
 from taiphero.robot.planner_pool import PlannerPool, PlanSearch, PooledDStarLite
-from taiphero.robot.recovery import recovery_command, recovery_phases
+from taiphero.robot.recovery import recovery_phases
 
 # due times are sums of control periods: a period's rounding must not skip a step
 TIME_EPS = 1e-6
@@ -63,7 +63,7 @@ class PlanRequest(NamedTuple):
     last: bool = False
 
 
-class Navigator:
+class Navigator(NavRow):
     """One robot's move_base: `set_goal`; then `take_scan` after each scan reached the
     costmap, and each control step `begin_control`, the global searches it may ask for
     (`resume_control`), the arc scoring (`end_control`) and, the first time no arc is
@@ -107,103 +107,6 @@ class Navigator:
         self.blocked_cells = int(1.0 / self.frame.resolution)
         self._vfrac = np.repeat(np.linspace(0.0, 1.0, self.p.v_samples), self.p.w_samples)
         self._wfrac = np.tile(np.linspace(0.0, 1.0, self.p.w_samples), self.p.v_samples)
-
-    # --- the lifecycle's state: this robot's row of the NavState ---------------------
-
-    def _float_prop(field: str, doc: str):  # noqa: N805 (a helper of the class body)
-        def get(self):
-            return float(getattr(self._st, field)[self._row])
-
-        def put(self, value):
-            getattr(self._st, field)[self._row] = value
-        return property(get, put, doc=doc)
-
-    def _optional_prop(field: str, doc: str):  # noqa: N805
-        def get(self):
-            v = float(getattr(self._st, field)[self._row])
-            return None if math.isnan(v) else v
-
-        def put(self, value):
-            getattr(self._st, field)[self._row] = math.nan if value is None else value
-        return property(get, put, doc=doc)
-
-    tolerance = _float_prop("tolerance", "the goal's xy tolerance, m")
-    deadline = _float_prop("deadline", "when the goal aborts, s")
-    _next_plan = _float_prop("next_plan", "when the next global plan is due, s")
-    front_clearance = _float_prop("front_clearance", "free distance ahead (last scan), m")
-    rear_clearance = _float_prop("rear_clearance", "free distance behind (last scan), m")
-    # control time spent in recoveries, with no valid arc, or in a window without
-    # progress that ended in a recovery
-    stuck_time_s = _float_prop("stuck_time_s", "control time spent stuck, s")
-    _stuck_at_anchor = _float_prop("stuck_at_anchor", "stuck_time_s when the anchor was set")
-    _invalid_since = _optional_prop("invalid_since", "when the run of invalid arcs began")
-    _no_path_since = _optional_prop("no_path_since", "when the run of failed plans began")
-    del _float_prop, _optional_prop
-
-    @property
-    def status(self) -> Status:
-        return STATUSES[self._st.status[self._row]]
-
-    @status.setter
-    def status(self, value: Status) -> None:
-        self._st.status[self._row] = CODE[value]
-
-    @property
-    def goal(self) -> tuple[float, float] | None:
-        gx, gy = self._st.goal[self._row].tolist()
-        return None if math.isnan(gx) else (gx, gy)
-
-    @goal.setter
-    def goal(self, value) -> None:
-        self._st.goal[self._row] = (math.nan, math.nan) if value is None else value
-
-    @property
-    def _recoveries(self) -> int:
-        return int(self._st.recoveries[self._row])
-
-    @_recoveries.setter
-    def _recoveries(self, value: int) -> None:
-        self._st.recoveries[self._row] = value
-
-    @property
-    def _anchor(self) -> tuple[float, float, float] | None:
-        """(t, x, y) where the oscillation check's window began."""
-        a = self._st.anchor[self._row].tolist()
-        return None if math.isnan(a[0]) else tuple(a)
-
-    @_anchor.setter
-    def _anchor(self, value) -> None:
-        self._st.anchor[self._row] = (math.nan,) * 3 if value is None else value
-
-    @property
-    def _recovery(self) -> list[tuple[float, float, float]]:
-        """The recovery's phases still to run, (until, v, w) each."""
-        k = int(self._st.n_phases[self._row])
-        return [tuple(ph) for ph in self._st.phases[self._row, :k].tolist()]
-
-    @_recovery.setter
-    def _recovery(self, phases) -> None:
-        if len(phases) > MAX_PHASES:
-            raise ValueError(f"a recovery has at most {MAX_PHASES} phases")
-        self._st.n_phases[self._row] = len(phases)
-        if phases:
-            self._st.phases[self._row, :len(phases)] = phases
-
-    def _recovery_command(self, t: float) -> tuple[float, float]:
-        phases = self._recovery
-        cmd = recovery_command(phases, t)
-        self._recovery = phases
-        return cmd
-
-    @property
-    def path(self) -> np.ndarray | None:
-        """The global plan, (N, 2) world points."""
-        return self._path
-
-    @path.setter
-    def path(self, value) -> None:
-        self._path = value
-        self._st.has_path[self._row] = value is not None
 
     # --- the action interface --------------------------------------------------------
 
