@@ -15,6 +15,7 @@ from taiphero import __version__
 from taiphero.app import commands
 from taiphero.core import portable
 from taiphero.core.errors import InputError
+from taiphero.runs import WORLDS
 
 log = logging.getLogger("taiphero")
 
@@ -31,9 +32,9 @@ def _add_arch(s) -> None:
 
 
 def _add_worlds(s) -> None:
-    s.add_argument("--worlds", type=_positive_int, default=16,
-                   help="runs of a condition simulated together in one process, as the "
-                   "worlds of one batch (16); results do not depend on it")
+    s.add_argument("--worlds", type=_positive_int, default=WORLDS,
+                   help=f"runs of a condition simulated together in one process, as the "
+                   f"worlds of one batch ({WORLDS}); results do not depend on it")
 
 
 def _add_seeds(s) -> None:

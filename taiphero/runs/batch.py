@@ -30,6 +30,7 @@ import pandas as pd
 
 from taiphero.core.config import load_scenario
 from taiphero.core.errors import InputError
+from taiphero.runs import WORLDS
 
 log = logging.getLogger(__name__)
 
@@ -206,7 +207,7 @@ def write_summary(out: Path, columns: dict[str, dict] | None = None) -> pd.DataF
 
 
 def run_batch(tasks: list[Task], out: Path, executor=None, resume: bool = False,
-              progress=None, worlds: int = 16,
+              progress=None, worlds: int = WORLDS,
               columns: dict[str, dict] | None = None) -> pd.DataFrame:
     """Run the tasks (skipping finished ones with resume), up to `worlds` runs of a
     condition per simulation, on the executor (taiphero.runs.executors; None: here,
