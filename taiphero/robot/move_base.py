@@ -75,7 +75,8 @@ class Navigator(NavRow):
     planner (a simulation shares one pool among all its robots); default a pool of one.
     tracks: (PathTracks, row), where this robot's path is kept for control_step to
     track all robots at once (taiphero.robot.path_tracking); default none: the
-    navigator tracks its path itself.
+    navigator tracks its path itself. state: (NavState, row), where this robot's goal
+    lifecycle is kept (taiphero.robot.nav_state); default a NavState of its own.
     """
 
     def __init__(self, costmap: Costmap, params: NavParams | None = None,
