@@ -83,7 +83,6 @@ class NavRow:
     NavState (self._st, self._row): the navigator's own code reads them as plain
     attributes (None where the array holds NaN)."""
 
-
     def _float_prop(field: str, doc: str):  # noqa: N805 (a helper of the class body)
         def get(self):
             return float(getattr(self._st, field)[self._row])
