@@ -31,7 +31,7 @@ from taiphero.kernels.angles import beam_directions
 from taiphero.kernels.lidar import clearance
 from taiphero.robot.amcl import AMCL
 from taiphero.robot.control_step import control_state
-from taiphero.robot.costmap import Costmap, CostmapStack, update_stack
+from taiphero.robot.costmap import Costmap, CostmapStack, costmap_stack, update_stack
 from taiphero.robot.dwa import beam_sectors
 from taiphero.robot.move_base import Navigator, Status
 from taiphero.robot.nav_params import NavParams
@@ -109,7 +109,7 @@ class DriveSim:
         self._costmaps = [nav.costmap for navs in self.navs for nav in navs]
         self._navs_flat = [nav for navs in self.navs for nav in navs]  # row b * n + i
         self._rows = np.arange(B * n)
-        self._cost_stack = self.layers.cost.reshape(-1, H, W)  # a view: row b * n + i
+        self._cost_stack, _ = costmap_stack(self._costmaps)  # a view: row b * n + i
         self._blind = np.ascontiguousarray(
             np.stack([nv[0].costmap.mark_blind for nv in self.navs]).astype(np.uint8))
         self.odometries = None

@@ -108,7 +108,8 @@ def observe(nav: Navigator, pose, ranges: np.ndarray, angles: np.ndarray, range_
     """One laser scan from the (estimated) pose: marks and clears the sensed layer.
 
     (taiphero.engine.drive marks, clears and inflates all robots' costmaps in one kernel
-    launch each and calls take_scan; this is the same for a lone navigator.)"""
+    launch each and writes every robot's clearances into its NavState at once; this is
+    the same for a lone navigator.)"""
     x, y, th = (float(v) for v in pose)
     mark_and_clear(nav.costmap, x, y, th, ranges, angles, range_max,
                    nav.p.obstacle_range_m, nav.p.raytrace_range_m)
