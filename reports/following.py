@@ -10,9 +10,18 @@ apart) both in the follow-pheromone state; it moves toward home when the distanc
 drops by more than MOVE_EPS_M. A *follow episode* is a maximal run of consecutive
 follow samples (at least two); it ends closer to home when its last sample is more
 than MOVE_EPS_M nearer home than its first.
+
+The share judged counts only the episodes that begin away from home: beyond home's
+disc plus EXCLUDE_MARGIN_M (the margin finding (b2) leaves out around it). A robot
+that delivers stands at home's centre and, seeing the trail's end there, follows it
+out: such an episode cannot end closer to home, nor be the thesis's robot "turning
+around ... and return[ing] to the home location", and in the reproduction they were
+six in seven of all episodes (README, finding (d)).
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 import pandas as pd
@@ -22,12 +31,13 @@ from taiphero.core.gridgraph import geodesic
 from taiphero.core.maps import OccupancyMap
 from taiphero.foraging.controller import State
 from taiphero.reports.density import Place
-from taiphero.reports.gradient import place_cell
+from taiphero.reports.gradient import EXCLUDE_MARGIN_M, place_cell
 
 FOLLOW = State.FOLLOW.value
 MOVE_EPS_M = 0.05  # one cell of the built-in maps: smaller changes are no move
 MAX_GAP_S = 1.5
 WRONG_WAY_SHARE = 0.10  # (d) holds: at least 10 % of follow episodes end closer to home
+COUNTS = ("steps", "toward", "away", "episodes", "from_home", "closer")
 
 
 def home_distance(occ: OccupancyMap, home: Place) -> np.ndarray:
@@ -39,14 +49,18 @@ def home_distance(occ: OccupancyMap, home: Place) -> np.ndarray:
     return d[iy, ix]
 
 
-def follow_motion(traj: pd.DataFrame, dist: np.ndarray, occ: OccupancyMap) -> dict:
-    """Counts over one run: steps, steps toward / away from home, episodes and episodes
-    ending closer to home."""
+def follow_motion(traj: pd.DataFrame, dist: np.ndarray, occ: OccupancyMap,
+                  home: Place | None = None) -> dict:
+    """Counts over one run: steps, steps toward / away from home, episodes, the episodes
+    that begin within home's radius + EXCLUDE_MARGIN_M of its centre (none without
+    `home`), and of the others those ending closer to home."""
     f = occ.frame
-    out = {"steps": 0, "toward": 0, "away": 0, "episodes": 0, "closer": 0}
+    out = dict.fromkeys(COUNTS, 0)
+    near = -1.0 if home is None else home.radius + EXCLUDE_MARGIN_M
     for _, r in traj.sort_values(["robot", "t"], kind="stable").groupby("robot"):
         t = r["t"].to_numpy(np.float64)
-        ix, iy = f.cell_of(r["x"].to_numpy(), r["y"].to_numpy())
+        x, y = r["x"].to_numpy(np.float64), r["y"].to_numpy(np.float64)
+        ix, iy = f.cell_of(x, y)
         ix, iy = np.clip(ix, 0, f.width - 1), np.clip(iy, 0, f.height - 1)
         d = dist[iy, ix]
         follow = (r["state"] == FOLLOW).to_numpy()
@@ -59,7 +73,10 @@ def follow_motion(traj: pd.DataFrame, dist: np.ndarray, occ: OccupancyMap) -> di
         edges = np.diff(np.concatenate([[0], step.astype(np.int8), [0]]))
         for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True):
             out["episodes"] += 1
-            out["closer"] += int(d[b] < d[a] - MOVE_EPS_M)
+            if home is not None and math.hypot(x[a] - home.x, y[a] - home.y) <= near:
+                out["from_home"] += 1
+            else:
+                out["closer"] += int(d[b] < d[a] - MOVE_EPS_M)
     return out
 
 
@@ -79,28 +96,33 @@ def wrong_way(runs_by_scenario: dict, places_by_scenario: dict) -> dict:
         home, resources = places_by_scenario[name]
         occ = runs[0].map()
         dist = home_distance(occ, home)
-        total = {"steps": 0, "toward": 0, "away": 0, "episodes": 0, "closer": 0}
+        total = dict.fromkeys(COUNTS, 0)
         for run in runs:
-            for k, v in follow_motion(run.trajectory(), dist, occ).items():
+            for k, v in follow_motion(run.trajectory(), dist, occ, home).items():
                 total[k] += v
         judged = len(resources) == 1  # the thesis says it of scenario one (and two)
-        share = total["closer"] / total["episodes"] if total["episodes"] else None
+        away = total["episodes"] - total["from_home"]
+        share = total["closer"] / away if away else None
         ok = None if share is None else share >= WRONG_WAY_SHARE
         if judged and ok is not None:
             verdicts.append(ok)
-        verdict = ("cannot be judged (no follow episodes)" if ok is None else
+        verdict = ("cannot be judged (no follow episodes away from home)" if ok is None else
                    ("holds" if ok else "does not hold")
-                   + f" (at least {100 * WRONG_WAY_SHARE:g} % of episodes)")
+                   + f" (at least {100 * WRONG_WAY_SHARE:g} % of the episodes judged)")
         lines.append(
             f"scenario {name}: {total['steps']} s following pheromone over {len(runs)} runs, "
             f"{_pct(total['toward'], total['steps'])} of it moving toward home, "
-            f"{_pct(total['away'], total['steps'])} away; {total['closer']} of "
-            f"{total['episodes']} follow episodes ({_pct(total['closer'], total['episodes'])})"
-            " end closer to home than they began - "
+            f"{_pct(total['away'], total['steps'])} away; of {total['episodes']} follow "
+            f"episodes {total['from_home']} begin at home, and {total['closer']} of the "
+            f"{away} others ({_pct(total['closer'], away)}) end closer to home than they "
+            "began - "
             + (verdict if judged else "not judged: two resources"))
     if lines:
         lines.insert(0, f"geodesic distance to home at 1 Hz; a move counts beyond "
-                     f"{MOVE_EPS_M:g} m; an episode is a robot's unbroken follow-pheromone span")
+                     f"{MOVE_EPS_M:g} m; an episode is a robot's unbroken follow-pheromone "
+                     f"span; one that begins within home's radius + {EXCLUDE_MARGIN_M:g} m "
+                     "(a robot leaving home along the trail) cannot end closer to home and "
+                     "is not judged")
     return finding("d", "Robots follow the trail the wrong way, back toward home",
                     "The first is that the robots might be turning around while following "
                     "the pheromone path and return to the home location. ... While examining "

@@ -50,7 +50,26 @@ def test_follow_motion_counts_steps_and_episodes_toward_home():
                                                                          random_state=1)
     got = follow_motion(traj, dist, occ)
     assert got == {"steps": 20 + 5 + 3 + 3, "toward": 10 + 5 + 3, "away": 10 + 3,
-                   "episodes": 1 + 2 + 2, "closer": 0 + 1 + 2}
+                   "episodes": 1 + 2 + 2, "from_home": 0, "closer": 0 + 1 + 2}
+    # with home given, none of them begins within its 0.3 m radius + 0.5 m
+    assert follow_motion(traj, dist, occ, HOME) == got
+
+
+def test_follow_episodes_that_begin_at_home_are_not_judged():
+    """A robot leaving home along the trail cannot end closer to home: an episode whose
+    first sample lies within home's radius + EXCLUDE_MARGIN_M (0.8 m here) of its centre
+    is counted apart, whichever way it goes; one beginning just beyond is judged."""
+    occ = _map()
+    dist = home_distance(occ, HOME)
+    out = [(float(t), 0.55 + 0.2 * t, 0.55, FOLLOW) for t in range(6)]  # from 0.05 m off
+    back = [(float(t), 1.25 - 0.1 * t, 0.55, FOLLOW) for t in range(5)]  # 0.75 m, inside
+    beyond = [(float(t), 1.35 - 0.1 * t, 0.55, FOLLOW) for t in range(5)]  # 0.85 m
+    traj = pd.concat([_traj(0, out), _traj(1, back), _traj(2, beyond)])
+    got = follow_motion(traj, dist, occ, HOME)
+    assert (got["episodes"], got["from_home"], got["closer"]) == (3, 2, 1)
+    assert follow_motion(traj, dist, occ)["closer"] == 2  # without home all are judged
+    # the steps are counted all the same
+    assert got["steps"] == 5 + 4 + 4 and got["toward"] == 8 and got["away"] == 5
 
 
 def test_home_distance_is_geodesic_around_walls():
@@ -90,11 +109,19 @@ def test_wrong_way_finding_judges_the_share_of_episodes():
     runs = [FakeRun(_traj(0, toward))] + [FakeRun(_traj(0, away)) for _ in range(9)]
     f = wrong_way({"one": runs}, {"one": (HOME, [RES])})
     assert f["id"] == "d" and f["holds"] is (0.1 >= WRONG_WAY_SHARE)
-    assert "1 of 10 follow episodes (10.0 %)" in f["lines"][1]
+    assert "of 10 follow episodes 0 begin at home, and 1 of the 10 others (10.0 %)" \
+        in f["lines"][1]
     assert "30 s following pheromone over 10 runs, 10.0 % of it moving toward home, 90.0 % " \
         "away" in f["lines"][1]
     f = wrong_way({"one": [FakeRun(_traj(0, away))] * 20}, {"one": (HOME, [RES])})
-    assert f["holds"] is False and "0 of 20" in f["lines"][1]
+    assert f["holds"] is False and "0 of the 20 others" in f["lines"][1]
+    # episodes from home are left out of the share: nine out of home and one back
+    # toward it from beyond home's disc hold the finding (1 of 1)
+    from_home = [(float(t), 0.55 + 0.1 * t, 0.55, FOLLOW) for t in range(4)]
+    f = wrong_way({"one": [FakeRun(_traj(0, toward))] + [FakeRun(_traj(0, from_home))] * 9},
+                  {"one": (HOME, [RES])})
+    assert f["holds"] is True and "9 begin at home, and 1 of the 1 others (100.0 %)" \
+        in f["lines"][1]
     assert "no quantitative analysis was conducted" in f["thesis"]
 
 
@@ -242,6 +269,7 @@ def test_follow_motion_of_real_runs(real):
     two samples' cells."""
     from taiphero.reports.density import places
     from taiphero.reports.following import MOVE_EPS_M, wrong_way
+    from taiphero.reports.gradient import EXCLUDE_MARGIN_M
     from taiphero.reports.results import load
 
     runs = load(real).of("one-pheromone")
@@ -256,25 +284,31 @@ def test_follow_motion_of_real_runs(real):
     def d(x, y):  # the geodesic distance of the cell holding (x, y)
         return dist[math.floor((y - y0) / f.resolution), math.floor((x - x0) / f.resolution)]
 
-    total = {"steps": 0, "toward": 0, "away": 0, "episodes": 0, "closer": 0}
+    keys = ("steps", "toward", "away", "episodes", "from_home", "closer")
+    total = dict.fromkeys(keys, 0)
     for run in runs:
-        want = {"steps": 0, "toward": 0, "away": 0, "episodes": 0, "closer": 0}
+        want = dict.fromkeys(keys, 0)
         for _, span in _follow_spans(run.folder / "trajectory.csv"):
             want["episodes"] += 1
-            want["closer"] += d(*span[-1][1:]) < d(*span[0][1:]) - MOVE_EPS_M
+            sx, sy = span[0][1:]
+            if math.dist((sx, sy), (home.x, home.y)) <= home.radius + EXCLUDE_MARGIN_M:
+                want["from_home"] += 1
+            else:
+                want["closer"] += d(*span[-1][1:]) < d(sx, sy) - MOVE_EPS_M
             for (_, xa, ya), (_, xb, yb) in zip(span[:-1], span[1:], strict=True):
                 change = d(xb, yb) - d(xa, ya)
                 want["steps"] += 1
                 want["toward"] += change < -MOVE_EPS_M
                 want["away"] += change > MOVE_EPS_M
-        assert follow_motion(run.trajectory(), dist, occ) == want
+        assert follow_motion(run.trajectory(), dist, occ, home) == want
         for k, v in want.items():
             total[k] += v
     assert total["steps"] > 0  # the robots followed trails
     line = wrong_way({"one": runs}, {"one": (home, resources)})["lines"][1]
     assert line.startswith(f"scenario one: {total['steps']} s following pheromone over "
                            f"{len(runs)} runs")
-    assert f"{total['closer']} of {total['episodes']} follow episodes" in line
+    assert f"of {total['episodes']} follow episodes {total['from_home']} begin at home, " \
+        f"and {total['closer']} of the {total['episodes'] - total['from_home']} others" in line
 
 
 @pytest.mark.slow
