@@ -53,9 +53,9 @@ class TrajectoryCheck:
         self.backend_note = ""
 
     def __call__(self, sim) -> None:
-        rows = sim.recorders[0].rows
-        while self.done < len(rows):
-            self._compare(self.done, rows[self.done])
+        rec = sim.recorders[0]
+        while self.done < rec.row_count():
+            self._compare(self.done, rec.row(self.done))
             self.done += 1
 
     def _compare(self, k: int, row: tuple) -> None:

@@ -1,6 +1,9 @@
 """The record phase of a step: events, 1 Hz poses and central-map snapshots of one
 world, and the run's figures computed from them.
 
+Poses are kept as one array per sample (all robots at once) and become the
+trajectory's columns once, when the frame is asked for.
+
 The figures follow the thesis: total_collected is the sum of the quality of every
 delivery; time_to_first_detection_s the time of the first resource found (null if
 never); collection_rate_after_detection the quality collected per second after it.
@@ -12,17 +15,22 @@ import numpy as np
 import pandas as pd
 
 from taiphero.core.config import Scenario
+from taiphero.foraging.controller import CODES, STATES
 from taiphero.kernels.pheromone import P_MAX
 
 EVENT_COLUMNS = ["t", "robot", "event", "state", "resource", "quality"]
 TRAJECTORY_COLUMNS = ["t", "robot", "x", "y", "theta", "x_est", "y_est", "theta_est", "state"]
+_STATE_VALUES = np.array([state.value for state in STATES], dtype=object)  # by code
 
 
 class Recorder:
     def __init__(self, n_robots: int):
         self.n = n_robots
         self.events: list[dict] = []
-        self.rows: list[tuple] = []
+        self.pose_t: list[float] = []
+        self.pose_true: list[np.ndarray] = []  # (n, 3) a sample
+        self.pose_est: list[np.ndarray] = []
+        self.pose_codes: list[np.ndarray] = []  # (n,) int8, controller.CODES
         self.snap_t: list[float] = []
         self.snaps: list[np.ndarray] = []
 
@@ -30,8 +38,22 @@ class Recorder:
         self.events.append({"t": round(t, 3), "robot": robot, "event": event, **fields})
 
     def pose(self, t: float, true: np.ndarray, est: np.ndarray, states) -> None:
-        for i in range(self.n):
-            self.rows.append((round(t, 3), i, *true[i], *est[i], states[i].value))
+        """One sample of every robot: true and estimated (n, 3) poses, and the states
+        (n State values, or their (n,) int8 codes)."""
+        self.pose_t.append(round(t, 3))
+        self.pose_true.append(np.array(true, np.float64).reshape(self.n, 3))
+        self.pose_est.append(np.array(est, np.float64).reshape(self.n, 3))
+        codes = states if isinstance(states, np.ndarray) else [CODES[s] for s in states]
+        self.pose_codes.append(np.array(codes, np.int8).reshape(self.n))
+
+    def row_count(self) -> int:
+        return len(self.pose_t) * self.n
+
+    def row(self, k: int) -> tuple:
+        """Row k of the trajectory: (t, robot, x, y, theta, x_est, y_est, theta_est, state)."""
+        j, i = divmod(k, self.n)
+        return (self.pose_t[j], i, *self.pose_true[j][i], *self.pose_est[j][i],
+                _STATE_VALUES[self.pose_codes[j][i]])
 
     def snapshot(self, t: float, central: np.ndarray) -> None:
         self.snap_t.append(round(t, 3))
@@ -41,7 +63,14 @@ class Recorder:
         return pd.DataFrame(self.events, columns=EVENT_COLUMNS)
 
     def trajectory_frame(self) -> pd.DataFrame:
-        return pd.DataFrame(self.rows, columns=TRAJECTORY_COLUMNS)
+        T, n = len(self.pose_t), self.n
+        true = np.array(self.pose_true, np.float64).reshape(T * n, 3)
+        est = np.array(self.pose_est, np.float64).reshape(T * n, 3)
+        codes = np.array(self.pose_codes, np.int8).reshape(T * n)
+        columns = [np.repeat(np.array(self.pose_t, np.float64), n),
+                   np.tile(np.arange(n, dtype=np.int64), T), *true.T, *est.T,
+                   _STATE_VALUES[codes]]
+        return pd.DataFrame(dict(zip(TRAJECTORY_COLUMNS, columns, strict=True)))
 
     def summary(self, sim_time_s: float, wall_time_s: float, scenario: Scenario, seed: int,
                 baseline: bool, resource_names: list[str]) -> dict:

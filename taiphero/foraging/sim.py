@@ -296,7 +296,7 @@ class ForagingSim:
         if snapshot:
             self._guard_pheromone(t, central)
         for b, rec in enumerate(self.recorders):
-            rec.pose(t, poses[b], est[b], self.world_states[b])
+            rec.pose(t, poses[b], est[b], self.codes[b])
             if snapshot:
                 rec.snapshot(t, central[b])
 
