@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy import fft, ndimage
+from scipy import ndimage
 
 from taiphero.core.maps import OccupancyMap
 from taiphero.reports.density import Place
@@ -49,23 +49,58 @@ def wedge_kernels(radius_m: float, resolution: float, angle_deg: float, sectors:
     return out
 
 
+def _runs(mask: np.ndarray) -> list[tuple[int, int, int]]:
+    """The runs of True cells along each row of a 2D mask: (row, first, last)."""
+    out = []
+    for i, row in enumerate(mask):
+        d = np.diff(np.concatenate([[0], row.astype(np.int8), [0]]))
+        out += [(i, int(a), int(b) - 1)
+                for a, b in zip(np.flatnonzero(d == 1), np.flatnonzero(d == -1), strict=True)]
+    return out
+
+
 def sensed_level(maps: np.ndarray, kernels: np.ndarray) -> np.ndarray:
     """(S, H, W): per cell, the largest pheromone sum of any wedge centred on it (cells
-    off the map count 0), exact for integer maps."""
-    maps = np.asarray(maps, dtype=np.float64)
+    off the map count 0), exact for integer maps.
+
+    A wedge's sum is the sum over its runs of cells along a row (or a column, whichever
+    gives fewer runs), each the difference of two prefix sums. Integer maps are summed
+    in integers: uint16 when every wedge's sum stays below 2**16, where the prefix sums
+    may wrap (a difference modulo 2**16 is still the run's sum), else int64.
+    """
+    maps = np.asarray(maps)
     if maps.ndim == 2:
         maps = maps[None]
-    _, h, w = maps.shape
-    reach = kernels.shape[1] // 2
-    shape = (fft.next_fast_len(h + 2 * reach), fft.next_fast_len(w + 2 * reach))
-    spectrum = fft.rfft2(maps, s=shape, axes=(1, 2))
-    best = np.zeros(maps.shape)
+    s, h, w = maps.shape
+    r = kernels.shape[1] // 2
+    if maps.dtype.kind in "iub":
+        cells = int(kernels.reshape(len(kernels), -1).sum(axis=1).max(initial=0))
+        small = maps.min(initial=0) >= 0 and cells * int(maps.max(initial=0)) < 2 ** 16
+        dt = np.uint16 if small else np.int64
+    else:
+        dt = np.float64
+    pad = np.zeros((s, h + 2 * r, w + 2 * r), dt)
+    pad[:, r:r + h, r:r + w] = maps
+    along_x = np.zeros((s, h + 2 * r, w + 2 * r + 1), dt)  # [.., j]: the sum left of j
+    np.cumsum(pad, axis=2, dtype=dt, out=along_x[:, :, 1:])
+    along_y = np.zeros((s, h + 2 * r + 1, w + 2 * r), dt)
+    np.cumsum(pad, axis=1, dtype=dt, out=along_y[:, 1:, :])
+    best = np.zeros((s, h, w), dt)
+    acc = np.empty((s, h, w), dt)
     for k in kernels:
-        # correlation: level[c] = sum_o k[o] map[c + o], the convolution with k flipped
-        g = fft.rfft2(k[::-1, ::-1].astype(np.float64), s=shape)
-        full = fft.irfft2(spectrum * g, s=shape, axes=(1, 2))
-        np.maximum(best, full[:, reach:reach + h, reach:reach + w], out=best)
-    return np.rint(best)
+        rows, cols = _runs(k), _runs(k.T)
+        acc[...] = 0
+        # kernel index [i, j] is the offset (i - r, j - r) from the cell
+        if len(rows) <= len(cols):
+            for i, a, b in rows:
+                np.add(acc, along_x[:, i:i + h, b + 1:b + 1 + w], out=acc)
+                np.subtract(acc, along_x[:, i:i + h, a:a + w], out=acc)
+        else:
+            for j, a, b in cols:
+                np.add(acc, along_y[:, b + 1:b + 1 + h, j:j + w], out=acc)
+                np.subtract(acc, along_y[:, a:a + h, j:j + w], out=acc)
+        np.maximum(best, acc, out=best)
+    return np.rint(best.astype(np.float64))
 
 
 def disc(occ: OccupancyMap, place: Place) -> np.ndarray:

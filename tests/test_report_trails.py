@@ -67,6 +67,39 @@ def test_sensed_level_is_the_best_sensor_sector_of_the_reference_kernel():
     np.testing.assert_array_equal(level, best)
 
 
+def _wedge_sums_by_cell(maps: np.ndarray, kernels: np.ndarray) -> np.ndarray:
+    """The best wedge sum of every cell, adding each wedge's cells one by one."""
+    s, h, w = maps.shape
+    r = kernels.shape[1] // 2
+    best = np.zeros((s, h, w))
+    for k in kernels:
+        total = np.zeros((s, h, w))
+        for i, j in zip(*np.nonzero(k), strict=True):
+            dy, dx = i - r, j - r
+            y0, y1 = max(0, -dy), min(h, h - dy)  # the cells whose neighbour is on the map
+            x0, x1 = max(0, -dx), min(w, w - dx)
+            if y0 < y1 and x0 < x1:
+                total[:, y0:y1, x0:x1] += maps[:, y0 + dy:y1 + dy, x0 + dx:x1 + dx]
+        best = np.maximum(best, total)
+    return best
+
+
+@pytest.mark.parametrize("radius, top, dtype", [
+    (0.5, 100, np.uint8),  # the maps' own range: summed in uint16, wrapping prefix sums
+    (0.5, 255, np.uint8),
+    (1.5, 255, np.uint8),  # wedges of over 257 cells: int64
+    (0.5, 100, np.int32),
+    (0.5, 100, np.float32),  # integer values in floats
+])
+def test_sensed_level_adds_every_cell_of_the_best_wedge(radius, top, dtype):
+    rng = np.random.default_rng(7)
+    maps = ((rng.random((3, 37, 29)) < 0.4) * rng.integers(0, top + 1, (3, 37, 29)))
+    maps[0, 18, :] = top  # a full row: every prefix sum as large as it gets
+    kernels = wedge_kernels(radius, 0.05, 180.0, 5)
+    np.testing.assert_array_equal(sensed_level(maps.astype(dtype), kernels),
+                                  _wedge_sums_by_cell(maps.astype(np.float64), kernels))
+
+
 def test_a_cell_is_trail_when_a_sector_next_to_it_reaches_the_threshold():
     m = np.zeros((30, 40))
     m[15, 20] = 100
