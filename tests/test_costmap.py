@@ -344,6 +344,26 @@ def test_changed_since_serves_consumers_that_miss_updates(room):
     assert cm.changed_since(cm.version).size == 0
 
 
+def test_changed_since_searches_windows_that_hold_every_change(room):
+    """changed_since looks only inside the windows of the versions asked about, merged
+    once there are more than MAX_WINDOWS of them: after each of many updates, at every
+    older version, the same cells as a search of the whole grid."""
+    from taiphero.robot.costmap import MAX_WINDOWS
+
+    cm = Costmap(room)
+    h, w = cm.shape
+    gen = np.random.default_rng(5)
+    for _ in range(3 * MAX_WINDOWS):
+        iy, ix = gen.integers(2, h - 2), gen.integers(2, w - 2)
+        cm.sensed[iy - 2:iy + 2, ix - 2:ix + 2] ^= True
+        cm.update((iy - 2, iy + 1, ix - 2, ix + 1))
+        assert len(cm._windows) <= MAX_WINDOWS
+        for v in range(cm.version + 1):
+            np.testing.assert_array_equal(cm.changed_since(v),
+                                          np.flatnonzero(cm._changed_at > v))
+    assert cm.version > MAX_WINDOWS  # the merging ran
+
+
 def test_queries_off_grid_and_on_walls(room):
     cm = Costmap(room)
     assert int(cm.cost_at(-5.0, 0.0)) == NO_INFORMATION
@@ -498,6 +518,9 @@ def test_inflation_kernel_updates_every_costmap_as_update_does(unknown_is_lethal
             np.testing.assert_array_equal(cm.changed_since(versions[k]),
                                           rc.changed_since(versions[k]))
             assert changes.flat[k] == cm.changed_since(versions[k]).size
+            for v in range(0, cm.version + 1, 3):  # against every cell, not its windows
+                np.testing.assert_array_equal(cm.changed_since(v),
+                                              np.flatnonzero(cm._changed_at > v))
         changed_total += int(changes.sum())
     assert changed_total > 1000
     for cm in ours:  # and the full recomputation agrees

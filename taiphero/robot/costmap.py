@@ -47,6 +47,7 @@ COST_SCALING_FACTOR = 3.0
 INSCRIBED_RADIUS = robot.INSCRIBED_RADIUS
 # static cells' neighbours (1.5 cells) where laser returns off a wall are not marked
 MARK_BLIND_M = 0.075
+MAX_WINDOWS = 32  # changed windows a costmap keeps apart (then merged, see changed_since)
 
 # navfn (move_base's default global planner, used by turtlebot3_navigation)
 NEUTRAL_COST = 50.0
@@ -200,8 +201,15 @@ def update_stack(stack: CostmapStack, costmaps: list[Costmap], box: np.ndarray,
                             flat(stack.column), stack.column_ok, versions,
                             box.reshape(B * R, 4), stack.lut, stack.pad, R, H, W,
                             *stack._scratch, changes)
+    # the kernel's window of each robot's cells whose cost can change (half-open)
+    y0 = np.maximum(np.maximum(box[..., 0], 0) - stack.pad, 0).reshape(-1)
+    y1 = np.minimum(np.minimum(box[..., 1], H - 1) + stack.pad + 1, H).reshape(-1)
+    x0 = np.maximum(np.maximum(box[..., 2], 0) - stack.pad, 0).reshape(-1)
+    x1 = np.minimum(np.minimum(box[..., 3], W - 1) + stack.pad + 1, W).reshape(-1)
     for k in np.flatnonzero(changes):
-        costmaps[k].version += 1
+        cm = costmaps[k]
+        cm.version += 1
+        cm._note_change(int(y0[k]), int(y1[k]), int(x0[k]), int(x1[k]))
     return changes
 
 
@@ -283,6 +291,9 @@ class Costmap:
         self.version = 0  # +1 at every update() that changed a cost
         self._changed_at = stack.changed_at[b, i]  # version per cell
         self._changed_at[...] = 0
+        # [version, y0, y1, x0, x1]: a window holding every cell that version changed;
+        # merged windows carry the newest version among them (a superset for older ones)
+        self._windows: list[list[int]] = []
         stack.register(self)
 
     # --- layers ----------------------------------------------------------------
@@ -352,11 +363,28 @@ class Costmap:
         if idx.size:
             self.version += 1
             self._changed_at.flat[idx] = self.version
+            self._note_change(y0, y1, x0, x1)
         return idx
 
+    def _note_change(self, y0: int, y1: int, x0: int, x1: int) -> None:
+        """The current version changed cells only in [y0, y1) x [x0, x1)."""
+        self._windows.append([self.version, y0, y1, x0, x1])
+        if len(self._windows) > MAX_WINDOWS:  # the older half as one window
+            old, keep = self._windows[:MAX_WINDOWS // 2], self._windows[MAX_WINDOWS // 2:]
+            merged = [max(w[0] for w in old), min(w[1] for w in old), max(w[2] for w in old),
+                      min(w[3] for w in old), max(w[4] for w in old)]
+            self._windows = [merged, *keep]
+
     def changed_since(self, version: int) -> np.ndarray:
-        """Flat indices (ascending) of the cells whose cost changed after ``version``."""
-        return np.flatnonzero(self._changed_at > version)
+        """Flat indices (ascending) of the cells whose cost changed after ``version``:
+        searched only within the windows of the versions since."""
+        after = [w for w in self._windows if w[0] > version]
+        if not after:
+            return np.empty(0, dtype=np.int64)
+        y0, y1 = min(w[1] for w in after), max(w[2] for w in after)
+        x0, x1 = min(w[3] for w in after), max(w[4] for w in after)
+        iy, ix = np.nonzero(self._changed_at[y0:y1, x0:x1] > version)
+        return (iy + y0).astype(np.int64) * self.shape[1] + (ix + x0)
 
     # --- queries ---------------------------------------------------------------
 

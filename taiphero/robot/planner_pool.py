@@ -87,8 +87,9 @@ class PlannerPool:
         if padded.size == 0:
             return _NO_CELLS
         around = (padded[:, None] + self._around[None, :]).ravel()
+        lo, hi = int(around.min()), int(around.max()) + 1  # only there can marks be
         self._mark[around] = True
-        near = np.flatnonzero(self._mark).astype(np.int32)
+        near = (np.flatnonzero(self._mark[lo:hi]) + lo).astype(np.int32)
         self._mark[near] = False
         return near
 
