@@ -56,7 +56,6 @@ def follow_motion(traj: pd.DataFrame, dist: np.ndarray, occ: OccupancyMap,
     `home`), and of the others those ending closer to home."""
     f = occ.frame
     out = dict.fromkeys(COUNTS, 0)
-    near = -1.0 if home is None else home.radius + EXCLUDE_MARGIN_M
     for _, r in traj.sort_values(["robot", "t"], kind="stable").groupby("robot"):
         t = r["t"].to_numpy(np.float64)
         x, y = r["x"].to_numpy(np.float64), r["y"].to_numpy(np.float64)
@@ -73,7 +72,8 @@ def follow_motion(traj: pd.DataFrame, dist: np.ndarray, occ: OccupancyMap,
         edges = np.diff(np.concatenate([[0], step.astype(np.int8), [0]]))
         for a, b in zip(np.flatnonzero(edges == 1), np.flatnonzero(edges == -1), strict=True):
             out["episodes"] += 1
-            if home is not None and math.hypot(x[a] - home.x, y[a] - home.y) <= near:
+            if home is not None and math.hypot(x[a] - home.x, y[a] - home.y) \
+                    <= home.radius + EXCLUDE_MARGIN_M:
                 out["from_home"] += 1
             else:
                 out["closer"] += int(d[b] < d[a] - MOVE_EPS_M)

@@ -131,8 +131,7 @@ class ForagingSim:
         self.resources = ResourceMap(scenario.resources)
         self.target = int(np.argmax(self.resources.quality))  # the baseline's resource
         self.pheromone = PheromoneMaps(self.robot_maps, n, scenario.pheromone, scenario.sensor)
-        self.world_states = [[State.IDLE] * n for _ in range(B)]
-        self.codes = np.full((B, n), CODES[State.IDLE], np.int8)  # the same, as codes
+        self.codes = np.full((B, n), CODES[State.IDLE], np.int8)  # every robot's state
         self.carrying = np.full((B, n), -1)
         self.last_deposit = np.zeros((B, n, 2))
         self.recorders = [Recorder(n) for _ in range(B)]
@@ -147,12 +146,16 @@ class ForagingSim:
     def t(self) -> float:
         return self.drive.t
 
+    @property
+    def world_states(self) -> list[list[State]]:
+        """world_states[b][i]: robot i of world b's state (from the codes array)."""
+        return [[STATES[c] for c in row] for row in self.codes.tolist()]
+
     # --- decide -------------------------------------------------------------------------
 
     def _enter(self, b: int, i: int, state: State, est) -> None:
         nav, bh, t = self.drive.navs[b][i], self.scenario.behaviour, self.t
         self.recorders[b].event(t, i, "state", state=state.value)
-        self.world_states[b][i] = state
         self.codes[b, i] = CODES[state]
         if state is State.DRIVE_HOME:
             self._home_goal(nav)
