@@ -497,3 +497,29 @@ def test_no_search_runs_toward_a_goal_the_costmap_blocks():
     assert DStarLite(cost, nav._free_goal()).plan(nav._free_start(1.0, 1.0)) is None
     assert reference.control(nav, np.array([1.0, 1.0, 0.0]), (0.0, 0.0), 0.0) == (0.0, 0.0)
     assert nav.status is Status.ACTIVE and nav._no_path_since == 0.0
+
+
+def test_smoothed_paths_are_shorter_and_still_reach_their_goals():
+    """path_smoothing "line_of_sight": move_base's path across scenario one's room is
+    shorter than D* Lite's 8-connected one (5.72 m against 6.15 m; the straight line is
+    5.68 m), and the robot still arrives within the goal tolerance without entering a
+    wall."""
+    from taiphero.robot.path_tracking import along_path
+
+    m = scenario_map(load_scenario("one"))
+    lengths = {}
+    for mode in ("none", "line_of_sight"):
+        params = NavParams(path_smoothing=mode)
+        sim = DriveSim(m, [(0.9, 0.9, 0.0)], nav=params, seed=2)
+        nav = sim.navs[0][0]
+        nav.set_goal(5.9, 3.6, sim.t, timeout_s=120)
+        sim.step()
+        lengths[mode] = float(along_path(nav.path)[-1])
+        while nav.status is Status.ACTIVE:
+            sim.step()
+            assert not walls.penetrates_wall(m, sim.physics.poses()[0]).any()
+        assert nav.status is Status.SUCCEEDED
+        pose = sim.physics.poses()[0][0]
+        assert math.hypot(pose[0] - 5.9, pose[1] - 3.6) <= 0.05 + 1e-9
+    assert lengths["line_of_sight"] < 0.95 * lengths["none"]
+    assert math.hypot(5.0, 2.7) <= lengths["line_of_sight"] < math.hypot(5.0, 2.7) + 0.1

@@ -283,6 +283,7 @@ class NavigationConfig:
     min_vel_trans: float = _f(0.11, ge=0, le=0.22)
     min_vel_theta: float = _f(1.37, ge=0, le=2.84)
     align_off_near_goal: bool = True
+    path_smoothing: Literal["none", "line_of_sight"] = "none"
     acc_lim_x: float = _f(2.5, gt=0)
     acc_lim_theta: float = _f(3.2, gt=0)
     xy_goal_tolerance: float = _f(0.05, gt=0)

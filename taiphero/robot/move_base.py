@@ -45,6 +45,7 @@ from taiphero.robot.costmap import (
 from taiphero.robot.dwa import CIRCUMSCRIBED_RADIUS, PATH_AHEAD, ArcQuery, Step
 from taiphero.robot.nav_params import NavParams
 from taiphero.robot.nav_state import NavRow, NavState, Status
+from taiphero.robot.path_smoothing import smooth_cells
 from taiphero.robot.path_tracking import PathTracks, Tracked, along_path
 from taiphero.robot.planner_pool import PlannerPool, PlanSearch, PooledDStarLite
 from taiphero.robot.recovery import recovery_phases
@@ -174,8 +175,14 @@ class Navigator(NavRow):
         if cells is None:
             self.path = None
             return False
-        iy, ix = np.asarray(cells, dtype=np.int64).T
-        pts = np.stack(self.frame.cell_center(ix, iy), axis=1)
+        cells = np.asarray(cells, dtype=np.int64)
+        if self.p.path_smoothing == "line_of_sight":
+            fine = smooth_cells(cells, self.costmap.cost)
+            pts = np.stack(self.frame.cell_center(fine[:, 1], fine[:, 0]), axis=1)
+            iy, ix = np.rint(fine).astype(np.int64).T
+        else:
+            iy, ix = cells.T
+            pts = np.stack(self.frame.cell_center(ix, iy), axis=1)
         gx, gy = self.frame.cell_of(*self.goal)
         if (int(gy), int(gx)) == search.goal:
             pts[-1] = self.goal  # end exactly at the goal, not its cell centre
