@@ -15,7 +15,7 @@ from taiphero.robot.path_smoothing import smooth_cells
 def _line_cost(pts: np.ndarray, cost: np.ndarray, per_cell: int = 64) -> float:
     """The polyline's cost: navfn's cell cost integrated along it, finely sampled."""
     total = 0.0
-    for a, b in zip(pts[:-1], pts[1:]):
+    for a, b in zip(pts[:-1], pts[1:], strict=True):
         length = math.hypot(*(b - a))
         n = max(int(math.ceil(length * per_cell)), 1)
         t = (np.arange(n) + 0.5) / n

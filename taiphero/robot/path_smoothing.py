@@ -18,8 +18,8 @@ from taiphero.robot.costmap import step_cost
 
 SAMPLE_CELLS = 0.25  # the line's cost is sampled every quarter cell
 MAX_JUMP = 240  # grid points a line may skip (12 m at 0.05 m): bounds the work
-COST_TOLERANCE = 1e-6
-BLOCKED_COST = 1e6  # an impassable cell's stand-in on the grid path  # relative: a collinear shortcut ties with its grid run
+COST_TOLERANCE = 1e-6  # relative: a collinear shortcut ties with its grid run
+BLOCKED_COST = 1e6  # an impassable cell's stand-in on the grid path
 
 
 def _grid_prefix(cells: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -68,7 +68,7 @@ def smooth_cells(cells: np.ndarray, cost: np.ndarray) -> np.ndarray:
     while keep[-1] < len(cells) - 1:
         keep.append(_furthest(keep[-1], pts, prefix, cost))
     out = [pts[:1]]
-    for a, b in zip(keep[:-1], keep[1:]):
+    for a, b in zip(keep[:-1], keep[1:], strict=True):
         seg = pts[b] - pts[a]
         steps = max(int(np.ceil(np.hypot(*seg))), 1)
         out.append(pts[a] + seg * (np.arange(1, steps + 1)[:, None] / steps))
