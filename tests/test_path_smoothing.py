@@ -107,3 +107,12 @@ def test_a_start_in_the_inscribed_zone_is_left_but_the_rest_smoothed():
     assert not (fine == [22, 23]).all(axis=1).any()  # the corner at (22, 23) is cut
     assert fine[3:, 0].min() > 3  # and the rest is one straight line off the wall
     assert np.array_equal(fine[-1], [22, 34])
+
+
+def test_the_scenario_key_reaches_move_base():
+    from taiphero.core.scenario import NavigationConfig
+    from taiphero.robot.nav_params import NavParams
+
+    assert NavParams.from_config(NavigationConfig()).path_smoothing == "none"
+    on = NavParams.from_config(NavigationConfig(path_smoothing="line_of_sight"))
+    assert on.path_smoothing == "line_of_sight"
