@@ -177,12 +177,9 @@ class Navigator(NavRow):
             return False
         cells = np.asarray(cells, dtype=np.int64)
         if self.p.path_smoothing == "line_of_sight":
-            fine = smooth_cells(cells, self.costmap.cost)
-            pts = np.stack(self.frame.cell_center(fine[:, 1], fine[:, 0]), axis=1)
-            iy, ix = np.rint(fine).astype(np.int64).T
-        else:
-            iy, ix = cells.T
-            pts = np.stack(self.frame.cell_center(ix, iy), axis=1)
+            cells = smooth_cells(cells, self.costmap.cost)  # (iy, ix), not whole any more
+        pts = np.stack(self.frame.cell_center(cells[:, 1], cells[:, 0]), axis=1)
+        iy, ix = np.rint(cells).astype(np.int64).T
         gx, gy = self.frame.cell_of(*self.goal)
         if (int(gy), int(gx)) == search.goal:
             pts[-1] = self.goal  # end exactly at the goal, not its cell centre
