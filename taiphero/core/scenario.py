@@ -158,7 +158,10 @@ class BehaviourConfig:
     sees pheromone goes back to the walk at once (follow_lost_check "every_step"), or,
     with nav goals, when its follower goal has ended ("goal_end": the follower action
     reads its sensor between goals). Driving home, a robot deposits every
-    deposit_spacing_m travelled. Home is reached when move_base reports the drive-home
+    deposit_spacing_m travelled (deposit_trigger "distance"), or at each pose its
+    localization publishes ("pose_update": each amcl filter update, after amcl's
+    update_min_d or update_min_a of motion; without amcl, the same motion since the
+    last deposit). Home is reached when move_base reports the drive-home
     goal, the home's centre, reached within its xy_goal_tolerance (home_reached
     "goal": the thesis's robots have no home sensor), or on entering the home disc
     ("disc").
@@ -176,6 +179,7 @@ class BehaviourConfig:
     follow_lost_check: Literal["every_step", "goal_end"] = "every_step"
     detection_threshold: float = _f(100.0, gt=0)
     deposit_spacing_m: float = _f(0.1, gt=0)
+    deposit_trigger: Literal["distance", "pose_update"] = "distance"
     home_timeout_s: float = _f(120.0, gt=0)
     home_reached: Literal["goal", "disc"] = "goal"
 

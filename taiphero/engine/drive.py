@@ -138,6 +138,8 @@ class DriveSim:
         self.robots = RobotLayer(B, self.frame.shape, FOOTPRINT_BOX, self.frame.resolution,
                                  walls=walls)
         self.ranges = np.zeros((B, n, self.lidar.beams), np.float32)
+        # the robots whose amcl filtered in this step (amcl publishes a pose then)
+        self.filtered = np.zeros((B, n), bool)
         self.angles = np.arange(self.lidar.beams) * (2 * math.pi / self.lidar.beams)
         self._dirs = beam_directions(self.lidar.beams)  # the same angles' (cos, sin)
         self._front, self._rear = beam_sectors(self.angles)
@@ -199,7 +201,7 @@ class DriveSim:
         self.scans += 1
         t0 = time.perf_counter()
         if self.amcl is not None:
-            self.amcl.update(self.odometry_poses(), self.ranges)
+            self.filtered = self.amcl.update(self.odometry_poses(), self.ranges)
         est = self.estimates_all(poses)
         self.timing["localize"] += time.perf_counter() - t0
         cx, cy = self.frame.world_to_cell(est[..., 0], est[..., 1])
@@ -228,6 +230,7 @@ class DriveSim:
         t0 = time.perf_counter()
         localized = self.timing["localize"]
         poses = self.poses()
+        self.filtered[:] = False
         if self.steps % self.scan_every == 0:
             self.sense(poses)
         est = self.estimates_all(poses)

@@ -20,6 +20,7 @@ import numpy as np
 from taiphero.core import robot
 from taiphero.core.config import Scenario
 from taiphero.core.errors import InputError, SimulationError
+from taiphero.core.geometry import angle_diff
 from taiphero.core.procfs import kib_field
 from taiphero.engine.drive import DriveSim
 from taiphero.engine.tour import robots_map
@@ -133,7 +134,7 @@ class ForagingSim:
         self.pheromone = PheromoneMaps(self.robot_maps, n, scenario.pheromone, scenario.sensor)
         self.codes = np.full((B, n), CODES[State.IDLE], np.int8)  # every robot's state
         self.carrying = np.full((B, n), -1)
-        self.last_deposit = np.zeros((B, n, 2))
+        self.last_deposit = np.zeros((B, n, 3))  # the pose of each robot's last blob
         self.recorders = [Recorder(n) for _ in range(B)]
         self._next_evaporation = scenario.pheromone.update_period_s
         self._next_broadcast = scenario.pheromone.broadcast_period_s
@@ -159,7 +160,7 @@ class ForagingSim:
         self.codes[b, i] = CODES[state]
         if state is State.DRIVE_HOME:
             self._home_goal(nav)
-            self.last_deposit[b, i] = est[:2]
+            self.last_deposit[b, i] = est
         elif state is State.TO_RESOURCE:
             r = self.scenario.resources[self.target]
             nav.set_goal(r.x, r.y, t, timeout_s=bh.home_timeout_s, tolerance=0.5 * r.radius)
@@ -218,13 +219,11 @@ class ForagingSim:
             active[b, i] = status[b, i] == nav_state.ACTIVE
         amounts = np.zeros(est.shape[:2], np.float32)
         home_bound = new == CODES[State.DRIVE_HOME]
-        if not self.baseline:  # drivers home deposit every deposit_spacing_m travelled
-            moved = np.hypot(est[..., 0] - self.last_deposit[..., 0],
-                             est[..., 1] - self.last_deposit[..., 1])
-            lay = home_bound & (moved >= bh.deposit_spacing_m)
+        if not self.baseline:  # drivers home deposit on the way (behaviour.deposit_trigger)
+            lay = home_bound & self._deposit_due(est)
             if lay.any():
                 amounts[lay] = self.resources.quality[self.carrying[lay]]
-                self.last_deposit[lay] = est[lay][:, :2]
+                self.last_deposit[lay] = est[lay]
                 self.pheromone.deposit(pose_cells, amounts)
         reactive = bh.follower_mode == "reactive"
         act = ~active & (new != CODES[State.IDLE])
@@ -236,6 +235,18 @@ class ForagingSim:
             if command is not None:
                 direct[b][i] = command
         return direct
+
+    def _deposit_due(self, est: np.ndarray) -> np.ndarray:
+        """(B, n) the robots due a blob now, were they driving home."""
+        last = self.last_deposit
+        moved = np.hypot(est[..., 0] - last[..., 0], est[..., 1] - last[..., 1])
+        if self.scenario.behaviour.deposit_trigger == "distance":
+            return moved >= self.scenario.behaviour.deposit_spacing_m
+        if self.drive.amcl is not None:  # p_map_publisher: a blob per amcl pose
+            return self.drive.filtered
+        loc = self.scenario.localization
+        return (moved >= loc.update_min_d) | (
+            np.abs(angle_diff(est[..., 2], last[..., 2])) >= loc.update_min_a)
 
     def _act(self, b: int, i: int, state: State, est, sums) -> tuple[float, float] | None:
         """A new goal for robot i of world b whose navigator has none (or the reactive
