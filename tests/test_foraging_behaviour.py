@@ -252,6 +252,78 @@ def test_driving_home_deposits_every_spacing(room, spacing):
     assert (along >= spacing - slack).all() and (along <= spacing + STEP_M + slack).all()
 
 
+def expected_pose_deposits(rows, update_min_d, update_min_a):
+    """Replay of 'a blob whenever the pose moved update_min_d or turned update_min_a
+    since the last blob' (the pose_update trigger without amcl)."""
+    out, last, prev = [], None, None
+    for r in rows:
+        p = r["est"]
+        if r["state"] is State.DRIVE_HOME and prev is not State.DRIVE_HOME:
+            last = p
+        elif r["state"] is State.DRIVE_HOME:
+            turn = abs(math.remainder(p[2] - last[2], 2 * math.pi))
+            if math.hypot(*(p[:2] - last[:2])) >= update_min_d or turn >= update_min_a:
+                out.append(p[:2])
+                last = p
+        prev = r["state"]
+    return np.array(out)
+
+
+def assert_blobs_at(sim, due, quality=60):
+    """The local map holds quality per blob at each due cell (clamped at 100), nothing
+    elsewhere."""
+    local, marked = deposit_cells(sim)
+    cells = [cell(sim, x, y) for x, y in due]
+    assert marked == set(cells)
+    for c in marked:
+        assert local[c] == min(100.0, quality * cells.count(c))
+
+
+def test_pose_update_lays_a_blob_per_amcl_filter_update(room):
+    """deposit_trigger "pose_update" with amcl: a blob at the estimate of every decision
+    in DRIVE_HOME at which amcl had just filtered (its update count rose since the
+    decision before), and at no other: about one per update_min_d (0.2 m) driven,
+    and more while turning round on the resource (update_min_a, 0.2 rad)."""
+    sim = make_sim(room, KEEP_DEPOSITS + ["localization.mode=amcl",
+                                          "behaviour.deposit_trigger=pose_update"],
+                   start=(3.4, 1.0, 0.0))  # facing away from home: it turns round
+    rows, decide = [], sim.decide
+
+    def recorded(poses, est):
+        out = decide(poses, est)
+        rows.append({"est": est[0, 0].copy(), "state": sim.world_states[0][0],
+                     "updates": int(sim.drive.amcl.updates[0, 0])})
+        return out
+
+    sim.decide = recorded
+    while not events(sim, "delivered") and sim.t < 30.0:
+        sim.step()
+    assert events(sim, "delivered"), "the robot did not get home"
+    due = [r["est"][:2] for prev, r in pairwise(rows)
+           if r["state"] is State.DRIVE_HOME and r["updates"] > prev["updates"]]
+    path = 3.4 - 0.5 - 0.3  # resource centre to home's disc
+    assert len(due) >= path / 0.2 + 3  # the straight run, plus the turn's updates
+    assert_blobs_at(sim, due)
+
+
+def test_pose_update_without_amcl_uses_amcls_motion_thresholds(room):
+    """Without amcl ("odometry" localization) the pose_update trigger lays a blob after
+    update_min_d of motion or update_min_a of turning since the last blob; here 0.3 m
+    and 0.5 rad, so that the replay, not amcl's defaults, decides."""
+    sim = make_sim(room, KEEP_DEPOSITS + ["localization.mode=odometry",
+                                          "localization.update_min_d=0.3",
+                                          "localization.update_min_a=0.5",
+                                          "behaviour.deposit_trigger=pose_update"],
+                   start=(3.4, 1.0, 0.0))
+    rows = probe(sim)
+    while not events(sim, "delivered") and sim.t < 30.0:
+        sim.step()
+    assert events(sim, "delivered"), "the robot did not get home"
+    due = expected_pose_deposits(rows, 0.3, 0.5)
+    assert len(due) >= 2.6 / 0.3 + 2  # the turn (pi rad) adds some
+    assert_blobs_at(sim, due)
+
+
 # --- 3. deposits and sensing at the estimated pose ----------------------------------------
 
 
