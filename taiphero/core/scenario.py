@@ -179,7 +179,7 @@ class BehaviourConfig:
     follow_lost_check: Literal["every_step", "goal_end"] = "every_step"
     detection_threshold: float = _f(100.0, gt=0)
     deposit_spacing_m: float = _f(0.1, gt=0)
-    deposit_trigger: Literal["distance", "pose_update"] = "distance"
+    deposit_trigger: Literal["distance", "pose_update"] = "pose_update"
     home_timeout_s: float = _f(120.0, gt=0)
     home_reached: Literal["goal", "disc"] = "goal"
 
