@@ -227,7 +227,8 @@ def test_driving_home_deposits_every_spacing(room, spacing):
     the path: the local map's marked cells are those of the replayed deposit poses,
     each holding one deposit, and neighbours along the path lie spacing apart (within
     a cell diagonal, plus one step's 0.022 m beyond)."""
-    sim = make_sim(room, KEEP_DEPOSITS + [f"behaviour.deposit_spacing_m={spacing}"],
+    sim = make_sim(room, KEEP_DEPOSITS + ["behaviour.deposit_trigger=distance",
+                                          f"behaviour.deposit_spacing_m={spacing}"],
                    start=(3.4, 1.0, math.pi))
     rows = probe(sim)
     while not events(sim, "delivered") and sim.t < 25.0:
@@ -340,6 +341,7 @@ def test_deposits_land_at_the_estimated_pose(room):
     truly 0.45 m away from its centre: it drives home at its estimate and lays its
     deposits at the estimated poses' cells, none at the true poses' cells."""
     sim = make_sim(room, KEEP_DEPOSITS + ["localization.mode=odometry",
+                                          "behaviour.deposit_trigger=distance",
                                           "behaviour.deposit_spacing_m=0.2"],
                    start=(3.0, 1.2, math.pi))
     offset_odometry(sim, 0.4, -0.2)
