@@ -198,18 +198,20 @@ KEEP_DEPOSITS = ["pheromone.blob_size=1", "pheromone.merge=latest", "pheromone.e
                  "pheromone.diffusion=0"]
 
 
-def expected_deposits(rows, spacing, at="est"):
-    """Replay of 'drive home, deposit every spacing m': the poses of the decisions at
-    which a deposit is due, from the recorded decision poses. The first decision in
-    DRIVE_HOME (the robot is on the resource) sets the start; a decision that ends the
-    drive (at home) lays nothing."""
+def expected_deposits(rows, spacing, at="est", turn=math.inf):
+    """Replay of 'drive home, deposit every spacing m (or on turning `turn` rad)': the
+    positions of the decisions at which a deposit is due, from the recorded decision
+    poses. The first decision in DRIVE_HOME (the robot is on the resource) sets the
+    start; a decision that ends the drive (at home) lays nothing."""
     out, last, prev = [], None, None
     for r in rows:
-        p = r[at][:2]
+        p = r[at]
         if r["state"] is State.DRIVE_HOME and prev is not State.DRIVE_HOME:
             last = p
-        elif r["state"] is State.DRIVE_HOME and math.hypot(*(p - last)) >= spacing:
-            out.append(p)
+        elif r["state"] is State.DRIVE_HOME and (
+                math.hypot(*(p[:2] - last[:2])) >= spacing
+                or abs(math.remainder(p[2] - last[2], 2 * math.pi)) >= turn):
+            out.append(p[:2])
             last = p
         prev = r["state"]
     return np.array(out)
@@ -251,23 +253,6 @@ def test_driving_home_deposits_every_spacing(room, spacing):
     along = np.hypot(np.diff(cx), np.diff(cy))
     slack = math.sqrt(2) * frame.resolution
     assert (along >= spacing - slack).all() and (along <= spacing + STEP_M + slack).all()
-
-
-def expected_pose_deposits(rows, update_min_d, update_min_a):
-    """Replay of 'a blob whenever the pose moved update_min_d or turned update_min_a
-    since the last blob' (the pose_update trigger without amcl)."""
-    out, last, prev = [], None, None
-    for r in rows:
-        p = r["est"]
-        if r["state"] is State.DRIVE_HOME and prev is not State.DRIVE_HOME:
-            last = p
-        elif r["state"] is State.DRIVE_HOME:
-            turn = abs(math.remainder(p[2] - last[2], 2 * math.pi))
-            if math.hypot(*(p[:2] - last[:2])) >= update_min_d or turn >= update_min_a:
-                out.append(p[:2])
-                last = p
-        prev = r["state"]
-    return np.array(out)
 
 
 def assert_blobs_at(sim, due, quality=60):
@@ -320,7 +305,7 @@ def test_pose_update_without_amcl_uses_amcls_motion_thresholds(room):
     while not events(sim, "delivered") and sim.t < 30.0:
         sim.step()
     assert events(sim, "delivered"), "the robot did not get home"
-    due = expected_pose_deposits(rows, 0.3, 0.5)
+    due = expected_deposits(rows, 0.3, turn=0.5)
     assert len(due) >= 2.6 / 0.3 + 2  # the turn (pi rad) adds some
     assert_blobs_at(sim, due)
 

@@ -20,7 +20,6 @@ import numpy as np
 from taiphero.core import robot
 from taiphero.core.config import Scenario
 from taiphero.core.errors import InputError, SimulationError
-from taiphero.core.geometry import angle_diff
 from taiphero.core.procfs import kib_field
 from taiphero.engine.drive import DriveSim
 from taiphero.engine.tour import robots_map
@@ -238,15 +237,13 @@ class ForagingSim:
 
     def _deposit_due(self, est: np.ndarray) -> np.ndarray:
         """(B, n) the robots due a blob now, were they driving home."""
-        last = self.last_deposit
-        moved = np.hypot(est[..., 0] - last[..., 0], est[..., 1] - last[..., 1])
-        if self.scenario.behaviour.deposit_trigger == "distance":
-            return moved >= self.scenario.behaviour.deposit_spacing_m
+        last, bh, loc = self.last_deposit, self.scenario.behaviour, self.scenario.localization
+        if bh.deposit_trigger == "distance":
+            return np.hypot(est[..., 0] - last[..., 0],
+                            est[..., 1] - last[..., 1]) >= bh.deposit_spacing_m
         if self.drive.amcl is not None:  # p_map_publisher: a blob per amcl pose
             return self.drive.filtered
-        loc = self.scenario.localization
-        return (moved >= loc.update_min_d) | (
-            np.abs(angle_diff(est[..., 2], last[..., 2])) >= loc.update_min_a)
+        return amcl.update_due(last, est, loc.update_min_d, loc.update_min_a)
 
     def _act(self, b: int, i: int, state: State, est, sums) -> tuple[float, float] | None:
         """A new goal for robot i of world b whose navigator has none (or the reactive

@@ -42,6 +42,12 @@ def odometry_delta(old: np.ndarray, new: np.ndarray) -> np.ndarray:
     return np.stack([rot1, trans, rot2, n1, n2], axis=-1)
 
 
+def update_due(old: np.ndarray, new: np.ndarray, min_d: float, min_a: float) -> np.ndarray:
+    """amcl's update trigger: the poses (..., 3) moved min_d or turned min_a since old."""
+    moved = np.hypot(new[..., 0] - old[..., 0], new[..., 1] - old[..., 1])
+    return (moved >= min_d) | (np.abs(angle_diff(new[..., 2], old[..., 2])) >= min_a)
+
+
 def compose_correction(est: np.ndarray, odom_then: np.ndarray, odom_now: np.ndarray):
     """est (+) (odom_now relative to odom_then): the estimate carried forward by odometry."""
     dth = odom_now[..., 2] - odom_then[..., 2]
@@ -176,11 +182,10 @@ class AMCL:
         odom: (B, R, 3) current odometry poses; ranges: (B, R, beams) float32 scan.
         """
         odom = np.asarray(odom, np.float64)
-        delta = odometry_delta(self.odom_at_update, odom)
-        moved = (delta[..., 1] >= self.p.update_min_d) | (
-            np.abs(angle_diff(odom[..., 2], self.odom_at_update[..., 2])) >= self.p.update_min_a)
+        moved = update_due(self.odom_at_update, odom, self.p.update_min_d, self.p.update_min_a)
         if not moved.any():
             return moved
+        delta = odometry_delta(self.odom_at_update, odom)
         # each robot's randomness counts its own updates: a world's filter does not
         # depend on when the other worlds of a batch move
         counters = (self.updates + _UPDATE_KEY0).astype(np.uint32)
