@@ -30,7 +30,7 @@ import cv2
 import numpy as np
 import taichi as ti
 
-from taiphero.kernels import rng
+from taiphero.kernels import fields, rng
 from taiphero.kernels.angles import beam_directions
 from taiphero.kernels.rng import world_seeds
 
@@ -359,11 +359,11 @@ class RobotLayer:
         if self.direct:
             return
         if self.hi is None:
-            self.hi = ti.field(ti.i32, self._grid_shape)
-            self.lo = ti.field(ti.i32, self._grid_shape)
+            self.hi = fields.field(self, ti.i32, self._grid_shape)
+            self.lo = fields.field(self, ti.i32, self._grid_shape)
             self.lo.fill(_NONE)
             if self._walls is not None:
-                self.clear = ti.field(ti.i32, self._grid_shape)
+                self.clear = fields.field(self, ti.i32, self._grid_shape)
         self._last = np.array(pose, dtype=np.float32)
         _stamp(self.hi, self.lo, self._last, self.box, self.reach, False)
         if self.clear is not None:

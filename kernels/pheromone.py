@@ -215,7 +215,7 @@ def evaporate_diffuse(src, dst, free, evaporation: float, diffusion: float, dt: 
     centre) taken literally conserves nothing; this is its evident intent,
     stable for gamma*dt <= 1/4. Integer mode floors each update as the thesis's
     integer maps do, so weak trails die sooner. src and dst must differ
-    (ping-pong); the caller swaps them.
+    (the caller copies dst back, or swaps them).
     """
     check_stable(evaporation, diffusion, dt)
     if src is dst:

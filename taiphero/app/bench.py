@@ -34,7 +34,7 @@ from taiphero.app.bench_kernels import (
     stencil_cases,
 )
 from taiphero.core import backend
-from taiphero.core.config import load_scenario
+from taiphero.core.config import PheromoneConfig, load_scenario
 from taiphero.core.errors import InputError
 from taiphero.core.maps import OccupancyMap
 from taiphero.core.procfs import kib_field
@@ -85,10 +85,11 @@ def bench_drive(sim_s: float, progress) -> list[dict]:
     return out
 
 
-# simulated before timing: every kernel compiled. The local pheromone maps ping-pong
-# between two fields at each evaporation (5 s, 10 s, ...), and a kernel compiles once
-# per order of its fields, so the warm-up runs past the second one.
-WARMUP_S = 11.0
+# simulated before timing, so that every kernel has compiled (a few seconds each on
+# this machine kind): the last ones compile at the first pheromone update and the
+# broadcast after it (the default update period, that of every built-in scenario and
+# of the depot)
+WARMUP_S = PheromoneConfig().update_period_s + 2 * PheromoneConfig().broadcast_period_s
 PHASES = ("sense", "localize", "decide", "plan+control", "act", "stigmergy", "record")
 
 DEPOT_SCENARIO = """

@@ -25,7 +25,7 @@ import taichi as ti
 from taiphero.core import backend, robot
 from taiphero.core.config import LidarConfig, LocalizationConfig
 from taiphero.core.maps import OccupancyMap
-from taiphero.kernels import RobotLayer, scan
+from taiphero.kernels import RobotLayer, fields, scan
 from taiphero.kernels import costmap as obstacle_layer
 from taiphero.kernels.angles import beam_directions
 from taiphero.kernels.lidar import clearance
@@ -66,6 +66,7 @@ class DriveSim:
         if localization not in LOCALIZATION:
             raise ValueError(f"localization must be one of {LOCALIZATION}, not {localization!r}")
         backend.init()
+        fields.reclaim()  # the fields of simulations gone, with their compiled kernels
         self.map = occ_map
         self.frame = occ_map.frame
         self.lidar = lidar or LidarConfig()
@@ -133,7 +134,7 @@ class DriveSim:
         blocked = occ_map.occupied_mask().astype(np.uint8)
         # the laser reads only the walls' clearance (it always jumps), not the walls
         walls = np.ascontiguousarray(np.broadcast_to(clearance(blocked[None]), (B, H, W)))
-        self.clear = ti.field(ti.u8, (B, H, W))
+        self.clear = fields.field(self, ti.u8, (B, H, W))
         self.clear.from_numpy(walls)
         self.robots = RobotLayer(B, self.frame.shape, FOOTPRINT_BOX, self.frame.resolution,
                                  walls=walls)

@@ -24,6 +24,7 @@ from taiphero import kernels as K
 from taiphero.core import backend
 from taiphero.core.config import PheromoneConfig, SensorConfig
 from taiphero.core.maps import OccupancyMap
+from taiphero.kernels import fields
 from taiphero.kernels.costmap import empty_boxes, marked_boxes
 
 
@@ -34,14 +35,15 @@ class PheromoneMaps:
         self.cfg, self.sensor = cfg, sensor
         self.frame = occ_maps[0].frame
         B, (H, W) = len(occ_maps), self.frame.shape
-        self.local = ti.field(ti.f32, (B, n_robots, H, W))
-        self.central = ti.field(ti.f32, (B, 1, H, W))
-        # the maps that evaporate (see merge), and their ping-pong partner
+        fields.reclaim()
+        self.local = fields.field(self, ti.f32, (B, n_robots, H, W))
+        self.central = fields.field(self, ti.f32, (B, 1, H, W))
+        # the maps that evaporate (see merge), and the buffer their update writes
         self._evaporating = "central" if cfg.merge == "accumulate" else "local"
-        self._spare = ti.field(ti.f32, getattr(self, self._evaporating).shape)
-        self.free = ti.field(ti.u8, (B, H, W))
+        self._spare = fields.field(self, ti.f32, getattr(self, self._evaporating).shape)
+        self.free = fields.field(self, ti.u8, (B, H, W))
         self.free.from_numpy(np.stack([m.free_mask().astype(np.uint8) for m in occ_maps]))
-        self.blob = ti.field(ti.f32, (cfg.blob_size, cfg.blob_size))
+        self.blob = fields.field(self, ti.f32, (cfg.blob_size, cfg.blob_size))
         self.blob.from_numpy(K.gaussian_blob(cfg.blob_size, cfg.blob_sigma_cells,
                                              cfg.blob_normalization))
         self.sums = np.zeros((B, n_robots, sensor.sectors), np.float32)
@@ -57,11 +59,12 @@ class PheromoneMaps:
     def evaporate(self) -> None:
         """One evaporation-diffusion update of the maps that evaporate (see merge)."""
         c = self.cfg
-        src = getattr(self, self._evaporating)
-        K.evaporate_diffuse(src, self._spare, self.free, c.evaporation, c.diffusion,
+        maps = getattr(self, self._evaporating)
+        K.evaporate_diffuse(maps, self._spare, self.free, c.evaporation, c.diffusion,
                             c.update_period_s, c.integer)
-        setattr(self, self._evaporating, self._spare)
-        self._spare = src
+        # copied back rather than swapped: every kernel then reads one field, and is
+        # compiled once for it (a swap made a second instance of each, seconds apiece)
+        maps.copy_from(self._spare)
 
     def broadcast(self) -> None:
         """central_p_map takes the robots' maps; the robots now sense the result."""

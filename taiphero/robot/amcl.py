@@ -27,6 +27,7 @@ from taiphero.core.config import LocalizationConfig
 from taiphero.core.geometry import angle_diff
 from taiphero.core.maps import OccupancyMap
 from taiphero.kernels import amcl as K
+from taiphero.kernels import fields
 from taiphero.kernels.angles import beam_directions
 from taiphero.kernels.rng import world_seeds
 
@@ -116,9 +117,10 @@ def table_size(max_particles: int) -> int:
     return 1 << int(max_particles).bit_length()
 
 
-def bin_table(shape: tuple[int, int], max_particles: int):
-    """Per-robot hash tables of a cloud's histogram bins, (B, R, table_size)."""
-    return ti.Struct.field(BIN_FIELDS, shape=(*shape, table_size(max_particles)))
+def bin_table(shape: tuple[int, int], max_particles: int, owner):
+    """Per-robot hash tables of a cloud's histogram bins, (B, R, table_size), owned by
+    owner (see taiphero.kernels.fields)."""
+    return fields.struct_field(owner, BIN_FIELDS, (*shape, table_size(max_particles)))
 
 
 def bytes_per_robot(max_particles: int) -> int:
@@ -141,14 +143,15 @@ class AMCL:
             raise ValueError("all worlds of a batch share one grid frame")
         self.shape = (B, R)
         self.seeds = world_seeds(B, seeds)
-        self.particles = ti.field(ti.f32, (B, R, N, 3))
-        self._spare = ti.field(ti.f32, (B, R, N, 3))
-        self.weights = ti.field(ti.f64, (B, R, N))
-        self._cum = ti.field(ti.f64, (B, R, N + 1))
-        self._bins = bin_table((B, R), N)
+        fields.reclaim()
+        self.particles = fields.field(self, ti.f32, (B, R, N, 3))
+        self._spare = fields.field(self, ti.f32, (B, R, N, 3))
+        self.weights = fields.field(self, ti.f64, (B, R, N))
+        self._cum = fields.field(self, ti.f64, (B, R, N + 1))
+        self._bins = bin_table((B, R), N, owner=self)
         self.count = np.full((B, R), N, np.int32)  # particles each cloud holds now
         self.range_max = float(range_max)
-        self.lik = ti.field(ti.f32, (B, *shape))
+        self.lik = fields.field(self, ti.f32, (B, *shape))
         self.lik.from_numpy(np.stack([
             beam_likelihood(likelihood_field(m, self.p.likelihood_max_dist), self.p,
                             self.range_max) for m in maps]).astype(np.float32))

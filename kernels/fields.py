@@ -1,0 +1,71 @@
+"""Taichi fields that a process reuses from one simulation to the next.
+
+A kernel that takes a field as a `ti.template()` is compiled for that field (Taichi
+keys the instance on the field's address), and Taichi never frees a field. So every
+new simulation in a process used to compile its template kernels anew (about 20 s
+on a 2-core machine for a ForagingSim, whatever its length: 19 of the first 21 s of
+a 2-world scenario one) and kept the old fields' memory. Here a field is handed to an
+owner (an object: an AMCL, a PheromoneMaps, ...) and comes back when the owner is
+garbage collected; the next request of the same kind and shape gets it, zeroed, so
+it is exactly a fresh field, and the kernels compiled for it run at once.
+
+Never keep a field beyond its owner's life: once the owner is gone, the field may
+belong to another simulation.
+"""
+
+from __future__ import annotations
+
+import gc
+import weakref
+from collections import defaultdict
+
+import taichi as ti
+
+_free: dict[tuple, list] = defaultdict(list)  # fields whose owner is gone, by kind
+_out = 0  # fields handed out whose owner lives (as far as Python has collected)
+
+
+def field(owner, dtype, shape) -> ti.Field:
+    """A zeroed `ti.field(dtype, shape)` that returns to the pool when owner dies."""
+    shape = tuple(int(s) for s in shape)
+    return _take(owner, ("field", dtype, shape), lambda: ti.field(dtype, shape))
+
+
+def struct_field(owner, members: dict, shape) -> ti.Field:
+    """A zeroed `ti.Struct.field(members, shape=shape)`, as `field`."""
+    shape = tuple(int(s) for s in shape)
+    spec = tuple((name, members[name]) for name in members)
+    return _take(owner, ("struct", spec, shape),
+                 lambda: ti.Struct.field(members, shape=shape))
+
+
+def reclaim() -> None:
+    """Collect dead owners (simulations hold reference cycles, so they wait for the
+    cycle collector) so that their fields can be reused; for the start of a
+    simulation, before it asks for fields."""
+    if _out:
+        gc.collect()
+
+
+def pooled(kind: str = "field") -> int:
+    """How many fields wait in the pool (for tests)."""
+    return sum(len(v) for k, v in _free.items() if k[0] == kind)
+
+
+def _take(owner, key, make):
+    global _out
+    free = _free[key]
+    if free:
+        f = free.pop()
+        f.fill(0)
+    else:
+        f = make()
+    _out += 1
+    weakref.finalize(owner, _give_back, key, f)
+    return f
+
+
+def _give_back(key, f) -> None:
+    global _out
+    _out -= 1
+    _free[key].append(f)
