@@ -202,6 +202,9 @@ def test_bench_simulation_reports_the_rate_and_the_phases(monkeypatch):
     assert {r["impl"] for r in core} >= {"robot-seconds per second", "sense share"}
     rate = next(r for r in core if r["impl"] == "robot-seconds per second")
     assert rate["value"] > 0 and rate["worlds"] == 2 and rate["sim_s"] == 0.5
+    start = {r["impl"].split(" simulation")[0]: r for r in core if r["unit"] == "s"}
+    assert set(start) == {"start-up of the first", "start-up of the next"}
+    assert all(r["value"] > 0 for r in start.values())
     records = [r for r in records if r not in core]
     assert {r["name"] for r in records} == {"simulation scenario one, 3 robots, 1 world in "
                                             "one process"}  # each size named apart

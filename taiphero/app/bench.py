@@ -161,13 +161,22 @@ def _one_thread_worker(arch: str, sim_s: float, worlds: int, warmup_s: float) ->
     from taiphero.foraging.sim import ForagingSim
 
     backend.init(arch, threads=1)
-    sim = ForagingSim(load_scenario("one"), seeds=list(range(worlds)))
-    sim.run(warmup_s)
+    name = f"simulation scenario one, 3 robots, {worlds} worlds on one thread"
+    start = []
+    # the start-up of the process's first simulation compiles every kernel; the next one
+    # gets the first one's fields back (taiphero.kernels.fields), and their kernels
+    for which in ("first", "next"):
+        t0 = time.perf_counter()
+        sim = ForagingSim(load_scenario("one"), seeds=list(range(worlds)))
+        sim.run(warmup_s)
+        start.append(entry(name, f"start-up of the {which} simulation in a process (build, "
+                                 f"{warmup_s:g} s simulated)", time.perf_counter() - t0, "s"))
+        if which == "first":
+            del sim
     sim.drive.timing = {k: 0.0 for k in sim.drive.timing}
     t0 = time.perf_counter()
     sim.run(warmup_s + sim_s)
-    return _simulation_records(f"simulation scenario one, 3 robots, {worlds} worlds on one "
-                               f"thread", sim, sim_s, time.perf_counter() - t0, 3)
+    return _simulation_records(name, sim, sim_s, time.perf_counter() - t0, 3) + start
 
 
 def kernel_names() -> list[str]:
