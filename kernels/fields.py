@@ -41,8 +41,9 @@ def struct_field(owner, members: dict, shape) -> ti.Field:
 
 def reclaim() -> None:
     """Collect dead owners (simulations hold reference cycles, so they wait for the
-    cycle collector) so that their fields can be reused; for the start of a
-    simulation, before it asks for fields."""
+    cycle collector) so that their fields can be reused: once at the start of a
+    simulation (DriveSim's, before any part of it asks for fields), as a collection
+    takes about 60 ms in a process holding one."""
     if _out:
         gc.collect()
 

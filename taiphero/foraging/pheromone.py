@@ -35,7 +35,6 @@ class PheromoneMaps:
         self.cfg, self.sensor = cfg, sensor
         self.frame = occ_maps[0].frame
         B, (H, W) = len(occ_maps), self.frame.shape
-        fields.reclaim()
         self.local = fields.field(self, ti.f32, (B, n_robots, H, W))
         self.central = fields.field(self, ti.f32, (B, 1, H, W))
         # the maps that evaporate (see merge), and the buffer their update writes

@@ -143,7 +143,6 @@ class AMCL:
             raise ValueError("all worlds of a batch share one grid frame")
         self.shape = (B, R)
         self.seeds = world_seeds(B, seeds)
-        fields.reclaim()
         self.particles = fields.field(self, ti.f32, (B, R, N, 3))
         self._spare = fields.field(self, ti.f32, (B, R, N, 3))
         self.weights = fields.field(self, ti.f64, (B, R, N))
