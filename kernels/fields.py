@@ -48,11 +48,6 @@ def reclaim() -> None:
         gc.collect()
 
 
-def pooled(kind: str = "field") -> int:
-    """How many fields wait in the pool (for tests)."""
-    return sum(len(v) for k, v in _free.items() if k[0] == kind)
-
-
 def _take(owner, key, make):
     global _out
     free = _free[key]

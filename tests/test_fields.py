@@ -48,7 +48,8 @@ def test_struct_fields_come_back_zeroed_too():
     s.fill(3)
     del owner
     gc.collect()
-    again = fields.struct_field(Owner(), members, shape)  # its owner dies at once: fine
+    holder = Owner()
+    again = fields.struct_field(holder, members, shape)
     assert again is s
     assert all(np.all(v == 0) for v in again.to_numpy().values())
 
