@@ -27,16 +27,13 @@ _out = 0  # fields handed out whose owner lives (as far as Python has collected)
 
 def field(owner, dtype, shape) -> ti.Field:
     """A zeroed `ti.field(dtype, shape)` that returns to the pool when owner dies."""
-    shape = tuple(int(s) for s in shape)
-    return _take(owner, ("field", dtype, shape), lambda: ti.field(dtype, shape))
+    return _take(owner, dtype, shape, lambda s: ti.field(dtype, s))
 
 
 def struct_field(owner, members: dict, shape) -> ti.Field:
     """A zeroed `ti.Struct.field(members, shape=shape)`, as `field`."""
-    shape = tuple(int(s) for s in shape)
-    spec = tuple((name, members[name]) for name in members)
-    return _take(owner, ("struct", spec, shape),
-                 lambda: ti.Struct.field(members, shape=shape))
+    return _take(owner, tuple(members.items()), shape,
+                 lambda s: ti.Struct.field(members, shape=s))
 
 
 def reclaim() -> None:
@@ -48,14 +45,16 @@ def reclaim() -> None:
         gc.collect()
 
 
-def _take(owner, key, make):
+def _take(owner, kind, shape, make):
     global _out
+    shape = tuple(int(s) for s in shape)
+    key = (kind, shape)
     free = _free[key]
     if free:
         f = free.pop()
         f.fill(0)
     else:
-        f = make()
+        f = make(shape)
     _out += 1
     weakref.finalize(owner, _give_back, key, f)
     return f

@@ -89,7 +89,8 @@ def bench_drive(sim_s: float, progress) -> list[dict]:
 # this machine kind): the last ones compile at the first pheromone update and the
 # broadcast after it (the default update period, that of every built-in scenario and
 # of the depot)
-WARMUP_S = PheromoneConfig().update_period_s + 2 * PheromoneConfig().broadcast_period_s
+_PHEROMONE = PheromoneConfig()
+WARMUP_S = _PHEROMONE.update_period_s + 2 * _PHEROMONE.broadcast_period_s
 PHASES = ("sense", "localize", "decide", "plan+control", "act", "stigmergy", "record")
 
 DEPOT_SCENARIO = """
@@ -162,21 +163,24 @@ def _one_thread_worker(arch: str, sim_s: float, worlds: int, warmup_s: float) ->
 
     backend.init(arch, threads=1)
     name = f"simulation scenario one, 3 robots, {worlds} worlds on one thread"
-    start = []
-    # the start-up of the process's first simulation compiles every kernel; the next one
-    # gets the first one's fields back (taiphero.kernels.fields), and their kernels
-    for which in ("first", "next"):
+
+    def started(which: str):
         t0 = time.perf_counter()
         sim = ForagingSim(load_scenario("one"), seeds=list(range(worlds)))
         sim.run(warmup_s)
-        start.append(entry(name, f"start-up of the {which} simulation in a process (build, "
-                                 f"{warmup_s:g} s simulated)", time.perf_counter() - t0, "s"))
-        if which == "first":
-            del sim
+        return sim, entry(name, f"start-up of the {which} simulation in a process (build, "
+                                f"{warmup_s:g} s simulated)", time.perf_counter() - t0, "s")
+
+    # the process's first simulation compiles every kernel; the next one gets the first
+    # one's fields back (taiphero.kernels.fields), with their kernels
+    first, first_start = started("first")
+    del first
+    sim, next_start = started("next")
     sim.drive.timing = {k: 0.0 for k in sim.drive.timing}
     t0 = time.perf_counter()
     sim.run(warmup_s + sim_s)
-    return _simulation_records(name, sim, sim_s, time.perf_counter() - t0, 3) + start
+    return _simulation_records(name, sim, sim_s, time.perf_counter() - t0, 3) + \
+        [first_start, next_start]
 
 
 def kernel_names() -> list[str]:
