@@ -1,6 +1,10 @@
 """Batches: worker processes give the same runs, resume skips finished ones."""
 
 import json
+import re
+import shlex
+import subprocess
+import sys
 from pathlib import Path
 
 import pandas as pd
@@ -25,6 +29,10 @@ def test_batch_in_two_processes_equals_one_process_and_resumes(tmp_path, capsys)
     assert main(["batch", *args, "--jobs", "2", "--worlds", "1", "--out", str(two)]) == 0
     a = pd.read_csv(one / "summary.csv").drop(columns="wall_time_s")
     pd.testing.assert_frame_equal(a, pd.read_csv(two / "summary.csv").drop(columns="wall_time_s"))
+    # each batch prints its results digest: the same runs, the same digest
+    printed = [line.rsplit(" ", 1)[-1] for line in capsys.readouterr().out.splitlines()
+               if line.startswith("results digest")]
+    assert printed == [batch.results_digest(one / "summary.csv")] * 2
     assert len(a) == 4 and set(a.condition) == {"small-pheromone", "small-baseline"}
     assert a.deliveries.sum() > 0  # the runs did something worth comparing
     for run in one.glob("runs/*/*"):
@@ -49,6 +57,29 @@ def test_batch_in_two_processes_equals_one_process_and_resumes(tmp_path, capsys)
     pd.testing.assert_frame_equal(again, a)
     s = json.loads((one / "runs" / "small-baseline" / "0" / "summary.json").read_text())
     assert s["baseline"] is True and s["seed"] == 0
+
+
+def test_results_digest_leaves_out_wall_times_and_is_the_readmes(tmp_path):
+    """Two machines' summaries of the same runs differ only in wall time: one digest.
+    Any other column changes it. The README's one-line command gives the same digest
+    (its tables are checked by it)."""
+    runs = pd.DataFrame({"condition": ["one-pheromone"] * 2, "seed": [0, 1],
+                         "total_collected": [1200.0, 900.0], "wall_time_s": [61.2, 58.9]})
+    paths = {}
+    for name, frame in {"here": runs, "slower": runs.assign(wall_time_s=[97.0, 88.4]),
+                        "other": runs.assign(total_collected=[1200.0, 905.0])}.items():
+        paths[name] = tmp_path / f"{name}.csv"
+        frame.to_csv(paths[name], index=False)
+    digest = {name: batch.results_digest(path) for name, path in paths.items()}
+    assert digest["here"] == digest["slower"] != digest["other"]
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    command = re.search(r"```sh\n(python -c .*hashlib.*) (\S+summary\.csv)\n```", readme)
+    assert command, "the README's digest command is gone"
+    python, flag, code = shlex.split(command.group(1))
+    assert (python, flag) == ("python", "-c")
+    done = subprocess.run([sys.executable, "-c", code, str(paths["here"])],
+                          capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == digest["here"]
 
 
 def test_reproduction_tables_put_ours_next_to_the_thesis():

@@ -65,3 +65,6 @@ def test_the_command_reexecutes_under_the_environment_unless_told_not_to(tmp_pat
     assert done.returncode == 0, done.stderr[-2000:]
     versions = json.loads((out / "config.json").read_text())["versions"]
     assert versions["portable_math"] is (not native)
+    # beside it, the processor: the two facts to compare where runs of a seed differ
+    from taiphero.core.procfs import cpu_model
+    assert versions["processor"] == cpu_model() != "unknown"

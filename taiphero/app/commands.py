@@ -145,6 +145,13 @@ def _batch(tasks, out: Path, jobs: int, resume: bool, no_progress: bool, worlds:
                                progress=bar.update, worlds=worlds, columns=columns)
 
 
+def _digest_line(out: Path) -> str:
+    from taiphero.runs import batch
+
+    return (f"results digest (summary.csv less wall times; the same on every machine for "
+            f"the same runs): {batch.results_digest(out / 'summary.csv')}")
+
+
 def cmd_batch(args) -> int:
     from taiphero.runs import batch
 
@@ -160,6 +167,7 @@ def cmd_batch(args) -> int:
     if len(ok):
         cols = ["total_collected", "time_to_first_detection_s", "wall_time_s"]
         print(ok.groupby("condition")[cols].median().to_string())
+        print(_digest_line(out))
     if failed:
         print(f"taiphero: {failed} runs failed (see summary.csv); --resume runs them again",
               file=sys.stderr)
@@ -167,6 +175,8 @@ def cmd_batch(args) -> int:
 
 
 def cmd_reproduce(args) -> int:
+    from taiphero.core import portable
+    from taiphero.core.procfs import cpu_model
     from taiphero.reports.results import load
     from taiphero.reports.tables import reproduction_markdown, reproduction_tables
     from taiphero.reports.thesis import experiment_matrix
@@ -189,11 +199,14 @@ def cmd_reproduce(args) -> int:
     print(text)
     print(f"{len(frame)} runs, {wall:.0f} s wall with --jobs {args.jobs}; tables in "
           f"{out / 'tables.md'}")
+    print(_digest_line(out))
     (out / "reproduce.json").write_text(json.dumps(
         {"wall_s": round(wall, 1), "runs": len(frame), "runs_per_condition": len(seeds),
          "seeds": f"{seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1))
          else ",".join(map(str, seeds)),
-         "jobs": args.jobs, "worlds": args.worlds, "resumed": args.resume}, indent=1) + "\n")
+         "jobs": args.jobs, "worlds": args.worlds, "resumed": args.resume,
+         "results_digest": batch.results_digest(out / "summary.csv"),
+         "processor": cpu_model(), "portable_math": portable.active()}, indent=1) + "\n")
     _write_report(out, out / "report")
     return 1 if failed else 0
 

@@ -1,4 +1,4 @@
-"""Memory figures from Linux's /proc files."""
+"""Memory figures and the processor's name from Linux's /proc files."""
 
 from __future__ import annotations
 
@@ -14,3 +14,19 @@ def kib_field(path: str, key: str) -> int | None:
     except (OSError, ValueError, IndexError):
         pass
     return None
+
+
+def cpu_model() -> str:
+    """The processor's name ("model name" of /proc/cpuinfo, e.g. "AMD EPYC"); elsewhere
+    what the platform module says, or "unknown"."""
+    import platform
+
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                key, _, value = line.partition(":")
+                if key.strip() == "model name" and value.strip():
+                    return value.strip()
+    except OSError:
+        pass
+    return platform.processor() or platform.machine() or "unknown"

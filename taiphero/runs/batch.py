@@ -195,6 +195,20 @@ def summary_rows(out: Path, columns: dict[str, dict] | None = None) -> pd.DataFr
     return frame
 
 
+# the one column of summary.csv that differs between machines and reruns of a seed
+MACHINE_COLUMNS = ["wall_time_s"]
+
+
+def results_digest(summary_csv: Path) -> str:
+    """SHA-256 of a summary.csv less its wall times: equal digests, equal results, on any
+    machine (the README's tables carry the digest of their run). As pandas writes the
+    file read back, so that the README's one-line command gives the same digest."""
+    import hashlib
+
+    frame = pd.read_csv(summary_csv).drop(columns=MACHINE_COLUMNS, errors="ignore")
+    return hashlib.sha256(frame.to_csv(index=False).encode()).hexdigest()
+
+
 def write_summary(out: Path, columns: dict[str, dict] | None = None) -> pd.DataFrame:
     """Rebuild out/summary.csv from the run folders (atomically)."""
     frame = summary_rows(out, columns)

@@ -23,6 +23,7 @@ from taiphero import __version__
 from taiphero.core import backend, portable
 from taiphero.core.config import Scenario, to_dict
 from taiphero.core.maps import OccupancyMap, save_ros_map
+from taiphero.core.procfs import cpu_model
 from taiphero.foraging.recorder import Recorder
 
 
@@ -35,7 +36,9 @@ def versions() -> dict:
             "pymunk": pymunk.version, "backend": backend.current(),
             # whether numpy's and libm's paths were pinned (taiphero.core.portable): only
             # then does the run match the same seed's on another processor
-            "portable_math": portable.active()}
+            "portable_math": portable.active(),
+            # where a run differs from another machine's, the first thing to compare
+            "processor": cpu_model()}
 
 
 def atomic_folder(folder: Path, fill) -> Path:
