@@ -216,6 +216,56 @@ def test_bench_simulation_reports_the_rate_and_the_phases(monkeypatch):
     assert len(shares) == len(bench.PHASES) and sum(shares) == pytest.approx(100.0)
 
 
+def test_bench_compare_puts_each_figure_beside_the_earlier_one(tmp_path, monkeypatch, capsys):
+    """--compare FILE: each figure beside the same (name, impl, unit) of an earlier
+    --json file, with now / before; a figure the earlier file lacks stands alone."""
+    from taiphero.app import bench
+
+    def rec(name, impl, value, unit):
+        return {"name": name, "impl": impl, "value": value, "unit": unit}
+
+    earlier = [rec("simulation one", "robot-seconds per second", 200.0, "robot-s/s"),
+               rec("amcl update 3 robots", "taichi", 4.0, "ms"),
+               rec("simulation one", "robot-seconds per second", 9.0, "x")]  # another unit
+    now = [rec("simulation one", "robot-seconds per second", 300.0, "robot-s/s"),
+           rec("amcl update 3 robots", "taichi", 5.0, "ms"),
+           rec("stencil 120x200", "taichi", 7.0, "GB/s")]
+    (tmp_path / "before.json").write_text(json.dumps(earlier))
+    monkeypatch.setattr(bench, "run", lambda **kw: [dict(r) for r in now])
+    assert main(["bench", "--compare", str(tmp_path / "before.json"), "--json",
+                 str(tmp_path / "after.json")]) == 0
+    rows = {r["name"]: r for r in json.loads((tmp_path / "after.json").read_text())}
+    assert (rows["simulation one"]["before"], rows["simulation one"]["x before"]) == (200.0, 1.5)
+    assert (rows["amcl update 3 robots"]["before"],
+            rows["amcl update 3 robots"]["x before"]) == (4.0, 1.25)
+    assert "before" not in rows["stencil 120x200"]
+    header = capsys.readouterr().out.splitlines()[0]
+    assert [c.strip() for c in header.strip("|").split("|")] == [
+        "name", "impl", "value", "before", "x before", "unit"]
+
+
+@pytest.mark.parametrize("text, fragment", [
+    ("{", "not a bench record file"), ('{"name": "x"}', "a JSON list"),
+    ('[{"name": "x", "impl": "y", "unit": "s"}]', 'record 0: no "value"'),
+    ('[{"name": "x", "impl": "y", "unit": "s", "value": "fast"}]', "record 0.value"),
+])
+def test_bench_compare_refuses_a_bad_file_before_measuring(tmp_path, monkeypatch, capsys,
+                                                            text, fragment):
+    from taiphero.app import bench
+
+    def never(**kw):
+        raise AssertionError("measured before the file to compare with was read")
+
+    monkeypatch.setattr(bench, "run", never)
+    path = tmp_path / "before.json"
+    path.write_text(text)
+    assert main(["bench", "--compare", str(path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and str(path) in err[0] and fragment in err[0], err
+    assert main(["bench", "--compare", str(tmp_path / "missing.json")]) == 2
+    assert "no such file" in capsys.readouterr().err
+
+
 @pytest.mark.slow
 def test_bench_skips_a_swarm_too_large_for_memory(shared_maps_dir, monkeypatch, caplog):
     from taiphero.app import bench

@@ -12,6 +12,7 @@ import logging
 import os
 import time
 from collections.abc import Iterable
+from pathlib import Path
 
 import numpy as np
 import taichi as ti
@@ -404,3 +405,41 @@ def reproduce_record(folder: str) -> list[dict]:
             from None
     except (ValueError, KeyError, TypeError) as e:
         raise InputError(path, None, f"not a reproduce record ({e})") from None
+
+
+def load_records(path: str) -> list[dict]:
+    """The records of an earlier `taiphero bench --json FILE` (for --compare)."""
+    import json
+
+    try:
+        records = json.loads(Path(path).read_text())
+    except FileNotFoundError:
+        raise InputError(path, None, "no such file (write one with `taiphero bench --json "
+                         "FILE` at the commit to compare with)") from None
+    except (OSError, UnicodeDecodeError, ValueError) as e:
+        raise InputError(path, None, f"not a bench record file ({e})") from None
+    if not isinstance(records, list):
+        raise InputError(path, None, "not a bench record file (a JSON list of records)")
+    for k, r in enumerate(records):
+        if not isinstance(r, dict):
+            raise InputError(path, f"record {k}", "not a JSON object")
+        for key in ("name", "impl", "unit", "value"):
+            if key not in r:
+                raise InputError(path, f"record {k}", f'no "{key}"')
+        if isinstance(r["value"], bool) or not isinstance(r["value"], (int, float)):
+            raise InputError(path, f"record {k}.value", f"not a number: {r['value']!r}")
+    return records
+
+
+def beside(records: list[dict], before: list[dict]) -> list[dict]:
+    """Each record with the earlier run's figure of the same name, impl and unit beside
+    it ("before") and their ratio ("x before", now / before: above 1 is faster for a
+    rate, slower for a time); records with no match in `before` get neither."""
+    old = {(r["name"], r["impl"], r["unit"]): r["value"] for r in before}
+    out = []
+    for r in records:
+        was = old.get((r["name"], r["impl"], r["unit"]))
+        extra = {} if was is None else {"before": was, "x before": r["value"] / was
+                                        if was else None}
+        out.append({**r, **extra})
+    return out

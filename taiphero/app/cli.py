@@ -281,6 +281,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "that does not fit in memory is skipped)")
     s.add_argument("--reproduce", metavar="DIR", help="also report the wall time of the "
                    "finished `taiphero reproduce` in DIR")
+    s.add_argument("--compare", metavar="FILE", help="put each figure beside the same one "
+                   "of an earlier `--json FILE` (e.g. of the commit before, measured in the "
+                   "same session) and their ratio")
     _add_progress(s)
     s.set_defaults(func=commands.cmd_bench)
     return p

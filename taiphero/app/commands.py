@@ -352,9 +352,14 @@ def cmd_bench(args) -> int:
     from taiphero.app import bench
     from taiphero.reports.tables import markdown_table
 
+    # an unreadable file to compare with fails now, not after the benchmarks
+    before = bench.load_records(args.compare) if args.compare else None
     records = bench.run(quick=args.quick, arch=args.arch, show_progress=not args.no_progress,
                         swarm=args.swarm, parts=args.parts, reproduce_dir=args.reproduce)
     columns = ["name", "impl", "value", "unit"]
+    if before is not None:
+        records = bench.beside(records, before)
+        columns[3:3] = ["before", "x before"]
     if any("share_pct" in r for r in records):  # the profile's share of wall time
         columns.append("share_pct")
     print(markdown_table(records, columns))
