@@ -91,7 +91,7 @@ def test_bad_map_file_is_named(tmp_path):
 
 def test_bad_flags_give_one_line_and_exit_2(tmp_path):
     for args in (["nonsense"], ["check", "one", "--set", "pheromone.diffusion=0.9"],
-                 ["check", "onee"], ["bench", "--arch", "tpu"]):
+                 ["check", "onee"], ["bench", "--arch", "tpu"], ["bench", "--worlds", "0"]):
         out = run_cli(*args, cwd=tmp_path)
         assert out.returncode == 2, (args, out.stderr)
         assert len(out.stderr.strip().splitlines()) == 1, (args, out.stderr)
@@ -231,9 +231,16 @@ def test_bench_compare_puts_each_figure_beside_the_earlier_one(tmp_path, monkeyp
            rec("amcl update 3 robots", "taichi", 5.0, "ms"),
            rec("stencil 120x200", "taichi", 7.0, "GB/s")]
     (tmp_path / "before.json").write_text(json.dumps(earlier))
-    monkeypatch.setattr(bench, "run", lambda **kw: [dict(r) for r in now])
+    asked = {}
+
+    def measure(**kw):
+        asked.update(kw)
+        return [dict(r) for r in now]
+
+    monkeypatch.setattr(bench, "run", measure)
     assert main(["bench", "--compare", str(tmp_path / "before.json"), "--json",
-                 str(tmp_path / "after.json")]) == 0
+                 str(tmp_path / "after.json"), "--parts", "simulation", "--worlds", "4,8"]) == 0
+    assert asked["parts"] == ["simulation"] and asked["worlds"] == [4, 8]
     rows = {r["name"]: r for r in json.loads((tmp_path / "after.json").read_text())}
     assert (rows["simulation one"]["before"], rows["simulation one"]["x before"]) == (200.0, 1.5)
     assert (rows["amcl update 3 robots"]["before"],

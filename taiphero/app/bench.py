@@ -344,9 +344,10 @@ PARTS = ("kernels", "simulation", "swarm", "profile")
 
 def run(quick: bool = False, arch: str = "cpu", show_progress: bool = True,
         swarm: Iterable[int] = (10, 30, 100, 300, 1000), parts: Iterable[str] = PARTS,
-        reproduce_dir: str | None = None) -> list[dict]:
-    """The benchmarks of `parts`: kernels, whole simulations, the depot swarm (`swarm`:
-    its sizes), the kernel profile of scenario one; `quick` runs small cases only (for
+        reproduce_dir: str | None = None, worlds: Iterable[int] | None = None) -> list[dict]:
+    """The benchmarks of `parts`: kernels, whole simulations (`worlds`: the batch sizes
+    run in one process besides the per-core headline), the depot swarm (`swarm`: its
+    sizes), the kernel profile of scenario one; `quick` runs small cases only (for
     tests and smoke runs). With reproduce_dir, also the wall time a finished `taiphero
     reproduce` recorded there."""
     backend.init(arch)
@@ -373,8 +374,9 @@ def run(quick: bool = False, arch: str = "cpu", show_progress: bool = True,
         records += bench_inflation(1 if quick else 31, min_time, progress)
         records += bench_drive(10.0 if quick else 120.0, progress)
     if "simulation" in parts:
-        records += bench_simulation(5.0 if quick else 60.0, (1, 2) if quick else (1, 31),
-                                    progress, per_core_worlds=2 if quick else 16)
+        sizes = worlds or ((1, 2) if quick else (1, 31))
+        records += bench_simulation(5.0 if quick else 60.0, sizes, progress,
+                                    per_core_worlds=2 if quick else 16)
     if "swarm" in parts:
         records += bench_swarm((10,) if quick else swarm, 3.0 if quick else 10.0, progress)
     if "profile" in parts:

@@ -279,6 +279,10 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--swarm", type=_counts, default=[10, 30, 100, 300, 1000], metavar="LIST",
                    help="robot counts of the depot swarm part (10,30,100,300,1000; a swarm "
                    "that does not fit in memory is skipped)")
+    s.add_argument("--worlds", type=_counts, default=None, metavar="LIST",
+                   help="the simulation part's batch sizes: each a simulation of that "
+                   "many worlds in this process, after the per-core headline (1,31; with "
+                   "--arch gpu try 1024 and more)")
     s.add_argument("--reproduce", metavar="DIR", help="also report the wall time of the "
                    "finished `taiphero reproduce` in DIR")
     s.add_argument("--compare", metavar="FILE", help="put each figure beside the same one "

@@ -355,7 +355,8 @@ def cmd_bench(args) -> int:
     # an unreadable file to compare with fails now, not after the benchmarks
     before = bench.load_records(args.compare) if args.compare else None
     records = bench.run(quick=args.quick, arch=args.arch, show_progress=not args.no_progress,
-                        swarm=args.swarm, parts=args.parts, reproduce_dir=args.reproduce)
+                        swarm=args.swarm, parts=args.parts, reproduce_dir=args.reproduce,
+                        worlds=args.worlds)
     columns = ["name", "impl", "value", "unit"]
     if before is not None:
         records = bench.beside(records, before)
