@@ -2,7 +2,10 @@
 
 import json
 import math
+import subprocess
+import sys
 import tomllib
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -466,3 +469,16 @@ def test_robots_start_apart_at_home_or_on_the_lattice(n):
     if 1 < n <= 5:  # facing away from home's centre
         out = np.arctan2(start[:, 1] - sc.home.y, start[:, 0] - sc.home.x)
         np.testing.assert_allclose(np.cos(start[:, 2] - out), 1.0)
+
+
+def test_a_script_that_ends_with_a_live_simulation_exits_quietly(small):
+    """A simulation holds its pymunk spaces in reference cycles, collected only as Python
+    shuts down, after pymunk's globals are gone: pymunk's finalizer then failed with an
+    "Exception ignored ... spacefree" traceback per world. They are freed before that."""
+    script = ("from taiphero.core.config import load_scenario\n"
+              "from taiphero.foraging.sim import ForagingSim\n"
+              f"sim = ForagingSim(load_scenario({small!r}), seeds=[0, 1])\n"
+              "sim.run(0.5)\n")
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          cwd=Path(__file__).resolve().parents[1])
+    assert done.returncode == 0 and "Exception ignored" not in done.stderr, done.stderr[-2000:]

@@ -41,16 +41,37 @@ random numbers, so the same inputs give bit-identical poses.
 
 from __future__ import annotations
 
+import atexit
 import math
+import weakref
 
 import numpy as np
 import pymunk
 import pymunk.batch as pmb
 
+try:  # pymunk's cffi handle, to free spaces at exit (below)
+    from pymunk._chipmunk_cffi import ffi
+except ImportError:  # another pymunk layout: leave the spaces to pymunk
+    ffi = None
+
 from taiphero.core.geometry import wrap_angle
 from taiphero.core.maps import OccupancyMap
 from taiphero.core.robot import ACC_V, ACC_W, FOOTPRINT, MASS, MAX_V, MAX_W
 from taiphero.world.walls import check_unrotated, wall_rects
+
+# Every space still alive, freed before the interpreter shuts down: pymunk frees a
+# space in a finalizer, and a simulation's spaces, held in reference cycles, are
+# otherwise collected after pymunk's module globals are gone, where that finalizer
+# fails ("Exception ignored from callback for ffi.gc ... spacefree") once per world.
+_SPACES: weakref.WeakSet = weakref.WeakSet()
+
+
+@atexit.register
+def _free_spaces() -> None:
+    for space in list(_SPACES):
+        if ffi is not None and hasattr(space, "_space"):
+            ffi.release(space._space)  # runs pymunk's own finalizer now
+    _SPACES.clear()
 
 # --- traction (the Burger's limits are taiphero.core.robot's) -------------------
 
@@ -161,6 +182,7 @@ class PhysicsBatch:
             bodies, controls = _add_robots(space, poses[b], verts, mass, moment, friction,
                                            drive_force, drive_torque)
             self.spaces.append(space)
+            _SPACES.add(space)
             self.bodies.append(bodies)
             self.controls.append(controls)
 
