@@ -482,3 +482,18 @@ def test_a_script_that_ends_with_a_live_simulation_exits_quietly(small):
     done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                           cwd=Path(__file__).resolve().parents[1])
     assert done.returncode == 0 and "Exception ignored" not in done.stderr, done.stderr[-2000:]
+
+
+def test_the_readmes_python_example_runs():
+    """README, "From Python": its script runs as printed, only shorter, and prints a
+    line per world with the figures it names."""
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    script = readme.split("### From Python", 1)[1].split("```python\n", 1)[1].split("```", 1)[0]
+    assert '"duration_s=300"' in script
+    script = script.replace('"duration_s=300"', '"duration_s=4"')
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                          cwd=Path(__file__).resolve().parents[1], timeout=600)
+    assert done.returncode == 0, done.stderr[-2000:]
+    lines = [line.split() for line in done.stdout.splitlines()]
+    assert [int(seed) for seed, *_ in lines] == [0, 1, 2]
+    assert all(float(total) == 0.0 and first == "None" for _, total, first in lines)
