@@ -145,11 +145,9 @@ def _batch(tasks, out: Path, jobs: int, resume: bool, no_progress: bool, worlds:
                                progress=bar.update, worlds=worlds, columns=columns)
 
 
-def _digest_line(out: Path) -> str:
-    from taiphero.runs import batch
-
+def _digest_line(digest: str) -> str:
     return (f"results digest (summary.csv less wall times; the same on every machine for "
-            f"the same runs): {batch.results_digest(out / 'summary.csv')}")
+            f"the same runs): {digest}")
 
 
 def cmd_batch(args) -> int:
@@ -167,7 +165,7 @@ def cmd_batch(args) -> int:
     if len(ok):
         cols = ["total_collected", "time_to_first_detection_s", "wall_time_s"]
         print(ok.groupby("condition")[cols].median().to_string())
-        print(_digest_line(out))
+        print(_digest_line(batch.results_digest(out / "summary.csv")))
     if failed:
         print(f"taiphero: {failed} runs failed (see summary.csv); --resume runs them again",
               file=sys.stderr)
@@ -199,13 +197,14 @@ def cmd_reproduce(args) -> int:
     print(text)
     print(f"{len(frame)} runs, {wall:.0f} s wall with --jobs {args.jobs}; tables in "
           f"{out / 'tables.md'}")
-    print(_digest_line(out))
+    digest = batch.results_digest(out / "summary.csv")
+    print(_digest_line(digest))
     (out / "reproduce.json").write_text(json.dumps(
         {"wall_s": round(wall, 1), "runs": len(frame), "runs_per_condition": len(seeds),
          "seeds": f"{seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1))
          else ",".join(map(str, seeds)),
          "jobs": args.jobs, "worlds": args.worlds, "resumed": args.resume,
-         "results_digest": batch.results_digest(out / "summary.csv"),
+         "results_digest": digest,
          "processor": cpu_model(), "portable_math": portable.active()}, indent=1) + "\n")
     _write_report(out, out / "report")
     return 1 if failed else 0

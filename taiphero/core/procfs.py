@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 
 def kib_field(path: str, key: str) -> int | None:
     """Bytes of the "key:  N kB" line of a /proc file (MemAvailable of /proc/meminfo,
@@ -16,6 +18,7 @@ def kib_field(path: str, key: str) -> int | None:
     return None
 
 
+@functools.cache  # a process runs on one processor: read it once, not per run folder
 def cpu_model() -> str:
     """The processor's name ("model name" of /proc/cpuinfo, e.g. "AMD EPYC"); elsewhere
     what the platform module says, or "unknown"."""
