@@ -169,7 +169,7 @@ class BehaviourConfig:
 
     levy_mu: float = _f(1.5, gt=1)
     levy_min_step_m: float = _f(0.08, gt=0)
-    levy_max_step_m: float = _f(2.0, gt=0)
+    levy_max_step_m: float = _f(5.0, gt=0)
     walk_timeout_s: float = _f(40.0, gt=0)
     walk_wall_margin_m: float = _f(0.3, ge=0)
     walk_blocked_end: Literal["pull_back", "redraw"] = "redraw"
