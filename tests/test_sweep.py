@@ -130,7 +130,8 @@ def test_built_in_studies_are_listed_and_valid(capsys):
     assert len(sweep.points(sens, "two")) == 1 + 5 * 2
     # the calibrations: one scenario each, on seeds neither reproduction range uses
     reproduced = set(range(31)) | set(range(100, 131)) | set(range(300, 331))
-    for name, scenario, key in (("calibrate-walk", "one", "behaviour.levy_max_step_m"),
+    for name, scenario, key in (("calibrate-walk", "one", "behaviour.levy_min_step_m"),
+                                ("calibrate-resource-one", "one", "resources.R.radius"),
                                 ("calibrate-trail", "one", "pheromone.update_period_s"),
                                 ("calibrate-trail-three", "three",
                                  "pheromone.update_period_s"),
