@@ -128,7 +128,7 @@ def test_built_in_studies_are_listed_and_valid(capsys):
     assert all(a.scaled and a.values == ((0.5, 1, 1.5) if a.key == "pheromone.diffusion"
                                          else (0.5, 1, 2)) for a in sens.axes)
     assert len(sweep.points(sens, "two")) == 1 + 5 * 2
-    # the calibrations: one scenario each, on seeds neither reproduction range uses
+    # the calibrations: one scenario each, on seeds no reproduction or held-out range uses
     reproduced = set(range(31)) | set(range(100, 131)) | set(range(300, 331))
     for name, scenario, key in (("calibrate-walk", "one", "behaviour.levy_min_step_m"),
                                 ("calibrate-resource-one", "one", "resources.R.radius"),
