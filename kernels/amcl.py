@@ -22,9 +22,10 @@ import taichi as ti
 
 from taiphero.kernels import rng
 from taiphero.kernels.angles import wrap
+from taiphero.kernels.launch import kernel
 
 
-@ti.kernel
+@kernel
 def init_particles(particles: ti.template(), weights: ti.template(),
                    pose: ti.types.ndarray(ndim=3), sigma: ti.types.ndarray(ndim=1),
                    seeds: ti.types.ndarray(dtype=ti.u32, ndim=1), counter: ti.u32):
@@ -41,7 +42,7 @@ def init_particles(particles: ti.template(), weights: ti.template(),
         weights[b, r, i] = 1.0 / n
 
 
-@ti.kernel
+@kernel
 def motion(particles: ti.template(), count: ti.types.ndarray(dtype=ti.i32, ndim=2),
            delta: ti.types.ndarray(ndim=3), rows: ti.types.ndarray(dtype=ti.i32, ndim=2),
            alphas: ti.types.ndarray(ndim=1), seeds: ti.types.ndarray(dtype=ti.u32, ndim=1),
@@ -71,7 +72,7 @@ def motion(particles: ti.template(), count: ti.types.ndarray(dtype=ti.i32, ndim=
             particles[b, r, i, 2] = ti.cast(wrap(th + rot1_hat + rot2_hat), ti.f32)
 
 
-@ti.kernel
+@kernel
 def weigh(particles: ti.template(), count: ti.types.ndarray(dtype=ti.i32, ndim=2),
           weights: ti.template(), lik: ti.template(),
           ends: ti.types.ndarray(dtype=ti.f64, ndim=3),
@@ -169,7 +170,7 @@ def _root(bins: ti.template(), b, r, start):
     return a
 
 
-@ti.kernel
+@kernel
 def resample_kld(particles: ti.template(), spare: ti.template(), weights: ti.template(),
                  cum: ti.template(), bins: ti.template(),
                  count: ti.types.ndarray(dtype=ti.i32, ndim=2),

@@ -44,6 +44,7 @@ import math
 import taichi as ti
 
 from taiphero.kernels.angles import wrap
+from taiphero.kernels.launch import kernel
 
 LETHAL = 254
 NO_INFORMATION = 255
@@ -64,7 +65,7 @@ def _cost_at(cost: ti.template(), m: ti.i32, x: ti.f64, y: ti.f64, frame: ti.tem
     return out
 
 
-@ti.kernel
+@kernel
 def best_arcs(cost: ti.types.ndarray(dtype=ti.u8, ndim=3),
               which: ti.types.ndarray(dtype=ti.i32, ndim=1),
               query: ti.types.ndarray(dtype=ti.f64, ndim=2),

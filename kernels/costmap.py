@@ -18,6 +18,8 @@ inflation, and only there.
 import numpy as np
 import taichi as ti
 
+from taiphero.kernels.launch import kernel
+
 
 @ti.func
 def _sign(v):
@@ -101,7 +103,7 @@ def _beam_kind(z, range_max):
     return noreturn, ret
 
 
-@ti.kernel
+@kernel
 def mark_and_clear(sensed: ti.types.ndarray(dtype=ti.u8, ndim=4),
                    blind: ti.types.ndarray(dtype=ti.u8, ndim=3),
                    ranges: ti.types.ndarray(dtype=ti.f32, ndim=3),

@@ -29,6 +29,8 @@ import math
 
 import taichi as ti
 
+from taiphero.kernels.launch import kernel
+
 START, LAST, GOAL, SIZE, WIDTH = range(5)
 KM, HW = range(2)
 # the pocket test (plan): a flood fill of at most POCKET cells within RADIUS of the start
@@ -281,7 +283,7 @@ def _initialize(cost: T, g: T, rhs: T, key: T, node: T, pos: T, meta: T, metaf: 
         _upsert(g, rhs, key, node, pos, meta, p, goal, ti.f64(0.0))
 
 
-@ti.kernel
+@kernel
 def initialize(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: i32_2,
                meta: i32_2, metaf: f64_2, p: ti.i32, cell_cost: f64_2, goal: ti.i32,
                hw: ti.f64):
@@ -291,7 +293,7 @@ def initialize(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: 
                 0.0, 0.0, 0)
 
 
-@ti.kernel
+@kernel
 def initialize_costmap(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2,
                        pos: i32_2, meta: i32_2, metaf: f64_2, p: ti.i32,
                        costmap: ti.types.ndarray(dtype=ti.u8, ndim=2), goal: ti.i32,
@@ -321,7 +323,7 @@ def _apply_changes(cost: T, g: T, rhs: T, key: T, node: T, pos: T, meta: T, meta
         _update_vertex(g, rhs, key, node, pos, meta, metaf, p, s)
 
 
-@ti.kernel
+@kernel
 def update_cells(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: i32_2,
                  meta: i32_2, metaf: f64_2, p: ti.i32, cells: i32_1, values: f64_1,
                  near: i32_1):
@@ -365,7 +367,7 @@ def _cut_off(cost: T, p: ti.i32, start: ti.i32, goal: ti.i32, wp: ti.i32, q: ti.
     return not escaped
 
 
-@ti.kernel
+@kernel
 def plan(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: i32_2,
          meta: i32_2, metaf: f64_2, request: i32_2, offsets: i32_1, cells: i32_1,
          values: f64_1, near_offsets: i32_1, near: i32_1, path: i32_2, info: f64_2,

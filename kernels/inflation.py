@@ -27,6 +27,8 @@ loops free of stride arithmetic, about 2x faster here than through 4-D ndarrays.
 
 import taichi as ti
 
+from taiphero.kernels.launch import kernel
+
 INSCRIBED = 253
 NO_INFORMATION = 255
 
@@ -61,7 +63,7 @@ def _columns(lethal: ti.template(), column: ti.template(), run: ti.template(), P
     _vertical_pass(lethal, column, run, P, E, W, y0, y1, y0, hi, x0, x1, far, False)
 
 
-@ti.kernel
+@kernel
 def inflate_boxes(sensed: ti.types.ndarray(dtype=ti.u8, ndim=1),
                   lethal: ti.types.ndarray(dtype=ti.u8, ndim=1),
                   static: ti.types.ndarray(dtype=ti.u8, ndim=1),

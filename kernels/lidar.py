@@ -32,6 +32,7 @@ import taichi as ti
 
 from taiphero.kernels import fields, rng
 from taiphero.kernels.angles import beam_directions
+from taiphero.kernels.launch import kernel
 from taiphero.kernels.rng import world_seeds
 
 _BIG = 1e30
@@ -214,7 +215,7 @@ def _ray(occ: ti.template(), hi: ti.template(), lo: ti.template(), pose: ti.temp
     return t, hit
 
 
-@ti.kernel
+@kernel
 def _scan(occ: ti.template(), hi: ti.template(), lo: ti.template(),
           box: ti.types.ndarray(ndim=1),
           pose: ti.types.ndarray(ndim=3),
@@ -268,7 +269,7 @@ def _around_square(pose: ti.template(), b, r, reach, cap, H, W):
             ti.min(x1 + cap + 1, W), x0, x1, y0, y1)
 
 
-@ti.kernel
+@kernel
 def _stamp(hi: ti.template(), lo: ti.template(), pose: ti.types.ndarray(ndim=3),
            box: ti.types.ndarray(ndim=1), reach: ti.f64, clear: ti.template()):
     H, W = hi.shape[1], hi.shape[2]
@@ -294,7 +295,7 @@ def _stamp(hi: ti.template(), lo: ti.template(), pose: ti.types.ndarray(ndim=3),
                     ti.atomic_min(lo[b, iy, ix], r + 1)
 
 
-@ti.kernel
+@kernel
 def _clear_around(walls: ti.types.ndarray(dtype=ti.u8, ndim=3), clear: ti.template(),
                   old: ti.types.ndarray(ndim=3),
                   pose: ti.types.ndarray(ndim=3), reach: ti.f64, cap: ti.i32,

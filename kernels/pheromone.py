@@ -14,6 +14,8 @@ Small per-robot inputs (poses, amounts) come in as numpy arrays (ndarray args).
 import numpy as np
 import taichi as ti
 
+from taiphero.kernels.launch import kernel
+
 P_MAX = 100.0
 # Below this many cells a launch runs on one thread: the thread-pool hand-off
 # costs more than the work (measured on 2 cores: 0.21 vs 0.66 Gcell/s at 120 x 200,
@@ -51,7 +53,7 @@ def clamp_p(x, integer: ti.template()):
     return v
 
 
-@ti.kernel
+@kernel
 def _deposit(maps: ti.template(), blob: ti.template(), pose: ti.types.ndarray(ndim=3),
              amount: ti.types.ndarray(ndim=2), integer: ti.template(), serial: ti.template()):
     H, W = maps.shape[2], maps.shape[3]
@@ -80,7 +82,7 @@ def deposit(maps, blob, pose, amount, integer: bool = True) -> None:
     _deposit(maps, blob, pose, amount, bool(integer), serial)
 
 
-@ti.kernel
+@kernel
 def _merge(local: ti.template(), central: ti.template(), serial: ti.template()):
     ti.loop_config(serialize=serial)
     for b, i, j in ti.ndrange(local.shape[0], local.shape[2], local.shape[3]):
@@ -100,7 +102,7 @@ def merge(local, central) -> None:
     _merge(local, central, serial)
 
 
-@ti.kernel
+@kernel
 def _accumulate(local: ti.template(), central: ti.template(), integer: ti.template(),
                 serial: ti.template()):
     ti.loop_config(serialize=serial)
@@ -112,7 +114,7 @@ def _accumulate(local: ti.template(), central: ti.template(), integer: ti.templa
         central[b, 0, i, j] = v
 
 
-@ti.kernel
+@kernel
 def _accumulate_boxes(local: ti.template(), central: ti.template(),
                       box: ti.types.ndarray(dtype=ti.i32, ndim=3), integer: ti.template()):
     for b in range(local.shape[0]):  # worlds in parallel; robots in order within one
@@ -179,7 +181,7 @@ def _cell(src: ti.template(), free: ti.template(), b, m, i, iu, idn, j, jl, jr, 
     return v
 
 
-@ti.kernel
+@kernel
 def _evaporate_diffuse(src: ti.template(), dst: ti.template(), free: ti.template(),
                        decay: ti.f32, gdt: ti.f32, integer: ti.template(), serial: ti.template()):
     H, W = src.shape[2], src.shape[3]

@@ -17,12 +17,14 @@ import math
 import numpy as np
 import taichi as ti
 
+from taiphero.kernels.launch import kernel
+
 # Inclusive boundaries with a little slack, so a cell whose bearing equals a
 # boundary in exact arithmetic is not lost to float rounding.
 ANGLE_EPS = 1e-9
 
 
-@ti.kernel
+@kernel
 def _sector_sums(maps: ti.template(), pose: ti.types.ndarray(ndim=3),
                  out: ti.types.ndarray(ndim=3), bearing: ti.types.ndarray(dtype=ti.f64, ndim=2),
                  reach: ti.i32, reach2: ti.f64, view: ti.f64, per_robot: ti.template(),

@@ -191,7 +191,7 @@ class AMCL:
         # each robot's randomness counts its own updates: a world's filter does not
         # depend on when the other worlds of a batch move
         counters = (self.updates + _UPDATE_KEY0).astype(np.uint32)
-        rows = np.argwhere(moved).astype(np.int32)
+        rows = np.ascontiguousarray(np.argwhere(moved), np.int32)  # argwhere is F-ordered
         K.motion(self.particles, self.count, delta, rows, self._alphas, self.seeds, counters)
         ends, counts = beam_ends(np.asarray(ranges)[moved], self._dirs, self._step,
                                  self.range_max, self._frame[3])

@@ -1,0 +1,101 @@
+"""The fast kernel launch (taiphero.kernels.launch): the same results as Taichi's own
+call for every kind of argument it sets, Taichi's call for anything else, one cached
+launch per signature, and a simulation's step launching every kernel the fast way."""
+
+import gc
+import tomllib
+
+import numpy as np
+import taichi as ti
+
+from taiphero.core import backend
+from taiphero.kernels import launch
+from tests.test_sim import SMALL
+
+
+def _body(out: ti.types.ndarray(dtype=ti.f64, ndim=2), a: ti.types.ndarray(ndim=2),
+          idx: ti.types.ndarray(dtype=ti.i32, ndim=1), f: ti.template(),
+          scale: ti.f64, shift: ti.i32, mask: ti.u32):
+    for i, j in ti.ndrange(out.shape[0], out.shape[1]):
+        k = idx[i]
+        out[i, j] = scale * ti.cast(a[i, j], ti.f64) + ti.cast(shift, ti.f64) \
+            + ti.cast(f[k], ti.f64) + ti.cast(ti.u32(j) & mask, ti.f64)
+
+
+def _pair():
+    """The same kernel twice: Taichi's own and the fast one."""
+    return ti.kernel(_body), launch.kernel(_body)
+
+
+def _args(rng, dtype=np.float32, order="C"):
+    a = np.asarray(rng.normal(size=(5, 7)).astype(dtype), order=order)
+    idx = rng.integers(0, 4, size=5).astype(np.int32)
+    return a, idx, float(rng.normal()), int(rng.integers(-9, 9)), int(rng.integers(0, 8))
+
+
+def test_the_fast_launch_gives_taichis_results_for_arrays_fields_and_scalars():
+    backend.init()
+    plain, fast = _pair()
+    rng = np.random.default_rng(3)
+    f = ti.field(ti.f32, shape=4)
+    f.from_numpy(rng.normal(size=4).astype(np.float32))
+    for _ in range(4):
+        a, idx, scale, shift, mask = _args(rng)
+        want, got = np.zeros((5, 7)), np.full((5, 7), np.nan)
+        plain(want, a, idx, f, scale, shift, mask)
+        fast(got, a, idx, f, scale, shift, mask)
+        assert np.array_equal(want, got)
+    assert len(fast.fast_cache) == 1 and fast.taichi_calls == 1  # only the first call
+
+
+def test_each_signature_gets_its_own_launch_and_the_rest_goes_through_taichi():
+    backend.init()
+    plain, fast = _pair()
+    rng = np.random.default_rng(5)
+    f, g = ti.field(ti.f32, shape=4), ti.field(ti.f32, shape=4)
+    f.fill(1.0)
+    g.fill(-2.0)
+    for field_, dtype, order in [(f, np.float32, "C"), (f, np.float64, "C"),
+                                 (g, np.float64, "C"), (f, np.float32, "F"),
+                                 (g, np.float64, "C"), (f, np.float32, "F")]:
+        a, idx, scale, shift, mask = _args(rng, dtype, order)
+        want, got = np.zeros((5, 7)), np.full((5, 7), np.nan)
+        plain(want, a, idx, field_, scale, shift, mask)
+        fast(got, a, idx, field_, scale, shift, mask)
+        assert np.array_equal(want, got), (dtype, order)
+    # f32 and f64 arrays, and another field: three launches; the F-ordered array goes
+    # through Taichi's call (it copies the array) each time
+    assert len(fast.fast_cache) == 3
+    assert fast.taichi_calls == 5
+
+
+def test_a_taichi_ndarray_argument_is_set_directly():
+    backend.init()
+    plain, fast = _pair()
+    rng = np.random.default_rng(7)
+    f = ti.field(ti.f32, shape=4)
+    a, idx, scale, shift, mask = _args(rng)
+    nd = ti.ndarray(ti.f32, (5, 7))
+    nd.from_numpy(a)
+    want, got = np.zeros((5, 7)), np.full((5, 7), np.nan)
+    for _ in range(2):
+        plain(want, nd, idx, f, scale, shift, mask)
+        fast(got, nd, idx, f, scale, shift, mask)
+    assert np.array_equal(want, got)
+    assert fast.taichi_calls == 1
+
+
+def test_a_simulation_step_launches_every_kernel_the_fast_way():
+    from taiphero.core.config import from_dict
+    from taiphero.foraging.sim import ForagingSim
+
+    sim = ForagingSim(from_dict(tomllib.loads(SMALL), "small.toml"), seeds=[1, 2])
+    sim.run(20.0)
+    kernels = [k for k in gc.get_objects() if callable(k) and hasattr(k, "taichi_calls")]
+    before = {k: (k.taichi_calls, len(k.fast_cache)) for k in kernels}
+    sim.run(60.0)  # the robots find the resource, lay, merge and follow
+    # Taichi's own call only for a signature's first launch, which it then caches
+    slow = {k.__name__: k.taichi_calls - before[k][0] for k in kernels
+            if k.taichi_calls - before[k][0] != len(k.fast_cache) - before[k][1]}
+    assert slow == {}
+    assert sum(len(k.fast_cache) for k in kernels) >= 12
