@@ -22,7 +22,7 @@ import taichi as ti
 
 from taiphero.kernels import rng
 from taiphero.kernels.angles import wrap
-from taiphero.kernels.launch import kernel
+from taiphero.kernels.launch import kernel, one_thread
 
 
 @kernel
@@ -32,6 +32,7 @@ def init_particles(particles: ti.template(), weights: ti.template(),
     """Particles ~ N(pose[b, r], diag(sigma^2)), all N of them (amcl's pf_init starts
     with max_samples); equal weights."""
     n = particles.shape[2]
+    ti.loop_config(serialize=ti.static(one_thread()))
     for b, r, i in ti.ndrange(particles.shape[0], particles.shape[1], n):
         key = rng.key4(seeds[b], counter, r, i * 4)
         for c in ti.static(range(3)):
@@ -50,6 +51,7 @@ def motion(particles: ti.template(), count: ti.types.ndarray(dtype=ti.i32, ndim=
     """Sample each particle's motion from the odometry step delta[b, r] =
     (rot1, trans, rot2, rot1_noise, rot2_noise), amcl_odom.cpp's diff model, for the
     robots (b, r) listed in rows."""
+    ti.loop_config(serialize=ti.static(one_thread()))
     for j, i in ti.ndrange(rows.shape[0], particles.shape[2]):
         b, r = rows[j, 0], rows[j, 1]
         if i < count[b, r]:
@@ -92,6 +94,7 @@ def weigh(particles: ti.template(), count: ti.types.ndarray(dtype=ti.i32, ndim=2
     H, W = lik.shape[1], lik.shape[2]
     ox, oy, yaw, res = frame[0], frame[1], frame[2], frame[3]
     cy, sy = ti.cos(yaw), ti.sin(yaw)
+    ti.loop_config(serialize=ti.static(one_thread()))
     for j, i in ti.ndrange(rows.shape[0], particles.shape[2]):
         b, r = rows[j, 0], rows[j, 1]
         if i >= count[b, r]:
@@ -193,6 +196,7 @@ def resample_kld(particles: ti.template(), spare: ti.template(), weights: ti.tem
     a slot belongs to this update when its stamp is the robot's counter.
     """
     N = particles.shape[2]
+    ti.loop_config(serialize=ti.static(one_thread()))
     for j in range(rows.shape[0]):
         b, r = rows[j, 0], rows[j, 1]
         n = count[b, r]

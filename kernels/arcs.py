@@ -44,7 +44,7 @@ import math
 import taichi as ti
 
 from taiphero.kernels.angles import wrap
-from taiphero.kernels.launch import kernel
+from taiphero.kernels.launch import kernel, one_thread
 
 LETHAL = 254
 NO_INFORMATION = 255
@@ -83,11 +83,13 @@ def best_arcs(cost: ti.types.ndarray(dtype=ti.u8, ndim=3),
     nw = trig.shape[1]
     nv = n_samples // nw
     fp_cost = ti.cast(frame[6], ti.i32)
+    ti.loop_config(serialize=ti.static(one_thread()))
     # the arcs' sines and cosines once per (w, time), not once per (v, w, time)
     for q, iw, j in ti.ndrange(query.shape[0], nw, n_times):
         a = (query[q, 5] + (query[q, 6] - query[q, 5]) * wfrac[iw]) * times[j]
         trig[q, iw, j, 0] = ti.sin(a)
         trig[q, iw, j, 1] = ti.cos(a)
+    ti.loop_config(serialize=ti.static(one_thread()))
     for q in range(query.shape[0]):
         m = which[q]
         x, y, th = query[q, 0], query[q, 1], query[q, 2]

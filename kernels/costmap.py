@@ -18,7 +18,7 @@ inflation, and only there.
 import numpy as np
 import taichi as ti
 
-from taiphero.kernels.launch import kernel
+from taiphero.kernels.launch import kernel, one_thread
 
 
 @ti.func
@@ -114,6 +114,7 @@ def mark_and_clear(sensed: ti.types.ndarray(dtype=ti.u8, ndim=4),
                    resolution: ti.f64, range_max: ti.f64, obstacle_range: ti.f64,
                    raytrace_range: ti.f64):
     B, R, H, W = sensed.shape[0], sensed.shape[1], sensed.shape[2], sensed.shape[3]
+    ti.loop_config(serialize=ti.static(one_thread()))
     # clearing: every cell from the sensor's cell to the beam's end cell, walked only
     # where it crosses the box of the robot's marked cells (nothing to clear elsewhere)
     for b, r, k in ti.ndrange(B, R, ranges.shape[2]):
@@ -151,6 +152,7 @@ def mark_and_clear(sensed: ti.types.ndarray(dtype=ti.u8, ndim=4),
                 if ry >= two:
                     ry -= two
                     qy += 1
+    ti.loop_config(serialize=ti.static(one_thread()))
     # marking wins over clearing within one scan: a second pass
     for b, r, k in ti.ndrange(B, R, ranges.shape[2]):
         z = ti.cast(ranges[b, r, k], ti.f64)

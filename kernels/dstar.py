@@ -29,7 +29,7 @@ import math
 
 import taichi as ti
 
-from taiphero.kernels.launch import kernel
+from taiphero.kernels.launch import kernel, one_thread
 
 START, LAST, GOAL, SIZE, WIDTH = range(5)
 KM, HW = range(2)
@@ -252,24 +252,26 @@ def _compute_shortest_path(cost: T, g: T, rhs: T, key: T, node: T, pos: T, meta:
 @ti.func
 def _initialize(cost: T, g: T, rhs: T, key: T, node: T, pos: T, meta: T, metaf: T,
                 p: ti.i32, cell_cost: T, goal: ti.i32, hw: ti.f64, costmap: ti.template(),
-                neutral: ti.f64, factor: ti.f64, blocked: ti.i32):
+                steps: T):
     h, w = cell_cost.shape[0], cell_cost.shape[1]
     wp = w + 2
-    n = (h + 2) * wp
-    for i in range(n):  # parallel: the grid is large
-        y, x = i // wp - 1, i % wp - 1
-        c = ti.f64(INF)
-        if 0 <= y < h and 0 <= x < w:
-            if ti.static(costmap):  # taiphero.robot.costmap.step_cost, the same float ops
-                v = ti.cast(cell_cost[y, x], ti.i32)
-                if v < blocked:
-                    c = (neutral + factor * ti.cast(v, ti.f64)) / neutral
-            else:
-                c = cell_cost[y, x]
-        cost[p, i] = c
-        g[p, i] = INF
-        rhs[p, i] = INF
-        pos[p, i] = -1
+    ti.loop_config(serialize=ti.static(one_thread()))
+    # parallel over rows, each row a plain loop: Taichi calls a parallel loop's body
+    # once per index, which costs more than this body
+    for yp in range(h + 2):
+        y = yp - 1
+        for xp in range(wp):
+            i, x = yp * wp + xp, xp - 1
+            c = ti.f64(INF)
+            if 0 <= y < h and 0 <= x < w:
+                if ti.static(costmap):  # a cost's step cost, from the table
+                    c = steps[ti.cast(cell_cost[y, x], ti.i32)]
+                else:
+                    c = cell_cost[y, x]
+            cost[p, i] = c
+            g[p, i] = INF
+            rhs[p, i] = INF
+            pos[p, i] = -1
     ti.loop_config(serialize=True)
     for _ in range(1):
         meta[p, START] = goal
@@ -290,18 +292,18 @@ def initialize(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: 
     """Planner p on a new graph (cell_cost (H, W), padded here) and goal (a padded
     vertex): the paper's Initialize() with s_start = s_last = s_goal."""
     _initialize(cost, g, rhs, key, node, pos, meta, metaf, p, cell_cost, goal, hw, False,
-                0.0, 0.0, 0)
+                cell_cost)
 
 
 @kernel
 def initialize_costmap(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2,
                        pos: i32_2, meta: i32_2, metaf: f64_2, p: ti.i32,
                        costmap: ti.types.ndarray(dtype=ti.u8, ndim=2), goal: ti.i32,
-                       hw: ti.f64, neutral: ti.f64, factor: ti.f64, blocked: ti.i32):
-    """initialize on a costmap's costs (uint8 (H, W)), turned into cell costs here as
-    step_cost does: (neutral + factor c) / neutral, inf from `blocked` up."""
+                       hw: ti.f64, steps: f64_1):
+    """initialize on a costmap's costs (uint8 (H, W)), turned into cell costs here:
+    steps[c] is cost c's (taiphero.robot.costmap.step_cost of 0..255)."""
     _initialize(cost, g, rhs, key, node, pos, meta, metaf, p, costmap, goal, hw, True,
-                neutral, factor, blocked)
+                steps)
 
 
 @ti.func
@@ -384,6 +386,7 @@ def plan(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: i32_2,
     by others, see _cut_off) has no path, and ComputeShortestPath is skipped: with an
     unreachable start it would process every vertex the changes affect, often most
     of the grid, to prove it. The changes stay in U for the next search."""
+    ti.loop_config(serialize=ti.static(one_thread()))
     for q in range(request.shape[0]):
         p, start = request[q, 0], request[q, 1]
         _apply_changes(cost, g, rhs, key, node, pos, meta, metaf, p, cells, values,

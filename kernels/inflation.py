@@ -27,7 +27,7 @@ loops free of stride arithmetic, about 2x faster here than through 4-D ndarrays.
 
 import taichi as ti
 
-from taiphero.kernels.launch import kernel
+from taiphero.kernels.launch import kernel, one_thread
 
 INSCRIBED = 253
 NO_INFORMATION = 255
@@ -84,7 +84,8 @@ def inflate_boxes(sensed: ti.types.ndarray(dtype=ti.u8, ndim=1),
     S = env.shape[0] // (W + 1)
     far = pad + 1  # a vertical distance of `far`: no lethal cell within reach
     last = lut.shape[0] - 1
-    ti.loop_config(block_dim=1)  # one slot per grab: boxes differ widely in size
+    # one slot per grab: boxes differ widely in size
+    ti.loop_config(block_dim=1, serialize=ti.static(one_thread()))
     for s in range(S):
         E = s * (W + 1)  # this slot's rows
         m = s

@@ -141,3 +141,13 @@ def _integer(v) -> int:
     if not isinstance(v, (int, np.integer)):
         raise TypeError(f"an integer kernel argument, not {type(v).__name__}")
     return int(v)
+
+
+def one_thread() -> bool:
+    """Whether Taichi runs on the CPU with one thread: then a kernel's loops run serially
+    (`ti.loop_config(serialize=ti.static(one_thread()))`, read as the kernel compiles).
+    A parallel loop on Taichi's thread pool costs about 35 us a launch even with one
+    thread, and a call of its body per index; one thread runs the indices in order
+    either way, so the results are the same."""
+    cfg = impl.current_cfg()
+    return cfg.arch in (ti.x64, ti.arm64) and cfg.cpu_max_num_threads == 1

@@ -32,7 +32,7 @@ import taichi as ti
 
 from taiphero.kernels import fields, rng
 from taiphero.kernels.angles import beam_directions
-from taiphero.kernels.launch import kernel
+from taiphero.kernels.launch import kernel, one_thread
 from taiphero.kernels.rng import world_seeds
 
 _BIG = 1e30
@@ -228,7 +228,7 @@ def _scan(occ: ti.template(), hi: ti.template(), lo: ti.template(),
     H, W = occ.shape[1], occ.shape[2]
     n = out.shape[2]
     max_cells = range_max / resolution
-    ti.loop_config(serialize=serial)
+    ti.loop_config(serialize=ti.static(serial or one_thread()))
     for b, r, c in ti.ndrange(out.shape[0], out.shape[1], (n + CHUNK - 1) // CHUNK):
         x = ti.cast(pose[b, r, 0], ti.f64)
         y = ti.cast(pose[b, r, 1], ti.f64)
@@ -274,6 +274,7 @@ def _stamp(hi: ti.template(), lo: ti.template(), pose: ti.types.ndarray(ndim=3),
            box: ti.types.ndarray(ndim=1), reach: ti.f64, clear: ti.template()):
     H, W = hi.shape[1], hi.shape[2]
     grow = ti.f64(_HALF_DIAGONAL)  # a cell whose square meets the box has its centre
+    ti.loop_config(serialize=ti.static(one_thread()))
     for b, r in ti.ndrange(pose.shape[0], pose.shape[1]):  # within half a diagonal of it
         x = ti.cast(pose[b, r, 0], ti.f64)
         y = ti.cast(pose[b, r, 1], ti.f64)
@@ -314,6 +315,7 @@ def _clear_around(walls: ti.types.ndarray(dtype=ti.u8, ndim=3), clear: ti.templa
             ya, yb, xa, xb, _, _, _, _ = _around_square(old, b, r, reach, cap, H, W)
             for iy, ix in ti.ndrange((ya, yb), (xa, xb)):
                 clear[b, iy, ix] = ti.min(ti.cast(walls[b, iy, ix], ti.i32), cap)
+    ti.loop_config(serialize=ti.static(one_thread()))
     for b, r in ti.ndrange(pose.shape[0], pose.shape[1]):
         ya, yb, xa, xb, x0, x1, y0, y1 = _around_square(pose, b, r, reach, cap, H, W)
         for iy, ix in ti.ndrange((ya, yb), (xa, xb)):

@@ -14,7 +14,7 @@ Small per-robot inputs (poses, amounts) come in as numpy arrays (ndarray args).
 import numpy as np
 import taichi as ti
 
-from taiphero.kernels.launch import kernel
+from taiphero.kernels.launch import kernel, one_thread
 
 P_MAX = 100.0
 # Below this many cells a launch runs on one thread: the thread-pool hand-off
@@ -59,7 +59,7 @@ def _deposit(maps: ti.template(), blob: ti.template(), pose: ti.types.ndarray(nd
     H, W = maps.shape[2], maps.shape[3]
     K = blob.shape[0]
     half = K // 2
-    ti.loop_config(serialize=serial)
+    ti.loop_config(serialize=ti.static(serial or one_thread()))
     for b, r in ti.ndrange(maps.shape[0], maps.shape[1]):
         q = ti.cast(amount[b, r], ti.f32)
         if q > 0.0:
@@ -84,7 +84,7 @@ def deposit(maps, blob, pose, amount, integer: bool = True) -> None:
 
 @kernel
 def _merge(local: ti.template(), central: ti.template(), serial: ti.template()):
-    ti.loop_config(serialize=serial)
+    ti.loop_config(serialize=ti.static(serial or one_thread()))
     for b, i, j in ti.ndrange(local.shape[0], local.shape[2], local.shape[3]):
         s = 0.0
         for r in range(local.shape[1]):
@@ -105,7 +105,7 @@ def merge(local, central) -> None:
 @kernel
 def _accumulate(local: ti.template(), central: ti.template(), integer: ti.template(),
                 serial: ti.template()):
-    ti.loop_config(serialize=serial)
+    ti.loop_config(serialize=ti.static(serial or one_thread()))
     for b, i, j in ti.ndrange(local.shape[0], local.shape[2], local.shape[3]):
         v = central[b, 0, i, j]
         for r in range(local.shape[1]):
@@ -117,6 +117,7 @@ def _accumulate(local: ti.template(), central: ti.template(), integer: ti.templa
 @kernel
 def _accumulate_boxes(local: ti.template(), central: ti.template(),
                       box: ti.types.ndarray(dtype=ti.i32, ndim=3), integer: ti.template()):
+    ti.loop_config(serialize=ti.static(one_thread()))
     for b in range(local.shape[0]):  # worlds in parallel; robots in order within one
         for r in range(local.shape[1]):
             for i in range(box[b, r, 0], box[b, r, 1] + 1):
@@ -185,7 +186,8 @@ def _cell(src: ti.template(), free: ti.template(), b, m, i, iu, idn, j, jl, jr, 
 def _evaporate_diffuse(src: ti.template(), dst: ti.template(), free: ti.template(),
                        decay: ti.f32, gdt: ti.f32, integer: ti.template(), serial: ti.template()):
     H, W = src.shape[2], src.shape[3]
-    ti.loop_config(serialize=serial, block_dim=8)  # 8 rows per task grab
+    # 8 rows per task grab
+    ti.loop_config(serialize=ti.static(serial or one_thread()), block_dim=8)
     for b, m, i in ti.ndrange(src.shape[0], src.shape[1], H):
         iu = ti.max(i - 1, 0)
         idn = ti.min(i + 1, H - 1)

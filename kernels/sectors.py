@@ -17,7 +17,7 @@ import math
 import numpy as np
 import taichi as ti
 
-from taiphero.kernels.launch import kernel
+from taiphero.kernels.launch import kernel, one_thread
 
 # Inclusive boundaries with a little slack, so a cell whose bearing equals a
 # boundary in exact arithmetic is not lost to float rounding.
@@ -33,7 +33,7 @@ def _sector_sums(maps: ti.template(), pose: ti.types.ndarray(ndim=3),
     n = out.shape[2]
     width = view / n
     two_pi = ti.f64(2.0 * math.pi)  # a bare Python float would be an f32 constant here
-    ti.loop_config(serialize=serial)
+    ti.loop_config(serialize=ti.static(serial or one_thread()))
     for b, r in ti.ndrange(out.shape[0], out.shape[1]):
         for l in range(n):
             out[b, r, l] = 0.0

@@ -13,6 +13,9 @@ anew, in its own commit:
 
     python -m tests.golden            # prints the digests as JSON
     python -m tests.golden --write    # and rewrites digests.json
+
+`--threads N` runs Taichi on N threads (default: all cores; the batch workers run one,
+and then every kernel loop runs serially), `--only KEY,...` only those cases.
 """
 
 from __future__ import annotations
@@ -79,8 +82,11 @@ def main(argv: list[str]) -> None:
     from taiphero.core import backend, portable
 
     portable.reexec(["-m", "tests.golden", *argv])
-    backend.init()
-    out = {case_key(*case): run_case(*case) for case in CASES}
+    threads = int(argv[argv.index("--threads") + 1]) if "--threads" in argv else None
+    only = argv[argv.index("--only") + 1].split(",") if "--only" in argv else None
+    backend.init(threads=threads)
+    out = {case_key(*case): run_case(*case) for case in CASES
+           if only is None or case_key(*case) in only}
     text = json.dumps(out, indent=2, sort_keys=True) + "\n"
     print(text, end="", flush=True)
     if "--write" in argv:

@@ -15,14 +15,28 @@ from tests.golden import DIGESTS
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def test_short_runs_reproduce_their_golden_digests():
-    done = subprocess.run([sys.executable, "-m", "tests.golden"], cwd=ROOT,
+def _golden(*argv: str) -> dict:
+    done = subprocess.run([sys.executable, "-m", "tests.golden", *argv], cwd=ROOT,
                           env=portable.environment(), capture_output=True, text=True,
                           timeout=900)
     assert done.returncode == 0, done.stderr[-2000:]
-    got, want = json.loads(done.stdout), json.loads(DIGESTS.read_text())
+    return json.loads(done.stdout)
+
+
+def _check(got: dict, want: dict) -> None:
     changed = sorted(k for k in want if got.get(k) != want[k])
     assert not changed and got.keys() == want.keys(), (
         f"{changed or sorted(got.keys() ^ want.keys())} no longer give the golden outputs; if "
         f"the model was meant to change, rewrite them with `python -m tests.golden --write` "
         f"in their own commit")
+
+
+def test_short_runs_reproduce_their_golden_digests():
+    # on one thread, as every batch worker runs: each kernel loop runs serially
+    _check(_golden("--threads", "1"), json.loads(DIGESTS.read_text()))
+
+
+def test_the_same_digests_on_two_threads():
+    # the kernels' loops in parallel on Taichi's thread pool: the same bytes
+    key = "small-pheromone-150s"
+    _check(_golden("--threads", "2", "--only", key), {key: json.loads(DIGESTS.read_text())[key]})

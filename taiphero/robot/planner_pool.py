@@ -28,8 +28,11 @@ import taichi as ti
 
 from taiphero.core import backend
 from taiphero.kernels import dstar
-from taiphero.robot.costmap import COST_FACTOR, INSCRIBED, NEUTRAL_COST, step_cost
+from taiphero.robot.costmap import INSCRIBED, step_cost
 from taiphero.robot.planner import H_SHRINK, Cell, as_cost, padded_index
+
+# each costmap cost's step cost, for planners initialized on a costmap
+_STEP_COSTS = step_cost(np.arange(256, dtype=np.uint8))
 
 INF = math.inf
 _NO_CELLS = np.zeros(0, np.int32)
@@ -178,8 +181,7 @@ class PooledDStarLite:
             least = costmap.min(keepdims=True).reshape(1)
             self._hmin = float(step_cost(least)[0]) if least[0] < INSCRIBED else 1.0
             dstar.initialize_costmap(*self.pool.state(), self.index, costmap, self.s_goal,
-                                     self._hmin * H_SHRINK, NEUTRAL_COST, COST_FACTOR,
-                                     INSCRIBED)
+                                     self._hmin * H_SHRINK, _STEP_COSTS)
         self.expanded = 0  # expansions of the last plan()
         self.reseeds = 0  # restarts from scratch (a cost below the heuristic's scale)
         self._rhs_start = INF
