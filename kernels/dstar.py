@@ -256,9 +256,7 @@ def _initialize(cost: T, g: T, rhs: T, key: T, node: T, pos: T, meta: T, metaf: 
     h, w = cell_cost.shape[0], cell_cost.shape[1]
     wp = w + 2
     ti.loop_config(serialize=ti.static(one_thread()))
-    # parallel over rows, each row a plain loop: Taichi calls a parallel loop's body
-    # once per index, which costs more than this body
-    for yp in range(h + 2):
+    for yp in range(h + 2):  # by rows: a parallel loop's body costs a call per index
         y = yp - 1
         for xp in range(wp):
             i, x = yp * wp + xp, xp - 1

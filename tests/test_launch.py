@@ -2,7 +2,7 @@
 call for every kind of argument it sets, Taichi's call for anything else, one cached
 launch per signature, and a simulation's step launching every kernel the fast way."""
 
-import gc
+import sys
 import tomllib
 
 import numpy as np
@@ -91,7 +91,9 @@ def test_a_simulation_step_launches_every_kernel_the_fast_way():
 
     sim = ForagingSim(from_dict(tomllib.loads(SMALL), "small.toml"), seeds=[1, 2])
     sim.run(20.0)
-    kernels = [k for k in gc.get_objects() if callable(k) and hasattr(k, "taichi_calls")]
+    kernels = [k for m in list(sys.modules.values()) if m and m.__name__.startswith(
+        "taiphero.kernels.") for k in vars(m).values() if hasattr(k, "fast_cache")
+        and isinstance(k.fast_cache, dict)]
     before = {k: (k.taichi_calls, len(k.fast_cache)) for k in kernels}
     sim.run(60.0)  # the robots find the resource, lay, merge and follow
     # Taichi's own call only for a signature's first launch, which it then caches
