@@ -98,8 +98,9 @@ def inflate_boxes(sensed: ti.types.ndarray(dtype=ti.u8, ndim=1),
             if box[m, 1] >= 0:
                 by0, by1 = ti.max(box[m, 0], 0), ti.min(box[m, 1], H - 1)
                 bx0, bx1 = ti.max(box[m, 2], 0), ti.min(box[m, 3], W - 1)
-                for y, x in ti.ndrange((by0, by1 + 1), (bx0, bx1 + 1)):
-                    lethal[P + y * W + x] = static[Q + y * W + x] | sensed[P + y * W + x]
+                for y in range(by0, by1 + 1):  # nested, not ndrange: no division per cell
+                    for x in range(bx0, bx1 + 1):
+                        lethal[P + y * W + x] = static[Q + y * W + x] | sensed[P + y * W + x]
                 # only the box's columns changed, and only within `far` rows of it
                 _columns(lethal, column, env, P, E, W, ti.max(by0 - far, 0),
                          ti.min(by1 + far + 1, H), ti.max(by0 - 2 * far, 0),

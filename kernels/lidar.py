@@ -281,19 +281,19 @@ def _stamp(hi: ti.template(), lo: ti.template(), pose: ti.types.ndarray(ndim=3),
         c = ti.cos(ti.cast(pose[b, r, 2], ti.f64))
         s = ti.sin(ti.cast(pose[b, r, 2], ti.f64))
         x0, x1, y0, y1 = _stamp_square(pose, b, r, reach)
-        for iy, ix in ti.ndrange((ti.max(y0, 0), ti.min(y1, H - 1) + 1),
-                                 (ti.max(x0, 0), ti.min(x1, W - 1) + 1)):
-            u = c * (ix + 0.5 - x) + s * (iy + 0.5 - y)
-            v = -s * (ix + 0.5 - x) + c * (iy + 0.5 - y)
-            if box[0] - grow <= u <= box[1] + grow and box[2] - grow <= v <= box[3] + grow:
-                if ti.static(clear):
-                    if hi[b, iy, ix] == r + 1:
-                        hi[b, iy, ix] = 0
-                    if lo[b, iy, ix] == r + 1:
-                        lo[b, iy, ix] = _NONE
-                else:  # atomics keep the result independent of thread order
-                    ti.atomic_max(hi[b, iy, ix], r + 1)
-                    ti.atomic_min(lo[b, iy, ix], r + 1)
+        for iy in range(ti.max(y0, 0), ti.min(y1, H - 1) + 1):
+            for ix in range(ti.max(x0, 0), ti.min(x1, W - 1) + 1):
+                u = c * (ix + 0.5 - x) + s * (iy + 0.5 - y)
+                v = -s * (ix + 0.5 - x) + c * (iy + 0.5 - y)
+                if box[0] - grow <= u <= box[1] + grow and box[2] - grow <= v <= box[3] + grow:
+                    if ti.static(clear):
+                        if hi[b, iy, ix] == r + 1:
+                            hi[b, iy, ix] = 0
+                        if lo[b, iy, ix] == r + 1:
+                            lo[b, iy, ix] = _NONE
+                    else:  # atomics keep the result independent of thread order
+                        ti.atomic_max(hi[b, iy, ix], r + 1)
+                        ti.atomic_min(lo[b, iy, ix], r + 1)
 
 
 @kernel
@@ -308,19 +308,23 @@ def _clear_around(walls: ti.types.ndarray(dtype=ti.u8, ndim=3), clear: ti.templa
     around the robots' old poses are restored (first: the whole grid is set)."""
     B, H, W = clear.shape[0], clear.shape[1], clear.shape[2]
     if ti.static(first):
+        ti.loop_config(serialize=ti.static(one_thread()))
         for b, y, x in ti.ndrange(B, H, W):
             clear[b, y, x] = ti.min(ti.cast(walls[b, y, x], ti.i32), cap)
     else:
+        ti.loop_config(serialize=ti.static(one_thread()))
         for b, r in ti.ndrange(old.shape[0], old.shape[1]):
             ya, yb, xa, xb, _, _, _, _ = _around_square(old, b, r, reach, cap, H, W)
-            for iy, ix in ti.ndrange((ya, yb), (xa, xb)):
-                clear[b, iy, ix] = ti.min(ti.cast(walls[b, iy, ix], ti.i32), cap)
+            for iy in range(ya, yb):
+                for ix in range(xa, xb):
+                    clear[b, iy, ix] = ti.min(ti.cast(walls[b, iy, ix], ti.i32), cap)
     ti.loop_config(serialize=ti.static(one_thread()))
     for b, r in ti.ndrange(pose.shape[0], pose.shape[1]):
         ya, yb, xa, xb, x0, x1, y0, y1 = _around_square(pose, b, r, reach, cap, H, W)
-        for iy, ix in ti.ndrange((ya, yb), (xa, xb)):
-            d = ti.max(ti.max(x0 - ix, ix - x1), ti.max(y0 - iy, iy - y1))
-            ti.atomic_min(clear[b, iy, ix], ti.max(d, 1))
+        for iy in range(ya, yb):
+            for ix in range(xa, xb):
+                d = ti.max(ti.max(x0 - ix, ix - x1), ti.max(y0 - iy, iy - y1))
+                ti.atomic_min(clear[b, iy, ix], ti.max(d, 1))
 
 
 class RobotLayer:

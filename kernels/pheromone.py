@@ -65,11 +65,13 @@ def _deposit(maps: ti.template(), blob: ti.template(), pose: ti.types.ndarray(nd
         if q > 0.0:
             cx = ti.cast(ti.floor(pose[b, r, 0]), ti.i32)
             cy = ti.cast(ti.floor(pose[b, r, 1]), ti.i32)
-            for u, v in ti.ndrange(K, K):
-                iy = cy + u - half
-                ix = cx + v - half
-                if 0 <= iy < H and 0 <= ix < W:  # cut at the map edge, never wrapped
-                    maps[b, r, iy, ix] = clamp_p(maps[b, r, iy, ix] + q * blob[u, v], integer)
+            for u in range(K):
+                for v in range(K):
+                    iy = cy + u - half
+                    ix = cx + v - half
+                    if 0 <= iy < H and 0 <= ix < W:  # cut at the map edge, never wrapped
+                        maps[b, r, iy, ix] = clamp_p(maps[b, r, iy, ix] + q * blob[u, v],
+                                                     integer)
 
 
 def deposit(maps, blob, pose, amount, integer: bool = True) -> None:

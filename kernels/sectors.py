@@ -43,18 +43,19 @@ def _sector_sums(maps: ti.template(), pose: ti.types.ndarray(ndim=3),
         ix = ti.cast(ti.floor(pose[b, r, 0]), ti.i32)
         iy = ti.cast(ti.floor(pose[b, r, 1]), ti.i32)
         heading = ti.cast(pose[b, r, 2], ti.f64)
-        for dy, dx in ti.ndrange((-reach, reach + 1), (-reach, reach + 1)):
-            y = iy + dy
-            x = ix + dx
-            d2 = ti.cast(dx * dx + dy * dy, ti.f64)
-            if (dx != 0 or dy != 0) and d2 <= reach2 and 0 <= y < H and 0 <= x < W:
-                rel = bearing[dy + reach, dx + reach] - heading
-                rel = rel - two_pi * ti.floor((rel + 0.5 * two_pi) / two_pi)
-                p = maps[b, m, y, x]
-                for l in range(n):
-                    lo = -0.5 * view + l * width
-                    if lo - ANGLE_EPS <= rel <= lo + width + ANGLE_EPS:
-                        out[b, r, l] += p
+        for dy in range(-reach, reach + 1):  # nested, not ndrange: no division per cell
+            for dx in range(-reach, reach + 1):
+                y = iy + dy
+                x = ix + dx
+                d2 = ti.cast(dx * dx + dy * dy, ti.f64)
+                if (dx != 0 or dy != 0) and d2 <= reach2 and 0 <= y < H and 0 <= x < W:
+                    rel = bearing[dy + reach, dx + reach] - heading
+                    rel = rel - two_pi * ti.floor((rel + 0.5 * two_pi) / two_pi)
+                    p = maps[b, m, y, x]
+                    for l in range(n):
+                        lo = -0.5 * view + l * width
+                        if lo - ANGLE_EPS <= rel <= lo + width + ANGLE_EPS:
+                            out[b, r, l] += p
 
 
 @functools.lru_cache(maxsize=8)
