@@ -1,15 +1,17 @@
 """Kernel launches without Taichi's per-call Python work, for the kernels of every step.
 
-A Taichi kernel call spends 150-400 us in Python before its machine code runs (each
+A Taichi kernel call spends 100-400 us in Python before its machine code runs (each
 argument's type features for the template key, the field-tree checks over every field
-ever made, one ctypes object per numpy array), about a sixth of a 16-world step on one
-core. `fast(kernel)` keeps, per argument signature (the fields passed as templates, by
-identity, and the dtype and ndim of each numpy array), the compiled kernel that
-Taichi's own first call made, and launches it again with the arguments set directly.
-The machine code and its arguments are Taichi's own, so results are the same bytes.
+ever made, one ctypes object per numpy array): 120-136 us for six numpy arrays and four
+scalars, against 35-37 us here. `fast(kernel)` keeps, per argument signature (the
+fields and Taichi ndarrays by identity, the dtype and ndim of each numpy array), the
+compiled kernel that Taichi's own first call made, and launches it again with the
+arguments set directly. The machine code and its arguments are Taichi's own, so the
+results are the same bytes.
 
-Anything else (Taichi ndarrays, structs, matrices, arrays that are not C-contiguous, a
-kernel called in Taichi's autodiff) goes through Taichi's normal call.
+Anything else (struct or matrix arguments, numpy arrays that are not C-ordered, a
+kernel that prints or returns, one called under Taichi's autodiff) goes through
+Taichi's own call; `taichi_calls` counts those calls.
 """
 
 from __future__ import annotations
@@ -118,7 +120,7 @@ def fast(kernel):
                 else:
                     ctx.set_arg_ndarray(at, v.arr)
             elif kind == _FLOAT:
-                ctx.set_arg_float(at, float(v))
+                ctx.set_arg_float(at, _real(v))
             elif kind == _INT:
                 ctx.set_arg_int(at, _integer(v))
             elif kind == _UINT:
@@ -135,6 +137,12 @@ def fast(kernel):
 def kernel(func):
     """@ti.kernel with the fast launch (use as a decorator in place of @ti.kernel)."""
     return fast(ti.kernel(func))
+
+
+def _real(v) -> float:
+    if not isinstance(v, (float, int, np.floating, np.integer)):
+        raise TypeError(f"a real kernel argument, not {type(v).__name__}")
+    return float(v)
 
 
 def _integer(v) -> int:

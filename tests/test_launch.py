@@ -6,6 +6,7 @@ import sys
 import tomllib
 
 import numpy as np
+import pytest
 import taichi as ti
 
 from taiphero.core import backend
@@ -67,6 +68,19 @@ def test_each_signature_gets_its_own_launch_and_the_rest_goes_through_taichi():
     # through Taichi's call (it copies the array) each time
     assert len(fast.fast_cache) == 3
     assert fast.taichi_calls == 5
+
+
+def test_a_scalar_of_the_wrong_type_is_refused_on_the_fast_path_too():
+    backend.init()
+    _, fast = _pair()
+    rng = np.random.default_rng(9)
+    f = ti.field(ti.f32, shape=4)
+    a, idx, scale, shift, mask = _args(rng)
+    out = np.zeros((5, 7))
+    fast(out, a, idx, f, scale, shift, mask)  # the signature's first, Taichi's call
+    for bad in [(out, a, idx, f, "1.5", shift, mask), (out, a, idx, f, scale, 2.5, mask)]:
+        with pytest.raises(TypeError):
+            fast(*bad)
 
 
 def test_a_taichi_ndarray_argument_is_set_directly():
