@@ -84,6 +84,8 @@ def main(argv: list[str]) -> None:
     portable.reexec(["-m", "tests.golden", *argv])
     threads = int(argv[argv.index("--threads") + 1]) if "--threads" in argv else None
     only = argv[argv.index("--only") + 1].split(",") if "--only" in argv else None
+    if only is not None and "--write" in argv:
+        sys.exit("tests.golden: --write rewrites every case; it does not take --only")
     backend.init(threads=threads)
     out = {case_key(*case): run_case(*case) for case in CASES
            if only is None or case_key(*case) in only}
