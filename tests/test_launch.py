@@ -23,9 +23,14 @@ def _body(out: ti.types.ndarray(dtype=ti.f64, ndim=2), a: ti.types.ndarray(ndim=
             + ti.cast(f[k], ti.f64) + ti.cast(ti.u32(j) & mask, ti.f64)
 
 
-def _pair():
-    """The same kernel twice: Taichi's own and the fast one."""
-    return ti.kernel(_body), launch.kernel(_body)
+def _setup(seed: int):
+    """The same kernel twice (Taichi's own and the fast one), a random generator and a
+    field of random values for the kernel's template argument."""
+    backend.init()
+    rng = np.random.default_rng(seed)
+    f = ti.field(ti.f32, shape=4)
+    f.from_numpy(rng.normal(size=4).astype(np.float32))
+    return ti.kernel(_body), launch.kernel(_body), rng, f
 
 
 def _args(rng, dtype=np.float32, order="C"):
@@ -35,11 +40,7 @@ def _args(rng, dtype=np.float32, order="C"):
 
 
 def test_the_fast_launch_gives_taichis_results_for_arrays_fields_and_scalars():
-    backend.init()
-    plain, fast = _pair()
-    rng = np.random.default_rng(3)
-    f = ti.field(ti.f32, shape=4)
-    f.from_numpy(rng.normal(size=4).astype(np.float32))
+    plain, fast, rng, f = _setup(3)
     for _ in range(4):
         a, idx, scale, shift, mask = _args(rng)
         want, got = np.zeros((5, 7)), np.full((5, 7), np.nan)
@@ -50,11 +51,8 @@ def test_the_fast_launch_gives_taichis_results_for_arrays_fields_and_scalars():
 
 
 def test_each_signature_gets_its_own_launch_and_the_rest_goes_through_taichi():
-    backend.init()
-    plain, fast = _pair()
-    rng = np.random.default_rng(5)
-    f, g = ti.field(ti.f32, shape=4), ti.field(ti.f32, shape=4)
-    f.fill(1.0)
+    plain, fast, rng, f = _setup(5)
+    g = ti.field(ti.f32, shape=4)
     g.fill(-2.0)
     for field_, dtype, order in [(f, np.float32, "C"), (f, np.float64, "C"),
                                  (g, np.float64, "C"), (f, np.float32, "F"),
@@ -71,10 +69,7 @@ def test_each_signature_gets_its_own_launch_and_the_rest_goes_through_taichi():
 
 
 def test_a_scalar_of_the_wrong_type_is_refused_on_the_fast_path_too():
-    backend.init()
-    _, fast = _pair()
-    rng = np.random.default_rng(9)
-    f = ti.field(ti.f32, shape=4)
+    _, fast, rng, f = _setup(9)
     a, idx, scale, shift, mask = _args(rng)
     out = np.zeros((5, 7))
     fast(out, a, idx, f, scale, shift, mask)  # the signature's first, Taichi's call
@@ -84,10 +79,7 @@ def test_a_scalar_of_the_wrong_type_is_refused_on_the_fast_path_too():
 
 
 def test_a_taichi_ndarray_argument_is_set_directly():
-    backend.init()
-    plain, fast = _pair()
-    rng = np.random.default_rng(7)
-    f = ti.field(ti.f32, shape=4)
+    plain, fast, rng, f = _setup(7)
     a, idx, scale, shift, mask = _args(rng)
     nd = ti.ndarray(ti.f32, (5, 7))
     nd.from_numpy(a)
