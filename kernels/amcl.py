@@ -112,10 +112,11 @@ def weigh(particles: ti.template(), count: ti.types.ndarray(dtype=ti.i32, ndim=2
             ey = ends[j, k, 1]
             gx = gx0 + (c * ex - s * ey)
             gy = gy0 + (s * ex + c * ey)
-            q = lik_outside
-            if 0 <= gx < W and 0 <= gy < H:
-                q = ti.cast(lik[b, ti.cast(gy, ti.i32), ti.cast(gx, ti.i32)], ti.f64)
-            p += q
+            # without branches: an end point's cell is as unpredictable as the cloud
+            inside = (gx >= 0) & (gx < W) & (gy >= 0) & (gy < H)
+            ix = ti.cast(ti.select(inside, gx, 0.0), ti.i32)
+            iy = ti.cast(ti.select(inside, gy, 0.0), ti.i32)
+            p += ti.select(inside, ti.cast(lik[b, iy, ix], ti.f64), lik_outside)
         weights[b, r, i] *= p
 
 
@@ -212,16 +213,17 @@ def resample_kld(particles: ti.template(), spare: ti.template(), weights: ti.tem
             total = ti.cast(n, ti.f64)
         k = 0  # occupied bins
         m = 0  # particles drawn
+        limit_k, limit = 0, N  # kld_limit(0) is N
         while m < N:
             u = ti.cast(rng.key4(seeds[b], stamp, r, 0x40000000 + m), ti.f64) \
                 * (total / 4294967296.0)
-            lo, hi = 0, n - 1  # the last i with cum[i] <= u
-            while lo < hi:
-                mid = (lo + hi + 1) // 2
-                if cum[b, r, mid] <= u:
-                    lo = mid
-                else:
-                    hi = mid - 1
+            # the last i with cum[i] <= u (cum[0] = 0): a binary search without
+            # branches on the data, whose outcome a processor cannot predict
+            lo, size = 0, n
+            while size > 1:
+                half = size // 2
+                lo = ti.select(cum[b, r, lo + half] <= u, lo + half, lo)
+                size -= half
             for c in ti.static(range(3)):
                 spare[b, r, m, c] = particles[b, r, lo, c]
             kx = ti.cast(ti.floor(spare[b, r, m, 0] / BIN_SIZE[0]), ti.i32)
@@ -240,7 +242,10 @@ def resample_kld(particles: ti.template(), spare: ti.template(), weights: ti.tem
             bins.n[b, r, h] += 1
             bins.of[b, r, m] = h
             m += 1
-            if m > kld_limit(k, min_n, N, err, z):
+            if k != limit_k:  # the limit changes only with the bins
+                limit_k = k
+                limit = kld_limit(k, min_n, N, err, z)
+            if m > limit:
                 break
         count[b, r] = m
         for i in range(m):
