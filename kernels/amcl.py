@@ -51,23 +51,24 @@ def motion(particles: ti.template(), count: ti.types.ndarray(dtype=ti.i32, ndim=
     """Sample each particle's motion from the odometry step delta[b, r] =
     (rot1, trans, rot2, rot1_noise, rot2_noise), amcl_odom.cpp's diff model, for the
     robots (b, r) listed in rows."""
+    a1, a2, a3, a4 = alphas[0], alphas[1], alphas[2], alphas[3]
     ti.loop_config(serialize=ti.static(one_thread()))
-    for j, i in ti.ndrange(rows.shape[0], particles.shape[2]):
+    for j in range(rows.shape[0]):
         b, r = rows[j, 0], rows[j, 1]
-        if i < count[b, r]:
-            rot1 = ti.cast(delta[b, r, 0], ti.f64)
-            trans = ti.cast(delta[b, r, 1], ti.f64)
-            rot2 = ti.cast(delta[b, r, 2], ti.f64)
-            n1 = ti.cast(delta[b, r, 3], ti.f64)
-            n2 = ti.cast(delta[b, r, 4], ti.f64)
-            a1, a2, a3, a4 = alphas[0], alphas[1], alphas[2], alphas[3]
+        rot1 = ti.cast(delta[b, r, 0], ti.f64)
+        trans = ti.cast(delta[b, r, 1], ti.f64)
+        rot2 = ti.cast(delta[b, r, 2], ti.f64)
+        n1 = ti.cast(delta[b, r, 3], ti.f64)
+        n2 = ti.cast(delta[b, r, 4], ti.f64)
+        # the spreads are the robot's, not a particle's: once per robot
+        sd_rot1 = ti.sqrt(a1 * n1 * n1 + a2 * trans * trans)
+        sd_trans = ti.sqrt(a3 * trans * trans + a4 * n1 * n1 + a4 * n2 * n2)
+        sd_rot2 = ti.sqrt(a1 * n2 * n2 + a2 * trans * trans)
+        for i in range(count[b, r]):
             key = rng.key4(seeds[b], counters[b, r], r, i * 4 + 1)
-            rot1_hat = wrap(rot1 - ti.sqrt(a1 * n1 * n1 + a2 * trans * trans)
-                             * rng.normal(rng.mix32(key)))
-            trans_hat = trans - ti.sqrt(a3 * trans * trans + a4 * n1 * n1 + a4 * n2 * n2) \
-                * rng.normal(rng.mix32(key + 1))
-            rot2_hat = wrap(rot2 - ti.sqrt(a1 * n2 * n2 + a2 * trans * trans)
-                             * rng.normal(rng.mix32(key + 2)))
+            rot1_hat = wrap(rot1 - sd_rot1 * rng.normal(rng.mix32(key)))
+            trans_hat = trans - sd_trans * rng.normal(rng.mix32(key + 1))
+            rot2_hat = wrap(rot2 - sd_rot2 * rng.normal(rng.mix32(key + 2)))
             th = ti.cast(particles[b, r, i, 2], ti.f64)
             particles[b, r, i, 0] += ti.cast(trans_hat * ti.cos(th + rot1_hat), ti.f32)
             particles[b, r, i, 1] += ti.cast(trans_hat * ti.sin(th + rot1_hat), ti.f32)
