@@ -146,6 +146,9 @@ def best_arcs(cost: ti.types.ndarray(dtype=ti.u8, ndim=3),
                         if _cost_at(cost, m, wx + ca * px - sa * py, wy + sa * px + ca * py,
                                     frame, h, w) >= LETHAL:
                             ok = False
+                            break
+                if not ok:  # an invalid arc scores nothing: the rest of it is not needed
+                    break
                 top = ti.max(top, ti.min(k_cost, 252))
                 ex, ey, eth = wx, wy, th + a
             if ok:
