@@ -50,17 +50,17 @@ f64_1 = ti.types.ndarray(dtype=ti.f64, ndim=1)
 
 
 @ti.func
+def _octile(dy: ti.i32, dx: ti.i32, hw: ti.f64) -> ti.f64:
+    """The heuristic of two cells dy rows and dx columns apart."""
+    dx, dy = ti.abs(dx), ti.abs(dy)
+    return hw * (ti.max(dx, dy) + ti.f64(R2) * ti.min(dx, dy))
+
+
+@ti.func
 def _h(a: ti.i32, b: ti.i32, wp: ti.i32, hw: ti.f64) -> ti.f64:
-    ay, ax = a // wp, a % wp
-    by, bx = b // wp, b % wp
-    dx = ti.abs(ax - bx)
-    dy = ti.abs(ay - by)
-    out = ti.f64(0.0)
-    if dx > dy:
-        out = hw * (dx + ti.f64(R2) * dy)
-    else:
-        out = hw * (dy + ti.f64(R2) * dx)
-    return out
+    # vertices are never negative: C's division, not Python's floor division
+    return _octile(ti.raw_div(a, wp) - ti.raw_div(b, wp), ti.raw_mod(a, wp) - ti.raw_mod(b, wp),
+                   hw)
 
 
 @ti.func
@@ -142,10 +142,7 @@ def _remove(g: T, rhs: T, key: T, node: T, pos: T, meta: T, p: ti.i32, s: ti.i32
 
 @ti.func
 def _length(dy: ti.i32, dx: ti.i32) -> ti.f64:
-    d = ti.f64(1.0)
-    if dx != 0 and dy != 0:
-        d = ti.f64(SQRT2)
-    return d
+    return ti.f64(SQRT2) if dx != 0 and dy != 0 else ti.f64(1.0)
 
 
 @ti.func
@@ -193,6 +190,7 @@ def _compute_shortest_path(cost: T, g: T, rhs: T, key: T, node: T, pos: T, meta:
     """The paper's ComputeShortestPath(); returns the number of expansions."""
     start, goal, wp = meta[p, START], meta[p, GOAL], meta[p, WIDTH]
     km, hw = metaf[p, KM], metaf[p, HW]
+    sy, sx = ti.raw_div(start, wp), ti.raw_mod(start, wp)  # h from the start's cell
     expanded = 0
     while meta[p, SIZE] > 0:
         u = node[p, 0]
@@ -205,8 +203,9 @@ def _compute_shortest_path(cost: T, g: T, rhs: T, key: T, node: T, pos: T, meta:
         if not (k1 < ks1 or (k1 == ks1 and k2 < ks2) or rs > gs):
             break
         expanded += 1
+        uy, ux = ti.raw_div(u, wp), ti.raw_mod(u, wp)
         kn2 = k2
-        kn1 = kn2 + _h(start, u, wp, hw) + km
+        kn1 = kn2 + _octile(sy - uy, sx - ux, hw) + km
         if k1 < kn1 or (k1 == kn1 and k2 < kn2):
             key[p, 0] = kn1
             _sift(g, rhs, key, node, pos, meta, p, 0)
@@ -224,7 +223,8 @@ def _compute_shortest_path(cost: T, g: T, rhs: T, key: T, node: T, pos: T, meta:
                     if v < rhs[p, s]:
                         rhs[p, s] = v
                         if g[p, s] != v:
-                            k1s = ti.min(g[p, s], v) + _h(start, s, wp, hw) + km
+                            k1s = ti.min(g[p, s], v) + _octile(sy - uy - dy, sx - ux - dx,
+                                                               hw) + km
                             _upsert(g, rhs, key, node, pos, meta, p, s, k1s)
                         else:
                             _remove(g, rhs, key, node, pos, meta, p, s)
@@ -243,7 +243,8 @@ def _compute_shortest_path(cost: T, g: T, rhs: T, key: T, node: T, pos: T, meta:
                             rhs[p, s] = _min_succ(cost, g, p, s, wp)
                             _update_vertex(g, rhs, key, node, pos, meta, metaf, p, s)
             if ru < INF:  # rhs(u) does not depend on g(u): UpdateVertex(u)
-                _upsert(g, rhs, key, node, pos, meta, p, u, ru + _h(start, u, wp, hw) + km)
+                _upsert(g, rhs, key, node, pos, meta, p, u,
+                        ru + _octile(sy - uy, sx - ux, hw) + km)
         else:
             _remove(g, rhs, key, node, pos, meta, p, u)
     return expanded
