@@ -109,6 +109,27 @@ def test_weigh_matches_reference(one):
     np.testing.assert_allclose(a.weights.to_numpy(), expect, rtol=1e-9)
 
 
+def test_weigh_reads_a_lost_particle_as_off_the_grid(one):
+    """A particle whose pose is not finite scores every beam as off the grid (the
+    kernel picks the lookup without a branch, so it must never index with it)."""
+    a = AMCL([one], 1, 360, 3.5, LocalizationConfig(min_particles=8, max_particles=8), seeds=[2])
+    a.reset(np.array([[[2.0, 2.0, 0.3]]]), np.zeros((1, 1, 3)))
+    parts = a.particles.to_numpy()
+    parts[0, 0, 0] = (np.nan, 2.0, 0.3)
+    parts[0, 0, 1] = (2.0, np.inf, 0.3)
+    a.particles.from_numpy(parts)
+    w0 = a.weights.to_numpy()
+    ranges = np.full((1, 360), 1.0, np.float32)
+    ends, counts = beam_ends(ranges, a._dirs, a._step, a.range_max, a._frame[3])
+    K.weigh(a.particles, a.count, a.weights, a.lik, ends, counts, np.zeros((1, 2), np.int32),
+            a._frame, a._lik_outside)
+    got = a.weights.to_numpy()[0, 0]
+    expect = w0[0, 0, 0] * (1.0 + counts[0] * a._lik_outside)
+    assert got[0] == pytest.approx(expect, rel=1e-12)
+    assert got[1] == pytest.approx(expect, rel=1e-12)
+    assert np.all(got[2:] > expect)  # on the grid, next to walls: more likely
+
+
 def test_beam_likelihood_is_amcls_pz_cubed(one):
     """ROS amcl's likelihood field model (amcl_laser.cpp) with turtlebot3_navigation's
     amcl.launch (laser_z_hit 0.5, laser_z_rand 0.5, laser_sigma_hit 0.2, laser_max_range
