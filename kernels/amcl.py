@@ -214,7 +214,7 @@ def resample_kld(particles: ti.template(), spare: ti.template(), weights: ti.tem
             total = ti.cast(n, ti.f64)
         k = 0  # occupied bins
         m = 0  # particles drawn
-        limit_k, limit = 0, N  # kld_limit(0) is N
+        limit = N  # kld_limit(0); it changes only when a bin is added
         while m < N:
             u = ti.cast(rng.key4(seeds[b], stamp, r, 0x40000000 + m), ti.f64) \
                 * (total / 4294967296.0)
@@ -240,12 +240,10 @@ def resample_kld(particles: ti.template(), spare: ti.template(), weights: ti.tem
                 bins.index[b, r, h] = k
                 bins.slot[b, r, k] = h
                 k += 1
+                limit = kld_limit(k, min_n, N, err, z)
             bins.n[b, r, h] += 1
             bins.of[b, r, m] = h
             m += 1
-            if k != limit_k:  # the limit changes only with the bins
-                limit_k = k
-                limit = kld_limit(k, min_n, N, err, z)
             if m > limit:
                 break
         count[b, r] = m
