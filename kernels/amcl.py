@@ -75,50 +75,72 @@ def motion(particles: ti.template(), count: ti.types.ndarray(dtype=ti.i32, ndim=
             particles[b, r, i, 2] = ti.cast(wrap(th + rot1_hat + rot2_hat), ti.f32)
 
 
+LANES = 4  # particles weighed side by side: one AVX2 register of float64 each
+_Lanes = ti.types.vector(LANES, ti.f64)
+
+
 @kernel
 def weigh(particles: ti.template(), count: ti.types.ndarray(dtype=ti.i32, ndim=2),
-          weights: ti.template(), lik: ti.template(),
+          weights: ti.template(), lik_index: ti.template(), lik_values: ti.template(),
           ends: ti.types.ndarray(dtype=ti.f64, ndim=3),
           counts: ti.types.ndarray(dtype=ti.i32, ndim=1),
           rows: ti.types.ndarray(dtype=ti.i32, ndim=2), frame: ti.types.ndarray(ndim=1),
           lik_outside: ti.f64):
     """weights *= 1 + sum over used beams of pz^3 (amcl's likelihood field model).
 
-    lik: (B, H, W) pz^3 of a beam ending in each cell (taiphero.robot.amcl's
-    `beam_likelihood` of the distance to the nearest obstacle: a table, so no exp
-    per beam), lik_outside the value off the grid (pz^3 at max_dist); frame =
-    (origin x, origin y, yaw, resolution) of that grid. rows: the (b, r) of the
-    robots to weigh; ends[j, :counts[j]]: the used beams' end points of row j in the
-    robot frame, in cells (taiphero.robot.amcl's `beam_ends`), so a beam costs a
-    rotation and a lookup.
+    pz^3 of a beam ending in cell (b, y, x) is lik_values[lik_index[b, y, x]]
+    (taiphero.robot.amcl's `beam_likelihood` of the distance to the nearest obstacle:
+    a table, so no exp per beam; a small index grid, since distances on a grid take
+    few values, so that a world's grid stays in the L1 cache), lik_outside the value
+    off the grid (pz^3 at max_dist); frame = (origin x, origin y, yaw, resolution) of
+    that grid. rows: the (b, r) of the robots to weigh; ends[j, :counts[j]]: the used
+    beams' end points of row j in the robot frame, in cells (taiphero.robot.amcl's
+    `beam_ends`), so a beam costs a rotation and a lookup.
+
+    LANES particles go through the beams together as one vector (with
+    real_matrix_scalarize off, taiphero.core.backend, LLVM's vector instructions):
+    each lane's arithmetic and its sum's order are a lone particle's, so the weights
+    are the same bits.
     """
-    H, W = lik.shape[1], lik.shape[2]
+    H, W = lik_index.shape[1], lik_index.shape[2]
     ox, oy, yaw, res = frame[0], frame[1], frame[2], frame[3]
     cy, sy = ti.cos(yaw), ti.sin(yaw)
     ti.loop_config(serialize=ti.static(one_thread()))
-    for j, i in ti.ndrange(rows.shape[0], particles.shape[2]):
+    for j, g in ti.ndrange(rows.shape[0], (particles.shape[2] + LANES - 1) // LANES):
         b, r = rows[j, 0], rows[j, 1]
-        if i >= count[b, r]:
+        n = count[b, r]
+        i0 = g * LANES
+        if i0 >= n:
             continue
-        px = ti.cast(particles[b, r, i, 0], ti.f64) - ox
-        py = ti.cast(particles[b, r, i, 1], ti.f64) - oy
-        gx0 = (cy * px + sy * py) / res
-        gy0 = (-sy * px + cy * py) / res
-        th = ti.cast(particles[b, r, i, 2], ti.f64) - yaw
-        c = ti.cos(th)
-        s = ti.sin(th)
-        p = ti.f64(1.0)
+        gx0, gy0, c, s = _Lanes(0.0), _Lanes(0.0), _Lanes(0.0), _Lanes(0.0)
+        for lane in ti.static(range(LANES)):
+            i = ti.min(i0 + lane, n - 1)  # lanes past the cloud repeat its last particle
+            px = ti.cast(particles[b, r, i, 0], ti.f64) - ox
+            py = ti.cast(particles[b, r, i, 1], ti.f64) - oy
+            gx0[lane] = (cy * px + sy * py) / res
+            gy0[lane] = (-sy * px + cy * py) / res
+            th = ti.cast(particles[b, r, i, 2], ti.f64) - yaw
+            c[lane] = ti.cos(th)
+            s[lane] = ti.sin(th)
+        p = _Lanes(1.0)
         for k in range(counts[j]):
             ex = ends[j, k, 0]
             ey = ends[j, k, 1]
             gx = gx0 + (c * ex - s * ey)
             gy = gy0 + (s * ex + c * ey)
-            # without branches: an end point's cell is as unpredictable as the cloud
+            # without branches: an end point's cell is as unpredictable as the cloud;
+            # off the grid (or NaN) the cell read is (0, 0), and its value unused
             inside = (gx >= 0) & (gx < W) & (gy >= 0) & (gy < H)
-            ix = ti.cast(ti.select(inside, gx, 0.0), ti.i32)
-            iy = ti.cast(ti.select(inside, gy, 0.0), ti.i32)
-            p += ti.select(inside, ti.cast(lik[b, iy, ix], ti.f64), lik_outside)
-        weights[b, r, i] *= p
+            ux = ti.select(inside, gx, 0.0)
+            uy = ti.select(inside, gy, 0.0)
+            v = _Lanes(0.0)
+            for lane in ti.static(range(LANES)):
+                at = lik_index[b, ti.cast(uy[lane], ti.i32), ti.cast(ux[lane], ti.i32)]
+                v[lane] = ti.cast(lik_values[ti.cast(at, ti.i32)], ti.f64)
+            p += ti.select(inside, v, lik_outside)
+        for lane in ti.static(range(LANES)):
+            if i0 + lane < n:
+                weights[b, r, i0 + lane] *= p[lane]
 
 
 

@@ -100,13 +100,35 @@ def test_weigh_matches_reference(one):
     ranges = gen.uniform(0.05, 4.0, (1, 2, 360)).astype(np.float32)
     ranges[0, :, ::7] = np.inf
     ranges[0, :, ::11] = -np.inf
+    # the second cloud ends mid-way through a group of the kernel's lanes
+    a.count[0, 1] = 64 - K.LANES - 1
     parts, w0 = a.particles.to_numpy(), a.weights.to_numpy()
     ends, counts = beam_ends(ranges[0], a._dirs, a._step, a.range_max, a._frame[3])
-    K.weigh(a.particles, a.count, a.weights, a.lik, ends, counts,
+    K.weigh(a.particles, a.count, a.weights, a.lik_index, a.lik_values, ends, counts,
             np.array([[0, 0], [0, 1]], np.int32), a._frame, a._lik_outside)
-    expect = ref.amcl_weigh(parts, w0, a.lik.to_numpy(), ranges, a._dirs, a._frame, a._step,
+    expect = ref.amcl_weigh(parts, w0, a.likelihood(), ranges, a._dirs, a._frame, a._step,
                             a.range_max, a._lik_outside)
-    np.testing.assert_allclose(a.weights.to_numpy(), expect, rtol=1e-9)
+    got = a.weights.to_numpy()
+    n = a.count[0, 1]
+    np.testing.assert_allclose(got[0, 0], expect[0, 0], rtol=1e-9)
+    np.testing.assert_allclose(got[0, 1, :n], expect[0, 1, :n], rtol=1e-9)
+    np.testing.assert_array_equal(got[0, 1, n:], w0[0, 1, n:])  # past the cloud: untouched
+
+
+def test_likelihood_table_holds_every_cell(one):
+    """The index grid and its values give back each cell's pz^3 exactly, in the
+    smallest index type that holds the distinct values."""
+    from taiphero.robot.amcl import likelihood_table
+
+    gen = np.random.default_rng(3)
+    for distinct, dtype in ((7, np.uint8), (256, np.uint8), (257, np.uint16)):
+        lik = gen.permutation(np.arange(distinct, dtype=np.float32) / 7.0)
+        lik = np.concatenate([lik, gen.choice(lik, 100)]).reshape(1, -1, 1)
+        values, index = likelihood_table(lik)
+        assert index.dtype == dtype and len(values) == distinct
+        np.testing.assert_array_equal(values[index], lik)
+    a = AMCL([one], 1, 360, 3.5, LocalizationConfig())
+    assert a.lik_index.dtype == ti.u8  # 141 distances in the room
 
 
 def test_weigh_reads_a_lost_particle_as_off_the_grid(one):
@@ -121,8 +143,8 @@ def test_weigh_reads_a_lost_particle_as_off_the_grid(one):
     w0 = a.weights.to_numpy()
     ranges = np.full((1, 360), 1.0, np.float32)
     ends, counts = beam_ends(ranges, a._dirs, a._step, a.range_max, a._frame[3])
-    K.weigh(a.particles, a.count, a.weights, a.lik, ends, counts, np.zeros((1, 2), np.int32),
-            a._frame, a._lik_outside)
+    K.weigh(a.particles, a.count, a.weights, a.lik_index, a.lik_values, ends, counts,
+            np.zeros((1, 2), np.int32), a._frame, a._lik_outside)
     got = a.weights.to_numpy()[0, 0]
     expect = w0[0, 0, 0] * (1.0 + counts[0] * a._lik_outside)
     assert got[0] == pytest.approx(expect, rel=1e-12)
@@ -157,7 +179,7 @@ def test_beam_likelihood_is_amcls_pz_cubed(one):
     assert float(beam_likelihood(0.0, p, 7.0)) == pytest.approx((4 / 7) ** 3, rel=1e-12)
     # amcl's field on scenario one's map: pz^3 of each cell's distance to a wall face
     a = AMCL([one], 1, 360, 3.5, p)
-    lik = a.lik.to_numpy()[0].astype(np.float64)
+    lik = a.likelihood()[0].astype(np.float64)
     field = likelihood_field(one, p.likelihood_max_dist)
     np.testing.assert_allclose(lik, beam_likelihood(field, p, 3.5), rtol=1e-6)
     face, far = field == 0, field >= p.likelihood_max_dist

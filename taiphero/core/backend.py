@@ -46,6 +46,10 @@ def init(arch: str | None = None, threads: int | None = None, profile: bool = Fa
         kwargs["cpu_max_num_threads"] = int(threads)
     if profile:
         kwargs["kernel_profiler"] = True
+    if arch == "cpu":
+        # Taichi's vectors as LLVM vectors (SIMD), for kernels that use them as lanes
+        # (kernels.amcl.weigh); each lane rounds as a scalar would, so results stay
+        kwargs["real_matrix_scalarize"] = False
     clear_stale_cache_lock()
     # CUDA, not ti.gpu: probing the other GPU backends can crash a machine without one
     target = ti.cpu if arch == "cpu" else ti.cuda

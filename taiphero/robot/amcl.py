@@ -85,6 +85,19 @@ def beam_likelihood(d, p: LocalizationConfig, range_max: float) -> np.ndarray:
     return pz ** 3
 
 
+_TI_INDEX = {np.uint8: ti.u8, np.uint16: ti.u16, np.int32: ti.i32}
+
+
+def likelihood_table(lik: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(values, index): the distinct values of lik (float32) and, per cell, which one
+    (uint8 when they are at most 256, else uint16 or int32). Distances on a grid take
+    few values (141 in scenario one's room), so a world's index grid is a quarter of
+    its float grid and stays in the cache while amcl weighs."""
+    values, index = np.unique(lik, return_inverse=True)
+    dtype = np.uint8 if len(values) <= 256 else np.uint16 if len(values) <= 65536 else np.int32
+    return values.astype(np.float32), index.reshape(lik.shape).astype(dtype)
+
+
 def beam_ends(ranges: np.ndarray, dirs: np.ndarray, step: int, range_max: float,
               resolution: float) -> tuple[np.ndarray, np.ndarray]:
     """The beams amcl weighs, per scan row: every step-th beam with a finite return
@@ -150,10 +163,13 @@ class AMCL:
         self._bins = bin_table((B, R), N, owner=self)
         self.count = np.full((B, R), N, np.int32)  # particles each cloud holds now
         self.range_max = float(range_max)
-        self.lik = fields.field(self, ti.f32, (B, *shape))
-        self.lik.from_numpy(np.stack([
+        values, index = likelihood_table(np.stack([
             beam_likelihood(likelihood_field(m, self.p.likelihood_max_dist), self.p,
                             self.range_max) for m in maps]).astype(np.float32))
+        self.lik_values = fields.field(self, ti.f32, values.shape)
+        self.lik_values.from_numpy(values)
+        self.lik_index = fields.field(self, _TI_INDEX[index.dtype.type], index.shape)
+        self.lik_index.from_numpy(index)
         self._lik_outside = float(beam_likelihood(self.p.likelihood_max_dist, self.p,
                                                   self.range_max))
         f = maps[0].frame
@@ -195,8 +211,8 @@ class AMCL:
         K.motion(self.particles, self.count, delta, rows, self._alphas, self.seeds, counters)
         ends, counts = beam_ends(np.asarray(ranges)[moved], self._dirs, self._step,
                                  self.range_max, self._frame[3])
-        K.weigh(self.particles, self.count, self.weights, self.lik, ends, counts, rows,
-                self._frame, self._lik_outside)
+        K.weigh(self.particles, self.count, self.weights, self.lik_index, self.lik_values,
+                ends, counts, rows, self._frame, self._lik_outside)
         self.weighed += int((counts * self.count[moved]).sum())
         est = np.zeros((len(rows), 3))
         K.resample_kld(self.particles, self._spare, self.weights, self._cum, self._bins,
@@ -206,6 +222,10 @@ class AMCL:
         self.odom_at_update[moved] = odom[moved]
         self.updates += moved
         return moved
+
+    def likelihood(self) -> np.ndarray:
+        """(B, H, W) float32: pz^3 of a beam ending in each cell of each world's map."""
+        return self.lik_values.to_numpy()[self.lik_index.to_numpy()]
 
     def clouds(self, world: int) -> np.ndarray:
         """(R, max_particles, 3) the particles of one world's robots, NaN past each count."""
