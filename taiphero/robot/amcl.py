@@ -151,7 +151,6 @@ class AMCL:
         backend.init()
         self.p = params or LocalizationConfig()
         B, R, N = len(maps), int(n_robots), self.p.max_particles
-        shape = maps[0].frame.shape
         if any(m.frame != maps[0].frame for m in maps):
             raise ValueError("all worlds of a batch share one grid frame")
         self.shape = (B, R)
