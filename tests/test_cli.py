@@ -166,8 +166,13 @@ def test_bench_quick_writes_json_records(tmp_path, capsys):
     for impl in ("taichi", "cv2", "scipy", "numpy"):
         assert ("stencil 120x200", impl) in names
     assert ("raycast 30 robots", "taichi") in names and ("sector sums 3 robots", "taichi") in names
-    # Taichi's own copies can be none in a window without a pheromone update (below)
-    assert all(r["value"] > 0 for r in records if not r["impl"].startswith("Taichi's own"))
+    # Taichi's own copies can be none in a window without a pheromone update (below), and
+    # a kernel of a few launches of little work can time at 0 (the pheromone's
+    # _accumulate_boxes did under a loaded machine): a kernel's row is at least 0
+    tiny = ("Taichi's own", "kernel ")
+    assert all(r["value"] >= 0 for r in records if r["impl"].startswith(tiny))
+    assert all(r["value"] > 0 for r in records if not r["impl"].startswith(tiny)), \
+        [(r["name"], r["impl"]) for r in records if not r["value"] > 0]
     assert "| stencil 120x200" in capsys.readouterr().out
     # the compiled planner is benchmarked beside the Python one
     assert {("D* Lite first plan, scenario two", i) for i in ("python", "taichi")} <= names
@@ -179,7 +184,8 @@ def test_bench_quick_writes_json_records(tmp_path, capsys):
     assert {"kernel weigh", "kernel _scan", "kernel inflate_boxes", "all kernels"} <= set(parts)
     kernels = {k.removeprefix("kernel "): r for k, r in parts.items() if k.startswith("kernel ")}
     assert set(kernels) <= set(kernel_names())  # real kernels of taiphero.kernels
-    assert all(r["launches"] > 0 and r["value"] > 0 for r in kernels.values())
+    assert all(r["launches"] > 0 and r["value"] >= 0 for r in kernels.values())
+    assert all(kernels[k]["value"] > 0 for k in ("weigh", "_scan", "inflate_boxes"))
     own = parts["Taichi's own kernels (copies, fills)"]["value"]
     assert own >= -1e-6  # no launch counted twice (the profiler matches name prefixes)
     # the kernels ran inside the wall time, on one thread: less than all of it
