@@ -91,7 +91,7 @@ def weigh(particles: ti.template(), count: ti.types.ndarray(dtype=ti.i32, ndim=2
     pz^3 of a beam ending in cell (b, y, x) is lik_values[lik_index[b, y, x]]
     (taiphero.robot.amcl's `beam_likelihood` of the distance to the nearest obstacle:
     a table, so no exp per beam; a small index grid, since distances on a grid take
-    few values, so that a world's grid stays in the L1 cache), lik_outside the value
+    few values, so that a room's grid stays in the L1 cache), lik_outside the value
     off the grid (pz^3 at max_dist); frame = (origin x, origin y, yaw, resolution) of
     that grid. rows: the (b, r) of the robots to weigh; ends[j, :counts[j]]: the used
     beams' end points of row j in the robot frame, in cells (taiphero.robot.amcl's
