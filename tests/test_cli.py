@@ -166,13 +166,12 @@ def test_bench_quick_writes_json_records(tmp_path, capsys):
     for impl in ("taichi", "cv2", "scipy", "numpy"):
         assert ("stencil 120x200", impl) in names
     assert ("raycast 30 robots", "taichi") in names and ("sector sums 3 robots", "taichi") in names
-    # Taichi's own copies can be none in a window without a pheromone update (below), and
-    # a kernel of a few launches of little work can time at 0 (the pheromone's
-    # _accumulate_boxes did under a loaded machine): a kernel's row is at least 0
-    tiny = ("Taichi's own", "kernel ")
-    assert all(r["value"] >= 0 for r in records if r["impl"].startswith(tiny))
-    assert all(r["value"] > 0 for r in records if not r["impl"].startswith(tiny)), \
-        [(r["name"], r["impl"]) for r in records if not r["value"] > 0]
+    # Taichi's own copies can be none in a window without a pheromone update, and a kernel
+    # of a few launches of little work can time at 0 (the pheromone's _accumulate_boxes
+    # did on a loaded machine): both are checked with the profile below
+    rated = [r for r in records if not r["impl"].startswith(("Taichi's own", "kernel "))]
+    assert all(r["value"] > 0 for r in rated), [(r["name"], r["impl"]) for r in rated
+                                                 if not r["value"] > 0]
     assert "| stencil 120x200" in capsys.readouterr().out
     # the compiled planner is benchmarked beside the Python one
     assert {("D* Lite first plan, scenario two", i) for i in ("python", "taichi")} <= names
