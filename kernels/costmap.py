@@ -164,3 +164,49 @@ def mark_and_clear(sensed: ti.types.ndarray(dtype=ti.u8, ndim=4),
             if 0 <= x < W and 0 <= y < H and blind[b, y, x] == 0 and sensed[b, r, y, x] == 0:
                 sensed[b, r, y, x] = ti.u8(1)
                 _touch(box, b, r, y, x)
+
+
+@ti.func
+def _row_marked(sensed: ti.template(), b, r, y, x0, x1) -> ti.i32:
+    found = 0
+    for x in range(x0, x1 + 1):
+        if sensed[b, r, y, x] != 0:
+            found = 1
+            break
+    return found
+
+
+@ti.func
+def _column_marked(sensed: ti.template(), b, r, x, y0, y1) -> ti.i32:
+    found = 0
+    for y in range(y0, y1 + 1):
+        if sensed[b, r, y, x] != 0:
+            found = 1
+            break
+    return found
+
+
+@kernel
+def shrink_boxes(sensed: ti.types.ndarray(dtype=ti.u8, ndim=4),
+                 box: ti.types.ndarray(dtype=ti.i32, ndim=3)):
+    """box (B, R, 4), a box holding every marked cell of each robot, becomes the
+    least one (marked_boxes' answer, (H, -1, W, -1) where none) by reading only
+    inside it, from its edges in: a simulation keeps its robots' boxes this way
+    instead of reading every robot's whole layer at each scan."""
+    B, R, H, W = sensed.shape[0], sensed.shape[1], sensed.shape[2], sensed.shape[3]
+    ti.loop_config(serialize=ti.static(one_thread()))
+    for b, r in ti.ndrange(B, R):
+        y0, y1 = ti.max(box[b, r, 0], 0), ti.min(box[b, r, 1], H - 1)
+        x0, x1 = ti.max(box[b, r, 2], 0), ti.min(box[b, r, 3], W - 1)
+        while y0 <= y1 and _row_marked(sensed, b, r, y0, x0, x1) == 0:
+            y0 += 1
+        if y0 > y1:
+            box[b, r, 0], box[b, r, 1], box[b, r, 2], box[b, r, 3] = H, -1, W, -1
+        else:
+            while _row_marked(sensed, b, r, y1, x0, x1) == 0:
+                y1 -= 1
+            while _column_marked(sensed, b, r, x0, y0, y1) == 0:
+                x0 += 1
+            while _column_marked(sensed, b, r, x1, y0, y1) == 0:
+                x1 -= 1
+            box[b, r, 0], box[b, r, 1], box[b, r, 2], box[b, r, 3] = y0, y1, x0, x1

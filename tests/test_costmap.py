@@ -457,6 +457,95 @@ def test_obstacle_layer_kernel_marks_and_clears_as_the_numpy_costmap(marks):
     assert (box[..., 1] == -1).all() and not sensed.any()
 
 
+def _least_box(layer: np.ndarray) -> tuple[int, int, int, int]:
+    ys, xs = np.nonzero(layer)
+    if not ys.size:
+        return (layer.shape[0], -1, layer.shape[1], -1)
+    return (int(ys.min()), int(ys.max()), int(xs.min()), int(xs.max()))
+
+
+def test_shrink_boxes_finds_the_least_box_of_the_marks():
+    """kernels.costmap.shrink_boxes: from any box that holds a robot's marks (the whole
+    grid, a loose one, the least one itself) to the least one, and to (H, -1, W, -1)
+    for a robot without marks; a box given for no marks at all may be empty."""
+    from taiphero.core import backend
+    from taiphero.kernels import costmap as obstacle_layer
+
+    backend.init()
+    gen = np.random.default_rng(3)
+    B, R, H, W = 3, 4, 40, 57
+    sensed = np.zeros((B, R, H, W), np.uint8)
+    for b in range(B):
+        for r in range(R):
+            k = int(gen.integers(0, 4))  # 0: none; 1: a lone cell; more: patches
+            for _ in range(k):
+                y, x = int(gen.integers(0, H)), int(gen.integers(0, W))
+                sensed[b, r, y:y + int(gen.integers(1, 6)), x:x + int(gen.integers(1, 6))] = 1
+    sensed[0, 0] = 0
+    sensed[0, 1, H - 1, W - 1] = 1  # a corner
+    sensed[0, 2, 0, 0] = 1
+    want = np.array([[_least_box(sensed[b, r]) for r in range(R)] for b in range(B)])
+    for how in ("grid", "loose", "least"):
+        box = np.empty((B, R, 4), np.int32)
+        for b in range(B):
+            for r in range(R):
+                y0, y1, x0, x1 = want[b, r]
+                if how == "grid" or y1 < 0:
+                    box[b, r] = (0, H - 1, 0, W - 1) if y1 >= 0 or how == "grid" \
+                        else (H, -1, W, -1)
+                elif how == "loose":
+                    box[b, r] = (max(y0 - int(gen.integers(0, 9)), -3),
+                                 min(y1 + int(gen.integers(0, 9)), H + 2),
+                                 max(x0 - int(gen.integers(0, 9)), -3),
+                                 min(x1 + int(gen.integers(0, 9)), W + 2))
+                else:
+                    box[b, r] = want[b, r]
+        obstacle_layer.shrink_boxes(sensed, box)
+        np.testing.assert_array_equal(box, want, err_msg=how)
+    np.testing.assert_array_equal(obstacle_layer.marked_boxes(sensed), want)
+
+
+@pytest.mark.slow
+def test_a_simulation_tracks_its_marks_as_reading_every_layer_would():
+    """DriveSim keeps a box of each robot's marks from scan to scan (shrink_boxes)
+    instead of reading every layer whole: in a crowd whose robots mark each other and
+    reset their costmaps in recoveries, the layers, costs and poses are those of the
+    same simulation given each layer's box read whole at every step, and the box it
+    keeps always holds the marks."""
+    from taiphero.engine.drive import DriveSim
+    from taiphero.kernels import costmap as obstacle_layer
+    from taiphero.robot.move_base import Status
+    from taiphero.robot.nav_params import NavParams
+
+    m = scenario_map(load_scenario("one"))
+    start = [[(0.4 + 0.3 * i, 0.45 + 0.1 * (i % 2), 0.3 * i) for i in range(4)],
+             [(3.0 + 0.3 * i, 1.2, math.pi / 2) for i in range(4)]]
+    nav = NavParams(patience_s=1.0, max_recoveries=2, oscillation_timeout_s=4.0)
+    kept, read = (DriveSim(m, start, seeds=[4, 5], nav=nav) for _ in range(2))
+    rng = np.random.default_rng(4)
+    x0, y0, x1, y1 = m.frame.bounds()
+    recovered = 0
+    for _ in range(300):
+        goals = [(rng.random(), rng.uniform(x0, x1), rng.uniform(y0, y1), rng.uniform(3, 30))
+                 for _ in range(8)]
+        for sim in (kept, read):
+            for nv, (u, gx, gy, timeout) in zip(sim._navs_flat, goals, strict=True):
+                if nv.status is not Status.ACTIVE and u < 0.3:
+                    nv.set_goal(gx, gy, sim.t, timeout_s=timeout)
+        read._marked = obstacle_layer.marked_boxes(read.layers.sensed.view(np.uint8))
+        kept.step()
+        read.step()
+        np.testing.assert_array_equal(kept.layers.sensed, read.layers.sensed)
+        np.testing.assert_array_equal(kept.layers.cost, read.layers.cost)
+        np.testing.assert_array_equal(kept.poses(), read.poses())
+        least = obstacle_layer.marked_boxes(kept.layers.sensed.view(np.uint8))
+        some = least[..., 1] >= 0
+        assert (kept._marked[..., 0::2][some] <= least[..., 0::2][some]).all()
+        assert (kept._marked[..., 1::2][some] >= least[..., 1::2][some]).all()
+        recovered += int((kept.nav_state.n_phases > 0).sum())
+    assert kept.layers.sensed.any() and recovered > 10
+
+
 @pytest.mark.parametrize("unknown_is_lethal", [True, False])
 def test_inflation_kernel_updates_every_costmap_as_update_does(unknown_is_lethal):
     """update_stack (kernels.inflation, all robots at once) = Costmap.update per robot:

@@ -113,6 +113,8 @@ class DriveSim:
         self._cost_stack, _ = costmap_stack(self._costmaps)  # a view: row b * n + i
         self._blind = np.ascontiguousarray(
             np.stack([nv[0].costmap.mark_blind for nv in self.navs]).astype(np.uint8))
+        # a box per robot holding its marked cells, so that a scan reads only there
+        self._marked = obstacle_layer.marked_boxes(self.layers.sensed.view(np.uint8))
         self.odometries = None
         self.amcl = None
         # amcl on Gazebo's "world" odometry is given the true motion
@@ -209,11 +211,15 @@ class DriveSim:
         sensor = obstacle_layer.sensor_rows(cx, cy, self.frame.heading_to_grid(est[..., 2]))
         box = obstacle_layer.empty_boxes(self.worlds, self.n, self.frame.shape)
         p = self.navs[0][0].p
-        sensed = self.layers.sensed.view(np.uint8)
+        sensed, marked = self.layers.sensed.view(np.uint8), self._marked
         obstacle_layer.mark_and_clear(sensed, self._blind, self.ranges, sensor, self._dirs,
-                                      box, obstacle_layer.marked_boxes(sensed),
-                                      self.frame.resolution, lc.range_max,
+                                      box, marked, self.frame.resolution, lc.range_max,
                                       p.obstacle_range_m, p.raytrace_range_m)
+        # the scan marked only within box, and everything else only clears (a
+        # recovery's costmap reset): the marks lie within both boxes' union
+        np.minimum(marked[..., 0::2], box[..., 0::2], out=marked[..., 0::2])
+        np.maximum(marked[..., 1::2], box[..., 1::2], out=marked[..., 1::2])
+        obstacle_layer.shrink_boxes(sensed, marked)
         update_stack(self.layers, self._costmaps, box)
         r = np.where(np.isneginf(self.ranges), 0.0, self.ranges)
         front = r[..., self._front].min(axis=-1)
