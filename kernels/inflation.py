@@ -63,6 +63,21 @@ def _columns(lethal: ti.template(), column: ti.template(), run: ti.template(), P
     _vertical_pass(lethal, column, run, P, E, W, y0, y1, y0, hi, x0, x1, far, False)
 
 
+@ti.func
+def _put(cost: ti.template(), changed_at: ti.template(), unknown: ti.template(), row, urow,
+         x, c, stamp) -> ti.i32:
+    """Cell x of a row takes cost c (NO_INFORMATION where unknown and not inscribed);
+    1 if that changed it."""
+    if unknown[urow + x] != 0 and c < INSCRIBED:
+        c = ti.u8(NO_INFORMATION)
+    changed = 0
+    if c != cost[row + x]:
+        cost[row + x] = c
+        changed_at[row + x] = stamp
+        changed = 1
+    return changed
+
+
 @kernel
 def inflate_boxes(sensed: ti.types.ndarray(dtype=ti.u8, ndim=1),
                   lethal: ti.types.ndarray(dtype=ti.u8, ndim=1),
@@ -136,22 +151,25 @@ def inflate_boxes(sensed: ti.types.ndarray(dtype=ti.u8, ndim=1),
                             if k < 0:
                                 k = 0
                             env[E + k] = q
-                    j = 0
-                    row = P + y * W
-                    for x in range(x0, x1):
-                        best = far * far
-                        if k >= 0:
-                            while j < k and zn[E + j + 1] < x * zd[E + j + 1]:
-                                j += 1
-                            dx = x - env[E + j]
-                            g = ti.cast(column[srow + env[E + j]], ti.i32)
-                            best = dx * dx + g * g
-                        c = lut[ti.min(best, last)]
-                        if unknown[Q + y * W + x] != 0 and c < INSCRIBED:
-                            c = ti.u8(NO_INFORMATION)
-                        if c != cost[row + x]:
-                            cost[row + x] = c
-                            changed_at[row + x] = stamp
-                            n += 1
+                    row, urow = P + y * W, Q + y * W
+                    if k < 0:  # no lethal cell within reach of this row
+                        for x in range(x0, x1):
+                            n += _put(cost, changed_at, unknown, row, urow, x,
+                                      lut[ti.min(far * far, last)], stamp)
+                    else:
+                        # the k-th parabola holds from the first x past zn / zd (the
+                        # next one's start; their order is the envelope's)
+                        x = x0
+                        for j in range(k + 1):
+                            end = x1
+                            if j < k:
+                                end = ti.cast(ti.min(ti.max(zn[E + j + 1] // zd[E + j + 1] + 1,
+                                                            x0), x1), ti.i32)
+                            v = env[E + j]
+                            g = ti.cast(column[srow + v], ti.i32)
+                            while x < end:
+                                n += _put(cost, changed_at, unknown, row, urow, x,
+                                          lut[ti.min((x - v) * (x - v) + g * g, last)], stamp)
+                                x += 1
                 changes[m] = n
             m += S
