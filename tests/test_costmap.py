@@ -549,8 +549,9 @@ def test_a_simulation_tracks_its_marks_as_reading_every_layer_would():
 @pytest.mark.parametrize("unknown_is_lethal", [True, False])
 def test_inflation_kernel_updates_every_costmap_as_update_does(unknown_is_lethal):
     """update_stack (kernels.inflation, all robots at once) = Costmap.update per robot:
-    the same costs, changed cells and versions, for exact and loose boxes, and when a
-    costmap is once updated by itself (its kernel's column distances then go stale)."""
+    the same costs, changed cells and versions, for exact and loose boxes, for marks
+    that change no lethal cell (on walls), and when a costmap is once updated by
+    itself (its kernel's column distances then go stale)."""
     from taiphero.core import backend
     from taiphero.robot.costmap import CostmapStack, update_stack
 
@@ -586,6 +587,10 @@ def test_inflation_kernel_updates_every_costmap_as_update_does(unknown_is_lethal
                     cm.sensed[ys[pick], xs[pick]] = False
             elif op == 2:  # scattered marks
                 cm.sensed[gen.integers(h, size=5), gen.integers(w, size=5)] = True
+            else:  # marks on walls: the layer changes, no lethal cell does
+                ys, xs = np.nonzero(cm.static_lethal & ~cm.sensed)
+                pick = gen.choice(ys.size, size=4, replace=False)
+                cm.sensed[ys[pick], xs[pick]] = True
             if step == 11 and k == 1:  # a blob in open space, by Costmap.update below
                 cm.sensed[h // 2 - 3:h // 2 + 3, w // 2 - 3:w // 2 + 3] ^= True
             rc.sensed[...] = cm.sensed

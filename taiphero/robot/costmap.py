@@ -190,7 +190,8 @@ def update_stack(stack: CostmapStack, costmaps: list[Costmap], box: np.ndarray,
     if stack._scratch is None or stack._scratch[0].size != slots * (W + 1):
         stack._scratch = (np.zeros(slots * (W + 1), np.int32),
                           np.zeros(slots * (W + 1), np.int64),
-                          np.zeros(slots * (W + 1), np.int64))
+                          np.zeros(slots * (W + 1), np.int64),
+                          np.zeros(slots * (W + 1), np.int32))
     changes = np.zeros(B * R, np.int32)
 
     def flat(a):
