@@ -5,9 +5,10 @@ ObstacleLayer with raytraceLine / bresenham2D), for all robots of all worlds in
 one launch instead of one numpy pass per robot. `sensed` is (B, R, H, W) uint8,
 one obstacle layer per robot (the Costmaps' own `sensed` arrays are views of it);
 `blind` (B, H, W) uint8 the cells of each world's robot map where a mark is
-dropped (inside a wall's inscribed zone, see Costmap); `marked` (B, R, 4) the box
-of each robot's marked cells (`marked_boxes`), outside which a beam has nothing to
-clear. `sensor` holds each robot's scan origin in continuous cell coordinates and
+dropped (inside a wall's inscribed zone, see Costmap); `marked` (B, R, 4) a box
+holding each robot's marked cells (`marked_boxes` reads the whole layer for the
+least one, `shrink_boxes` only inside a box known to hold them), outside which a
+beam has nothing to clear: a larger box gives the same layer. `sensor` holds each robot's scan origin in continuous cell coordinates and
 the cosine and sine of its grid-frame heading, float64 (`sensor_rows`), `dirs` each
 beam's (cos, sin) in the robot frame (lidar's `beam_directions`), as Costmap computes them. `box`
 (B, R, 4) int32, (y_min, y_max, x_min, x_max) on entry (H, -1, W, -1), grows to hold
@@ -167,20 +168,11 @@ def mark_and_clear(sensed: ti.types.ndarray(dtype=ti.u8, ndim=4),
 
 
 @ti.func
-def _row_marked(sensed: ti.template(), b, r, y, x0, x1) -> ti.i32:
+def _any_marked(sensed: ti.template(), b, r, y, x, dy, dx, n) -> ti.i32:
+    """Whether any of the n cells from (y, x) on in steps of (dy, dx) is marked."""
     found = 0
-    for x in range(x0, x1 + 1):
-        if sensed[b, r, y, x] != 0:
-            found = 1
-            break
-    return found
-
-
-@ti.func
-def _column_marked(sensed: ti.template(), b, r, x, y0, y1) -> ti.i32:
-    found = 0
-    for y in range(y0, y1 + 1):
-        if sensed[b, r, y, x] != 0:
+    for k in range(n):
+        if sensed[b, r, y + k * dy, x + k * dx] != 0:
             found = 1
             break
     return found
@@ -198,15 +190,15 @@ def shrink_boxes(sensed: ti.types.ndarray(dtype=ti.u8, ndim=4),
     for b, r in ti.ndrange(B, R):
         y0, y1 = ti.max(box[b, r, 0], 0), ti.min(box[b, r, 1], H - 1)
         x0, x1 = ti.max(box[b, r, 2], 0), ti.min(box[b, r, 3], W - 1)
-        while y0 <= y1 and _row_marked(sensed, b, r, y0, x0, x1) == 0:
+        while y0 <= y1 and _any_marked(sensed, b, r, y0, x0, 0, 1, x1 - x0 + 1) == 0:
             y0 += 1
         if y0 > y1:
             box[b, r, 0], box[b, r, 1], box[b, r, 2], box[b, r, 3] = H, -1, W, -1
         else:
-            while _row_marked(sensed, b, r, y1, x0, x1) == 0:
+            while _any_marked(sensed, b, r, y1, x0, 0, 1, x1 - x0 + 1) == 0:
                 y1 -= 1
-            while _column_marked(sensed, b, r, x0, y0, y1) == 0:
+            while _any_marked(sensed, b, r, y0, x0, 1, 0, y1 - y0 + 1) == 0:
                 x0 += 1
-            while _column_marked(sensed, b, r, x1, y0, y1) == 0:
+            while _any_marked(sensed, b, r, y0, x1, 1, 0, y1 - y0 + 1) == 0:
                 x1 -= 1
             box[b, r, 0], box[b, r, 1], box[b, r, 2], box[b, r, 3] = y0, y1, x0, x1
