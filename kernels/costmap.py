@@ -8,10 +8,11 @@ one obstacle layer per robot (the Costmaps' own `sensed` arrays are views of it)
 dropped (inside a wall's inscribed zone, see Costmap); `marked` (B, R, 4) a box
 holding each robot's marked cells (`marked_boxes` reads the whole layer for the
 least one, `shrink_boxes` only inside a box known to hold them), outside which a
-beam has nothing to clear: a larger box gives the same layer. `sensor` holds each robot's scan origin in continuous cell coordinates and
-the cosine and sine of its grid-frame heading, float64 (`sensor_rows`), `dirs` each
-beam's (cos, sin) in the robot frame (lidar's `beam_directions`), as Costmap computes them. `box`
-(B, R, 4) int32, (y_min, y_max, x_min, x_max) on entry (H, -1, W, -1), grows to hold
+beam has nothing to clear: a larger box gives the same layer. `sensor` holds each
+robot's scan origin in continuous cell coordinates and the cosine and sine of its
+grid-frame heading, float64 (`sensor_rows`), `dirs` each beam's (cos, sin) in the
+robot frame (lidar's `beam_directions`), as Costmap computes them. `box` (B, R, 4)
+int32, (y_min, y_max, x_min, x_max) on entry (H, -1, W, -1), grows to hold
 every cell whose layer value changed, so that only those robots recompute their
 inflation, and only there.
 """
