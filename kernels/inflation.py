@@ -89,21 +89,22 @@ def _row_pass(column: ti.template(), cost: ti.template(), changed_at: ti.templat
     """The cost of rows y0..y1-1, columns x0..x1-1 from the column distances within pad
     of them; returns how many cells changed."""
     last = lut.shape[0] - 1
+    clear = lut[ti.min(far * far, last)]  # the cost with no lethal cell within reach
     ox0, ox1 = ti.max(x0 - pad, 0), ti.min(x1 + pad, W)
     n = 0
     for y in range(y0, y1):
-        srow = P + y * W
+        row, urow = P + y * W, Q + y * W
         # the lower envelope of the parabolas (x - q)^2 + g(q)^2 over the row's columns
         # q with a lethal cell in reach (Felzenszwalb and Huttenlocher); env[k] its
         # k-th parabola's column, zn / zd (exact fractions) where it begins
         k = -1
         for q in range(ox0, ox1):
-            g = ti.cast(column[srow + q], ti.i64)
+            g = ti.cast(column[row + q], ti.i64)
             if g < far:
                 fq = g * g + q * q
                 while k >= 0:
                     vk = env[E + k]
-                    gv = ti.cast(column[srow + vk], ti.i64)
+                    gv = ti.cast(column[row + vk], ti.i64)
                     num = fq - (gv * gv + ti.cast(vk, ti.i64) * vk)
                     den = ti.cast(2 * (q - vk), ti.i64)
                     if k > 0 and num * zd[E + k] <= zn[E + k] * den:
@@ -115,11 +116,9 @@ def _row_pass(column: ti.template(), cost: ti.template(), changed_at: ti.templat
                 if k < 0:
                     k = 0
                 env[E + k] = q
-        row, urow = P + y * W, Q + y * W
         if k < 0:  # no lethal cell within reach of this row
             for x in range(x0, x1):
-                n += _put(cost, changed_at, unknown, row, urow, x,
-                          lut[ti.min(far * far, last)], stamp)
+                n += _put(cost, changed_at, unknown, row, urow, x, clear, stamp)
         else:
             # the k-th parabola holds from the first x past zn / zd (the next one's
             # start; their order is the envelope's)
@@ -130,7 +129,7 @@ def _row_pass(column: ti.template(), cost: ti.template(), changed_at: ti.templat
                     end = ti.cast(ti.min(ti.max(zn[E + j + 1] // zd[E + j + 1] + 1,
                                                 x0), x1), ti.i32)
                 v = env[E + j]
-                g = ti.cast(column[srow + v], ti.i32)
+                g = ti.cast(column[row + v], ti.i32)
                 while x < end:
                     n += _put(cost, changed_at, unknown, row, urow, x,
                               lut[ti.min((x - v) * (x - v) + g * g, last)], stamp)

@@ -412,10 +412,7 @@ def test_obstacle_layer_kernel_marks_and_clears_as_the_numpy_costmap(marks):
     marked = obstacle_layer.marked_boxes(sensed.view(np.uint8))
     for b in range(B):
         for r in range(R):
-            ys, xs = np.nonzero(sensed[b, r])
-            want = (ys.min(), ys.max(), xs.min(), xs.max()) if ys.size else (
-                frame.shape[0], -1, frame.shape[1], -1)
-            assert tuple(marked[b, r]) == want
+            assert tuple(marked[b, r]) == _least_box(sensed[b, r])
     ref = [[Costmap(occ) for _ in range(R)] for _ in range(B)]
     for b in range(B):
         for r in range(R):
@@ -490,9 +487,10 @@ def test_shrink_boxes_finds_the_least_box_of_the_marks():
         for b in range(B):
             for r in range(R):
                 y0, y1, x0, x1 = want[b, r]
-                if how == "grid" or y1 < 0:
-                    box[b, r] = (0, H - 1, 0, W - 1) if y1 >= 0 or how == "grid" \
-                        else (H, -1, W, -1)
+                if how == "grid":
+                    box[b, r] = (0, H - 1, 0, W - 1)
+                elif y1 < 0:  # no marks: any box, the empty one too
+                    box[b, r] = (H, -1, W, -1)
                 elif how == "loose":
                     box[b, r] = (max(y0 - int(gen.integers(0, 9)), -3),
                                  min(y1 + int(gen.integers(0, 9)), H + 2),
