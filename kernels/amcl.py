@@ -273,7 +273,10 @@ def resample_kld(particles: ti.template(), spare: ti.template(), weights: ti.tem
             weights[b, r, i] = 1.0 / m
             for c in ti.static(range(3)):
                 particles[b, r, i, c] = spare[b, r, i, c]
-        # clusters: union-find over the occupied bins, joined to their 26 neighbours
+        # clusters: union-find over the occupied bins, joined to their 26 neighbours.
+        # Each bin looks at the 13 neighbours of one half (offsets d > 13; the others
+        # are those bins' own): a neighbouring pair is joined from one of its two
+        # ends, and each cluster's root is its least index in any order of joins
         for a in range(k):
             bins.parent[b, r, a] = a
         for a in range(k):
@@ -282,7 +285,7 @@ def resample_kld(particles: ti.template(), spare: ti.template(), weights: ti.tem
             ky = ti.cast((key >> 21) & ti.i64(0x1FFFFF), ti.i32) - _OFF
             kt = ti.cast(key & ti.i64(0x1FFFFF), ti.i32) - _OFF
             for d in ti.static(range(27)):
-                if ti.static(d != 13):
+                if ti.static(d > 13):
                     nt = (kt + (d % 3 - 1) + THETA_BINS // 2) % THETA_BINS - THETA_BINS // 2
                     h = _probe(bins, b, r, bin_key(kx + d // 9 - 1, ky + d // 3 % 3 - 1, nt),
                                stamp)

@@ -276,6 +276,37 @@ def test_kld_limits_and_the_heaviest_cluster(one):
     assert (parts[0, :50, 0] == 1.0).sum() > (parts[0, :50, 0] == 4.0).sum()
 
 
+def test_clusters_join_across_the_heading_wrap_and_against_the_offsets_looked_at(one):
+    """The clusters are joined whichever of a neighbouring pair of bins looks: resample_kld
+    looks at the 13 neighbours with offsets after (0, 0, 0) (in x, then y, then heading)
+    and leaves the other 13 to those bins. Robot 0: two groups in the bins of headings
+    +177.6 and -177.6 degrees at one place (heading bins 17 and -18, joined only across
+    +-pi) hold 60 % of the weight, a third group 3 m away 40 %. Robot 1: a diagonal chain
+    of five bins toward -x, +y (each the next one's neighbour at (-1, +1, 0)) holds 60 %,
+    a lone group 40 %. Both estimates are the joined clusters', as the reference's."""
+    a = AMCL([one], 2, 360, 3.5, LocalizationConfig(min_particles=200, max_particles=2000),
+             seeds=[5])
+    n = 100
+    clouds = np.zeros((2, n, 3), np.float32)
+    weights = np.zeros((2, n))
+    clouds[0, :30] = (2.2, 2.2, 3.10)
+    clouds[0, 30:60] = (2.2, 2.2, -3.10)
+    clouds[0, 60:] = (5.2, 3.2, 0.0)
+    weights[0] = 1.0
+    for i in range(5):  # 12 % each
+        clouds[1, 12 * i:12 * (i + 1)] = (3.2 - 0.5 * i, 1.2 + 0.5 * i, 0.3)
+    clouds[1, 60:] = (6.2, 4.2, 0.3)
+    weights[1] = 1.0
+    counts, _, est = _resample(a, clouds, weights)
+    assert est[0, 0] == pytest.approx(2.2, abs=1e-6) and est[0, 1] == pytest.approx(2.2, abs=1e-6)
+    assert abs(est[0, 2]) > 3.0  # the circular mean of +-3.10 lies near pi
+    assert est[1, 0] == pytest.approx(2.2, abs=0.25) and est[1, 1] == pytest.approx(2.2, abs=0.25)
+    for r in range(2):
+        cloud, e = ref.amcl_resample_kld(clouds[r], weights[r], 5, 7, r, 200, 2000, 0.02, 0.99)
+        assert counts[r] == len(cloud)
+        np.testing.assert_allclose(est[r], e, atol=1e-9)
+
+
 def drive_errors(m, home, duration_s, seed, localization="amcl", initial=None):
     """(errors sampled at 1 Hz, sim) of one robot driving to random goals."""
     start = starts.grid_start_poses(m, 1, home)
