@@ -11,7 +11,8 @@ Robot positions (trajectory.csv, true x, y, once a second, all runs: counts per
 cell, not smoothed) and pheromone (the sum of every snapshot of every run) are
 judged separately: their mean per cell in the home half (s < 0.5) against the
 resource half, and Spearman's rank correlation of the mean per cell in BINS bins
-with s (negative: growing toward home).
+with s (negative: growing toward home); each bin's mean is printed too, so that a
+trail dense at both ends (converging on home and on the resource) shows as such.
 """
 
 from __future__ import annotations
@@ -79,26 +80,29 @@ def toward_home(values: np.ndarray, corridor: np.ndarray, s: np.ndarray) -> dict
     r = float(values[res_half].mean()) if res_half.any() else float("nan")
     ratio = h / r if r > 0 else (float("inf") if h > 0 else float("nan"))
     edges = np.linspace(0.0, 1.0, BINS + 1)
-    centres, means = [], []
+    centres, means, by_bin = [], [], []
     for lo, hi in zip(edges[:-1], edges[1:], strict=True):
         cells = corridor & (s >= lo) & ((s < hi) | (hi == 1.0))
+        by_bin.append(float(values[cells].mean()) if cells.any() else float("nan"))
         if cells.any():
             centres.append(0.5 * (lo + hi))
-            means.append(float(values[cells].mean()))
+            means.append(by_bin[-1])
     rho = float("nan")
     if len(means) >= 3 and np.ptp(means) > 0:
         rho = float(stats.spearmanr(centres, means).statistic)
-    return {"home": h, "resource": r, "ratio": ratio, "rho": rho}
+    return {"home": h, "resource": r, "ratio": ratio, "rho": rho, "bins": by_bin}
 
 
 def _line(name, res, kind, got) -> tuple[str, bool | None]:
     ok = bool(got["ratio"] >= TOWARD_HOME_RATIO) if np.isfinite(got["home"]) and \
         np.isfinite(got["resource"]) and got["ratio"] == got["ratio"] else None
     verdict = {True: "holds", False: "does not hold", None: "cannot be judged"}[ok]
+    tenths = ", ".join("none" if v != v else f"{v:.3g}" for v in got["bins"])
     return (f"scenario {name}, home to {res.name}, {kind}: mean per cell {got['home']:.3g} "
             f"on the home half of the path, {got['resource']:.3g} on the resource half "
             f"({got['ratio']:.2f} x), rank correlation with the distance along the path "
-            f"{got['rho']:.2f} - {verdict} (home half at least {TOWARD_HOME_RATIO:g} x)"), ok
+            f"{got['rho']:.2f}; by {BINS} equal parts of the path from home: {tenths} "
+            f"- {verdict} (home half at least {TOWARD_HOME_RATIO:g} x)"), ok
 
 
 def density_toward_home(densities: dict, trajectories: dict) -> dict:

@@ -158,6 +158,26 @@ def test_toward_home_compares_the_halves_and_ranks_the_bins():
     assert rising["rho"] == pytest.approx(1.0) and rising["ratio"] < 1
 
 
+def test_toward_home_prints_each_part_of_the_path():
+    """A density of 1 on the first 30 % of the path from home and 0.25 on the rest: the
+    ten parts read 1, 1, 1 then 0.25 (none where the discs left a part empty), in the
+    finding's line."""
+    from taiphero.reports.gradient import _line, path_coordinates, toward_home
+
+    occ = _map()
+    corridor, s = path_coordinates(occ, HOME, RES)
+    got = toward_home(np.where(corridor, np.where(s < 0.3, 1.0, 0.25), 0.0), corridor, s)
+    filled = [v for v in got["bins"] if v == v]
+    assert len(got["bins"]) == 10 and len(filled) >= 5
+    for lo, v in zip(np.arange(10) / 10, got["bins"], strict=True):
+        if v == v:
+            assert v == (1.0 if lo < 0.25 else 0.25)
+    line, ok = _line("one", RES, "pheromone", got)
+    parts = line.split("from home: ")[1].split(" - ")[0].split(", ")
+    assert ok is True and len(parts) == 10
+    assert [p for p in parts if p != "none"] == [f"{v:.3g}" for v in filled]
+
+
 def test_density_toward_home_judges_positions_and_pheromone_separately():
     from taiphero.reports.gradient import density_toward_home, path_coordinates
 
