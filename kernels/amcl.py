@@ -85,24 +85,27 @@ def weigh(particles: ti.template(), count: ti.types.ndarray(dtype=ti.i32, ndim=2
           ends: ti.types.ndarray(dtype=ti.f64, ndim=3),
           counts: ti.types.ndarray(dtype=ti.i32, ndim=1),
           rows: ti.types.ndarray(dtype=ti.i32, ndim=2), frame: ti.types.ndarray(ndim=1),
-          lik_outside: ti.f64):
+          lik_outside: ti.f64, width: ti.i32):
     """weights *= 1 + sum over used beams of pz^3 (amcl's likelihood field model).
 
-    pz^3 of a beam ending in cell (b, y, x) is lik_values[lik_index[b, y, x]]
+    pz^3 of a beam ending in cell (b, y, x) is lik_values[lik_index[b, y * width + x]]
     (taiphero.robot.amcl's `beam_likelihood` of the distance to the nearest obstacle:
     a table, so no exp per beam; a small index grid, since distances on a grid take
-    few values, so that a room's grid stays in the L1 cache), lik_outside the value
-    off the grid (pz^3 at max_dist); frame = (origin x, origin y, yaw, resolution) of
-    that grid. rows: the (b, r) of the robots to weigh; ends[j, :counts[j]]: the used
-    beams' end points of row j in the robot frame, in cells (taiphero.robot.amcl's
-    `beam_ends`), so a beam costs a rotation and a lookup.
+    few values, so that a room's grid stays in the L1 cache; flat, (B, H * width), so
+    that the four lanes find their cells together; the values in float64, so a lookup
+    needs no conversion), lik_outside the value off the grid (pz^3 at max_dist);
+    frame = (origin x, origin y, yaw, resolution) of that grid. rows: the (b, r) of
+    the robots to weigh; ends[j, :counts[j]]: the used beams' end points of row j in
+    the robot frame, in cells (taiphero.robot.amcl's `beam_ends`), so a beam costs a
+    rotation and a lookup.
 
     LANES particles go through the beams together as one vector (with
     real_matrix_scalarize off, taiphero.core.backend, LLVM's vector instructions):
     each lane's arithmetic and its sum's order are a lone particle's, so the weights
     are the same bits.
     """
-    H, W = lik_index.shape[1], lik_index.shape[2]
+    W = width
+    H = lik_index.shape[1] // width
     ox, oy, yaw, res = frame[0], frame[1], frame[2], frame[3]
     cy, sy = ti.cos(yaw), ti.sin(yaw)
     ti.loop_config(serialize=ti.static(one_thread()))
@@ -133,10 +136,12 @@ def weigh(particles: ti.template(), count: ti.types.ndarray(dtype=ti.i32, ndim=2
             inside = (gx >= 0) & (gx < W) & (gy >= 0) & (gy < H)
             ux = ti.select(inside, gx, 0.0)
             uy = ti.select(inside, gy, 0.0)
+            # each lane's cell in the flat grid, for the four at once: whole numbers
+            # below 2^31, exact in float64 (a vector cast to int32 Taichi cannot emit)
+            cell = ti.floor(uy) * W + ti.floor(ux)
             v = _Lanes(0.0)
             for lane in ti.static(range(LANES)):
-                at = lik_index[b, ti.cast(uy[lane], ti.i32), ti.cast(ux[lane], ti.i32)]
-                v[lane] = ti.cast(lik_values[ti.cast(at, ti.i32)], ti.f64)
+                v[lane] = lik_values[ti.cast(lik_index[b, ti.cast(cell[lane], ti.i32)], ti.i32)]
             p += ti.select(inside, v, lik_outside)
         for lane in ti.static(range(LANES)):
             if i0 + lane < n:

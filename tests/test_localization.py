@@ -105,7 +105,8 @@ def test_weigh_matches_reference(one):
     parts, w0 = a.particles.to_numpy(), a.weights.to_numpy()
     ends, counts = beam_ends(ranges[0], a._dirs, a._step, a.range_max, a._frame[3])
     K.weigh(a.particles, a.count, a.weights, a.lik_index, a.lik_values, ends, counts,
-            np.array([[0, 0], [0, 1]], np.int32), a._frame, a._lik_outside)
+            np.array([[0, 0], [0, 1]], np.int32), a._frame, a._lik_outside,
+            a.grid_width)
     expect = ref.amcl_weigh(parts, w0, a.likelihood(), ranges, a._dirs, a._frame, a._step,
                             a.range_max, a._lik_outside)
     got = a.weights.to_numpy()
@@ -144,7 +145,8 @@ def test_weigh_reads_a_lost_particle_as_off_the_grid(one):
     ranges = np.full((1, 360), 1.0, np.float32)
     ends, counts = beam_ends(ranges, a._dirs, a._step, a.range_max, a._frame[3])
     K.weigh(a.particles, a.count, a.weights, a.lik_index, a.lik_values, ends, counts,
-            np.zeros((1, 2), np.int32), a._frame, a._lik_outside)
+            np.zeros((1, 2), np.int32), a._frame, a._lik_outside,
+            a.grid_width)
     got = a.weights.to_numpy()[0, 0]
     expect = w0[0, 0, 0] * (1.0 + counts[0] * a._lik_outside)
     assert got[0] == pytest.approx(expect, rel=1e-12)

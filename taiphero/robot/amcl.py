@@ -165,10 +165,14 @@ class AMCL:
         values, index = likelihood_table(np.stack([
             beam_likelihood(likelihood_field(m, self.p.likelihood_max_dist), self.p,
                             self.range_max) for m in maps]).astype(np.float32))
-        self.lik_values = fields.field(self, ti.f32, values.shape)
-        self.lik_values.from_numpy(values)
-        self.lik_index = fields.field(self, _TI_INDEX[index.dtype.type], index.shape)
-        self.lik_index.from_numpy(index)
+        # the values in float64 (exactly the float32 ones), the index grid flat: the
+        # layout kernels.amcl.weigh reads fastest
+        self.lik_values = fields.field(self, ti.f64, values.shape)
+        self.lik_values.from_numpy(values.astype(np.float64))
+        self.lik_index = fields.field(self, _TI_INDEX[index.dtype.type],
+                                      (B, index.shape[1] * index.shape[2]))
+        self.lik_index.from_numpy(index.reshape(B, -1))
+        self.grid_width = int(index.shape[2])
         self._lik_outside = float(beam_likelihood(self.p.likelihood_max_dist, self.p,
                                                   self.range_max))
         f = maps[0].frame
@@ -211,7 +215,7 @@ class AMCL:
         ends, counts = beam_ends(np.asarray(ranges)[moved], self._dirs, self._step,
                                  self.range_max, self._frame[3])
         K.weigh(self.particles, self.count, self.weights, self.lik_index, self.lik_values,
-                ends, counts, rows, self._frame, self._lik_outside)
+                ends, counts, rows, self._frame, self._lik_outside, self.grid_width)
         self.weighed += int((counts * self.count[moved]).sum())
         est = np.zeros((len(rows), 3))
         K.resample_kld(self.particles, self._spare, self.weights, self._cum, self._bins,
@@ -224,7 +228,8 @@ class AMCL:
 
     def likelihood(self) -> np.ndarray:
         """(B, H, W) float32: pz^3 of a beam ending in each cell of each world's map."""
-        return self.lik_values.to_numpy()[self.lik_index.to_numpy()]
+        index = self.lik_index.to_numpy().reshape(self.shape[0], -1, self.grid_width)
+        return self.lik_values.to_numpy().astype(np.float32)[index]
 
     def clouds(self, world: int) -> np.ndarray:
         """(R, max_particles, 3) the particles of one world's robots, NaN past each count."""
