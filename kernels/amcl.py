@@ -64,8 +64,9 @@ def motion(particles: ti.template(), count: ti.types.ndarray(dtype=ti.i32, ndim=
         sd_rot1 = ti.sqrt(a1 * n1 * n1 + a2 * trans * trans)
         sd_trans = ti.sqrt(a3 * trans * trans + a4 * n1 * n1 + a4 * n2 * n2)
         sd_rot2 = ti.sqrt(a1 * n2 * n2 + a2 * trans * trans)
+        prefix = rng.key3(seeds[b], counters[b, r], r)
         for i in range(count[b, r]):
-            key = rng.key4(seeds[b], counters[b, r], r, i * 4 + 1)
+            key = rng.key_at(prefix, i * 4 + 1)
             rot1_hat = wrap(rot1 - sd_rot1 * rng.normal(rng.mix32(key)))
             trans_hat = trans - sd_trans * rng.normal(rng.mix32(key + 1))
             rot2_hat = wrap(rot2 - sd_rot2 * rng.normal(rng.mix32(key + 2)))
@@ -242,8 +243,9 @@ def resample_kld(particles: ti.template(), spare: ti.template(), weights: ti.tem
         k = 0  # occupied bins
         m = 0  # particles drawn
         limit = N  # kld_limit(0); it changes only when a bin is added
+        prefix = rng.key3(seeds[b], stamp, r)
         while m < N:
-            u = ti.cast(rng.key4(seeds[b], stamp, r, 0x40000000 + m), ti.f64) \
+            u = ti.cast(rng.key_at(prefix, 0x40000000 + m), ti.f64) \
                 * (total / 4294967296.0)
             # the last i with cum[i] <= u (cum[0] = 0): a binary search without
             # branches on the data, whose outcome a processor cannot predict

@@ -233,6 +233,7 @@ def _scan(occ: ti.template(), hi: ti.template(), lo: ti.template(),
         x = ti.cast(pose[b, r, 0], ti.f64)
         y = ti.cast(pose[b, r, 1], ti.f64)
         ch, sh = rot[b, r, 0], rot[b, r, 1]
+        prefix = rng.key3(seeds[b], counter, r)
         for k in range(c * CHUNK, ti.min(c * CHUNK + CHUNK, n)):
             dx = ch * dirs[k, 0] - sh * dirs[k, 1]
             dy = sh * dirs[k, 0] + ch * dirs[k, 1]
@@ -242,7 +243,7 @@ def _scan(occ: ti.template(), hi: ti.template(), lo: ti.template(),
             d = t * resolution
             if hit and d <= range_max:
                 if sigma > 0:
-                    d += sigma * rng.normal(rng.key4(seeds[b], counter, r, k))
+                    d += sigma * rng.normal(rng.key_at(prefix, k))
                 reading = d
                 if d < range_min:
                     reading = -ti.f64(ti.math.inf)

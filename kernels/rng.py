@@ -25,12 +25,25 @@ def mix32(x):
 
 
 @ti.func
-def key4(seed, a, b, c):
-    """One 32-bit key from a seed and three counters (e.g. step, world, robot*beams+beam)."""
+def key3(seed, a, b):
+    """The part of key4(seed, a, b, c) that does not depend on c: a loop over c takes
+    it once (the compiler does not hoist it, since the loop's stores might, for it,
+    change the arrays it is read from)."""
     h = mix32(ti.cast(seed, ti.u32))
     h = mix32(h ^ ti.cast(a, ti.u32))
-    h = mix32(h ^ ti.cast(b, ti.u32))
-    return mix32(h ^ ti.cast(c, ti.u32))
+    return mix32(h ^ ti.cast(b, ti.u32))
+
+
+@ti.func
+def key_at(prefix, c):
+    """key4(seed, a, b, c) from key3(seed, a, b)."""
+    return mix32(prefix ^ ti.cast(c, ti.u32))
+
+
+@ti.func
+def key4(seed, a, b, c):
+    """One 32-bit key from a seed and three counters (e.g. step, world, robot*beams+beam)."""
+    return key_at(key3(seed, a, b), c)
 
 
 @ti.func
