@@ -32,6 +32,7 @@ def _sector_sums(maps: ti.template(), pose: ti.types.ndarray(ndim=3),
     H, W = maps.shape[2], maps.shape[3]
     n = out.shape[2]
     width = view / n
+    last = -0.5 * view + (n - 1) * width  # the last sector's lower bound
     two_pi = ti.f64(2.0 * math.pi)  # a bare Python float would be an f32 constant here
     ti.loop_config(serialize=ti.static(serial or one_thread()))
     for b, r in ti.ndrange(out.shape[0], out.shape[1]):
@@ -51,11 +52,15 @@ def _sector_sums(maps: ti.template(), pose: ti.types.ndarray(ndim=3),
                 if (dx != 0 or dy != 0) and d2 <= reach2 and 0 <= y < H and 0 <= x < W:
                     rel = bearing[dy + reach, dx + reach] - heading
                     rel = rel - two_pi * ti.floor((rel + 0.5 * two_pi) / two_pi)
-                    p = maps[b, m, y, x]
-                    for l in range(n):
-                        lo = -0.5 * view + l * width
-                        if lo - ANGLE_EPS <= rel <= lo + width + ANGLE_EPS:
-                            out[b, r, l] += p
+                    # outside the view (behind a 180-degree sensor: half the disc) no
+                    # sector takes the cell: the first sector's lower and the last one's
+                    # upper bound, the very expressions of the loop below
+                    if -0.5 * view + 0 * width - ANGLE_EPS <= rel <= last + width + ANGLE_EPS:
+                        p = maps[b, m, y, x]
+                        for l in range(n):
+                            lo = -0.5 * view + l * width
+                            if lo - ANGLE_EPS <= rel <= lo + width + ANGLE_EPS:
+                                out[b, r, l] += p
 
 
 @functools.lru_cache(maxsize=8)
