@@ -32,7 +32,9 @@ def _sector_sums(maps: ti.template(), pose: ti.types.ndarray(ndim=3),
     H, W = maps.shape[2], maps.shape[3]
     n = out.shape[2]
     width = view / n
-    last = -0.5 * view + (n - 1) * width  # the last sector's lower bound
+    # the view's bounds as the sector loop below writes them for its first sector
+    # (-0.5 view + 0 width is -0.5 view exactly) and its last
+    first, last = -0.5 * view, -0.5 * view + (n - 1) * width
     two_pi = ti.f64(2.0 * math.pi)  # a bare Python float would be an f32 constant here
     ti.loop_config(serialize=ti.static(serial or one_thread()))
     for b, r in ti.ndrange(out.shape[0], out.shape[1]):
@@ -53,9 +55,8 @@ def _sector_sums(maps: ti.template(), pose: ti.types.ndarray(ndim=3),
                     rel = bearing[dy + reach, dx + reach] - heading
                     rel = rel - two_pi * ti.floor((rel + 0.5 * two_pi) / two_pi)
                     # outside the view (behind a 180-degree sensor: half the disc) no
-                    # sector takes the cell: the first sector's lower and the last one's
-                    # upper bound, the very expressions of the loop below
-                    if -0.5 * view + 0 * width - ANGLE_EPS <= rel <= last + width + ANGLE_EPS:
+                    # sector takes the cell
+                    if first - ANGLE_EPS <= rel <= last + width + ANGLE_EPS:
                         p = maps[b, m, y, x]
                         for l in range(n):
                             lo = -0.5 * view + l * width

@@ -80,13 +80,13 @@ def toward_home(values: np.ndarray, corridor: np.ndarray, s: np.ndarray) -> dict
     r = float(values[res_half].mean()) if res_half.any() else float("nan")
     ratio = h / r if r > 0 else (float("inf") if h > 0 else float("nan"))
     edges = np.linspace(0.0, 1.0, BINS + 1)
-    centres, means, by_bin = [], [], []
+    by_bin = []  # each bin's mean per cell (nan where the bin holds no cell)
     for lo, hi in zip(edges[:-1], edges[1:], strict=True):
         cells = corridor & (s >= lo) & ((s < hi) | (hi == 1.0))
         by_bin.append(float(values[cells].mean()) if cells.any() else float("nan"))
-        if cells.any():
-            centres.append(0.5 * (lo + hi))
-            means.append(by_bin[-1])
+    held = [(0.5 * (lo + hi), v) for lo, hi, v in zip(edges[:-1], edges[1:], by_bin,
+                                                      strict=True) if v == v]
+    centres, means = [c for c, _ in held], [v for _, v in held]
     rho = float("nan")
     if len(means) >= 3 and np.ptp(means) > 0:
         rho = float(stats.spearmanr(centres, means).statistic)
