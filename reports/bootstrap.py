@@ -114,3 +114,19 @@ def _both_resampled(values, base, stat: str, samples: int):
         return None
     rng = np.random.default_rng(BOOTSTRAP_SEED)
     return STATS[stat](_resample(v, rng, samples)), STATS[stat](_resample(b, rng, samples))
+
+
+def sum_ratio_interval(top, bottom, samples: int = BOOTSTRAP_SAMPLES
+                       ) -> tuple[float, float] | None:
+    """95 % interval of sum(top) / sum(bottom), where top[i] and bottom[i] are one
+    run's (resampled together): a pooled ratio's uncertainty over its runs. None with
+    fewer than two runs."""
+    t, b = _floats(top), _floats(bottom)
+    keep = ~(np.isnan(t) | np.isnan(b))
+    t, b = t[keep], b[keep]
+    if len(t) < 2:
+        return None
+    idx = np.random.default_rng(BOOTSTRAP_SEED).integers(0, len(t), (samples, len(t)))
+    num, den = t[idx].sum(axis=1), b[idx].sum(axis=1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return _interval(np.where(den > 0, num / den, np.nan))

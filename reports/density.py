@@ -39,10 +39,10 @@ def places(config: dict) -> tuple[Place, list[Place]]:
                   for r in s["resources"]]
 
 
-def pheromone_density(runs, occ: OccupancyMap) -> tuple[np.ndarray | None, int, list[str]]:
-    """(density or None, runs summed, problems) over the runs' pheromone.npz."""
-    total = np.zeros(occ.frame.shape, np.float64)
-    used, problems = 0, []
+def pheromone_density(runs, occ: OccupancyMap) -> tuple[np.ndarray | None, list, list[str]]:
+    """(density or None, each used run's sum of its snapshots, problems) over the runs'
+    pheromone.npz; the density is the runs' sum over its peak."""
+    per_run, problems = [], []
     for run in runs:
         if not run.has("pheromone.npz"):
             problems.append(f"{run.condition}/{run.seed}: no pheromone.npz")
@@ -52,12 +52,14 @@ def pheromone_density(runs, occ: OccupancyMap) -> tuple[np.ndarray | None, int, 
             problems.append(f"{run.condition}/{run.seed}: pheromone maps of shape "
                             f"{maps.shape} do not match the map {occ.frame.shape}")
             continue
-        total += maps.sum(axis=0, dtype=np.float64)
-        used += 1
-    if not used:
-        return None, 0, problems
+        per_run.append(maps.sum(axis=0, dtype=np.float64))
+    if not per_run:
+        return None, [], problems
+    total = np.zeros(occ.frame.shape, np.float64)
+    for run_sum in per_run:
+        total += run_sum
     peak = total.max()
-    return (total / peak if peak > 0 else total), used, problems
+    return (total / peak if peak > 0 else total), per_run, problems
 
 
 def position_density(runs, occ: OccupancyMap, bandwidth_m: float = KDE_BANDWIDTH_M

@@ -10,7 +10,8 @@ EXCLUDE_MARGIN_M, are left out (the robots wait at home and stop at the resource
 Robot positions (trajectory.csv, true x, y, once a second, all runs: counts per
 cell, not smoothed) and pheromone (the sum of every snapshot of every run) are
 judged separately: their mean per cell in the home half (s < 0.5) against the
-resource half, and Spearman's rank correlation of the mean per cell in BINS bins
+resource half, with a 95 % bootstrap interval of that ratio over the runs (each run's
+two halves resampled together), and Spearman's rank correlation of the mean per cell in BINS bins
 with s (negative: growing toward home); each bin's mean is printed too, so that a
 trail dense at both ends (converging on home and on the resource) shows as such.
 """
@@ -22,6 +23,7 @@ from scipy import stats
 
 from taiphero.core.gridgraph import geodesic
 from taiphero.core.maps import OccupancyMap
+from taiphero.reports.bootstrap import sum_ratio_interval
 from taiphero.reports.density import Place, nearest_free
 
 CORRIDOR_SLACK_M = 1.0
@@ -93,26 +95,40 @@ def toward_home(values: np.ndarray, corridor: np.ndarray, s: np.ndarray) -> dict
     return {"home": h, "resource": r, "ratio": ratio, "rho": rho, "bins": by_bin}
 
 
-def _line(name, res, kind, got) -> tuple[str, bool | None]:
+def halves_by_run(per_run, corridor: np.ndarray, s: np.ndarray) -> tuple[list, list]:
+    """Each run's mean per cell on the home half and on the resource half: their sums
+    over the runs are the pooled halves' means (the pooled values are the runs' sum)."""
+    home_half, res_half = corridor & (s < 0.5), corridor & (s >= 0.5)
+    if not (home_half.any() and res_half.any()):
+        return [], []
+    return ([float(v[home_half].mean()) for v in per_run],
+            [float(v[res_half].mean()) for v in per_run])
+
+
+def _line(name, res, kind, got, ci) -> tuple[str, bool | None]:
     ok = bool(got["ratio"] >= TOWARD_HOME_RATIO) if np.isfinite(got["home"]) and \
         np.isfinite(got["resource"]) and got["ratio"] == got["ratio"] else None
     verdict = {True: "holds", False: "does not hold", None: "cannot be judged"}[ok]
     tenths = ", ".join("none" if v != v else f"{v:.3g}" for v in got["bins"])
     return (f"scenario {name}, home to {res.name}, {kind}: mean per cell {got['home']:.3g} "
             f"on the home half of the path, {got['resource']:.3g} on the resource half "
-            f"({got['ratio']:.2f} x), rank correlation with the distance along the path "
+            f"({got['ratio']:.2f} x; {_ci(ci)}), rank correlation with the distance along the path "
             f"{got['rho']:.2f}; by {BINS} equal parts of the path from home: {tenths} "
             f"- {verdict} (home half at least {TOWARD_HOME_RATIO:g} x)"), ok
 
 
+def _ci(ci) -> str:
+    return "95 % interval over the runs " + (f"{ci[0]:.2f}-{ci[1]:.2f}" if ci else "not defined")
+
+
 def density_toward_home(densities: dict, trajectories: dict) -> dict:
     """(b2) per single-resource scenario, positions and pheromone separately.
-    densities: scenario -> (occ, home, resources, pheromone, positions);
-    trajectories: scenario -> list of trajectory frames."""
+    densities: scenario -> (occ, home, resources, pheromone, positions, each run's
+    pheromone sum); trajectories: scenario -> list of trajectory frames."""
     from taiphero.reports.findings import finding
 
     lines, verdicts = [], []
-    for name, (occ, home, resources, pher, _) in densities.items():
+    for name, (occ, home, resources, pher, _, pher_runs) in densities.items():
         judged = len(resources) == 1  # the thesis says it of scenarios one and two
         for res in resources:
             got = path_coordinates(occ, home, res)
@@ -122,11 +138,13 @@ def density_toward_home(densities: dict, trajectories: dict) -> dict:
             corridor, s = got
             kinds = []
             if trajectories.get(name):
-                kinds.append(("robot positions", position_counts(trajectories[name], occ)))
+                runs = [position_counts([traj], occ) for traj in trajectories[name]]
+                kinds.append(("robot positions", sum(runs), runs))
             if pher is not None:
-                kinds.append(("pheromone", pher))
-            for kind, values in kinds:
-                line, ok = _line(name, res, kind, toward_home(values, corridor, s))
+                kinds.append(("pheromone", pher, pher_runs))
+            for kind, values, per_run in kinds:
+                ci = sum_ratio_interval(*halves_by_run(per_run, corridor, s))
+                line, ok = _line(name, res, kind, toward_home(values, corridor, s), ci)
                 if judged and ok is not None:
                     verdicts.append(ok)
                 lines.append(line if judged else line.split(" - ")[0] + " (not judged: two "

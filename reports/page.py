@@ -121,13 +121,13 @@ def _draw(results: Results, tables: dict, out: Path, report: Report) -> tuple[di
             continue
         occ = runs[0].map()
         home, resources = places(runs[0].config())
-        pher, n_pher, problems = pheromone_density(results.of(cond), occ)
+        pher, pher_runs, problems = pheromone_density(results.of(cond), occ)
         pos, _, problems2 = position_density(results.of(cond), occ)
         miss.extend(f"figure {DENSITY_FIGURE[name]}: {p}" for p in problems + problems2)
-        densities[name] = (occ, home, resources, pher, pos)
+        densities[name] = (occ, home, resources, pher, pos, pher_runs)
         number = DENSITY_FIGURE[name]
         files[number] = figures.density(number, name, occ, home, resources, pher, pos,
-                                        max(n_pher, len(results.of(cond))),
+                                        max(len(pher_runs), len(results.of(cond))),
                                         out / FIGURES[number][0])
         traced = _with(runs, "trajectory.csv")
         if traced:

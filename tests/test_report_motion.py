@@ -172,7 +172,7 @@ def test_toward_home_prints_each_part_of_the_path():
     for lo, v in zip(np.arange(10) / 10, got["bins"], strict=True):
         if v == v:
             assert v == (1.0 if lo < 0.25 else 0.25)
-    line, ok = _line("one", RES, "pheromone", got)
+    line, ok = _line("one", RES, "pheromone", got, None)
     parts = line.split("from home: ")[1].split(" - ")[0].split(", ")
     assert ok is True and len(parts) == 10
     assert [p for p in parts if p != "none"] == [f"{v:.3g}" for v in filled]
@@ -188,15 +188,46 @@ def test_density_toward_home_judges_positions_and_pheromone_separately():
     t = np.arange(0.0, 100.0)
     traj = pd.concat([pd.DataFrame({"t": t, "robot": r, "x": 1.45 if r < 3 else 2.55,
                                     "y": 0.55}) for r in range(4)])
-    f = density_toward_home({"one": (occ, HOME, [RES], pher, None)}, {"one": [traj]})
+    f = density_toward_home({"one": (occ, HOME, [RES], pher, None, [pher])}, {"one": [traj]})
     assert f["holds"] is True
     positions, pheromone = f["lines"][1], f["lines"][2]
     assert "robot positions" in positions and "holds" in positions
     assert pheromone.startswith("scenario one, home to R, pheromone:") and "- holds" in pheromone
     assert "rank correlation with the distance along the path -1.00" in pheromone
-    f = density_toward_home({"one": (occ, HOME, [RES], np.where(corridor, s, 0.0), None)},
+    rising = np.where(corridor, s, 0.0)
+    f = density_toward_home({"one": (occ, HOME, [RES], rising, None, [rising])},
                             {"one": [traj]})
     assert f["holds"] is False and "does not hold" in f["lines"][2]
+    assert "95 % interval over the runs not defined" in f["lines"][2]  # one run
+
+
+def test_density_toward_home_gives_the_ratios_interval_over_the_runs():
+    """Two runs of positions: one with 3 samples in the home half to 1 in the resource
+    half, one even. Per cell (the halves hold k = resource cells / home cells of them)
+    the runs' ratios are 3k and k and the pooled one 2k; resampling the two runs gives
+    k (the even run twice), 2k or 3k, so the 95 % interval runs from k to 3k."""
+    from taiphero.reports.bootstrap import sum_ratio_interval
+    from taiphero.reports.gradient import density_toward_home, path_coordinates
+
+    occ = _map()
+    corridor, s = path_coordinates(occ, HOME, RES)
+    k = (corridor & (s >= 0.5)).sum() / (corridor & (s < 0.5)).sum()
+    t = np.arange(0.0, 100.0)
+
+    def run(home_robots):
+        return pd.concat([pd.DataFrame({"t": t, "robot": r, "x": 1.45 if r < home_robots
+                                        else 2.55, "y": 0.55}) for r in range(home_robots + 1)])
+
+    f = density_toward_home({"one": (occ, HOME, [RES], None, None, [])},
+                            {"one": [run(3), run(1)]})
+    line = f["lines"][1]
+    assert "robot positions" in line
+    assert f"({2 * k:.2f} x; 95 % interval over the runs {k:.2f}-{3 * k:.2f})" in line, line
+    assert sum_ratio_interval([6.0, 6.0], [4.0, 4.0]) == (1.5, 1.5)
+    assert sum_ratio_interval([1.0], [1.0]) is None
+    assert sum_ratio_interval([1.0, 10.0], [1.0, 10.0]) == (1.0, 1.0)  # runs kept whole
+    lo, hi = sum_ratio_interval([1.0, 2.0, 1.5, 3.0], [1.0, 1.0, 1.0, 1.0])
+    assert 1.0 <= lo < 7.5 / 4 < hi <= 3.0
 
 
 def test_two_groups_is_the_best_split_of_the_sorted_totals():
