@@ -11,9 +11,10 @@ Robot positions (trajectory.csv, true x, y, once a second, all runs: counts per
 cell, not smoothed) and pheromone (the sum of every snapshot of every run) are
 judged separately: their mean per cell in the home half (s < 0.5) against the
 resource half, with a 95 % bootstrap interval of that ratio over the runs (each run's
-two halves resampled together), and Spearman's rank correlation of the mean per cell in BINS bins
-with s (negative: growing toward home); each bin's mean is printed too, so that a
-trail dense at both ends (converging on home and on the resource) shows as such.
+two halves resampled together), and Spearman's rank correlation of the mean per cell
+in BINS bins with s (negative: growing toward home); each bin's mean is printed too,
+so that a trail dense at both ends (converging on home and on the resource) shows as
+such.
 """
 
 from __future__ import annotations
