@@ -59,6 +59,42 @@ def test_batch_in_two_processes_equals_one_process_and_resumes(tmp_path, capsys)
     assert s["baseline"] is True and s["seed"] == 0
 
 
+def test_groups_leave_no_worker_idle_and_keep_each_condition_together(tmp_path):
+    """A condition's runs go `worlds` at a time; with fewer groups than workers, the
+    group of most world-seconds is halved until each worker has one (where runs allow),
+    and a group never mixes conditions or reorders runs."""
+    one = batch.plan(["one"], 31, tmp_path)  # 1800 s a run
+    two = batch.plan(["two"], 31, tmp_path, baseline=True, pheromone=False)  # 2400 s
+
+    def sizes(work):
+        for g in work:
+            assert len({(t.scenario, t.baseline) for t in g}) == 1
+        return [len(g) for g in work]
+
+    assert sizes(batch.groups(one, 32)) == [31]
+    assert sizes(batch.groups(one, 32, workers=2)) == [16, 15]
+    assert sizes(batch.groups(one, 32, workers=4)) == [8, 8, 8, 7]
+    assert sizes(batch.groups(one, 10, workers=2)) == [10, 10, 10, 1]  # enough already
+    assert sizes(batch.groups(one + two, 32, workers=2)) == [31, 31]
+    # three workers: the longer runs (two's) are halved first
+    assert sizes(batch.groups(one + two, 32, workers=3)) == [31, 16, 15]
+    assert sizes(batch.groups(one[:2], 32, workers=4)) == [1, 1]  # no run to split
+    tasks = one + two
+    assert [t for g in batch.groups(tasks, 32, workers=5) for t in g] == tasks
+
+
+def test_a_batch_hands_its_executor_a_group_per_worker(tmp_path):
+    class Recorder:  # an executor of two workers that only records what it is given
+        jobs = 2
+
+        def run(self, work, done, progress=None):
+            self.work = work
+
+    ex = Recorder()
+    batch.run_batch(batch.plan(["one"], 5, tmp_path), tmp_path, executor=ex)
+    assert [[t.seed for t in g] for g in ex.work] == [[0, 1, 2], [3, 4]]
+
+
 def test_results_digest_leaves_out_wall_times_and_is_the_readmes(tmp_path):
     """Two machines' summaries of the same runs differ only in wall time: one digest.
     Any other column changes it. The README's one-line command gives the same digest

@@ -33,8 +33,10 @@ def _add_arch(s) -> None:
 
 def _add_worlds(s) -> None:
     s.add_argument("--worlds", type=_positive_int, default=WORLDS,
-                   help=f"runs of a condition simulated together in one process, as the "
-                   f"worlds of one batch ({WORLDS}); results do not depend on it")
+                   help=f"at most this many runs of a condition simulated together in one "
+                   f"process, as the worlds of one batch ({WORLDS}; a batch of fewer such "
+                   f"simulations than --jobs splits them, so that every worker has one); "
+                   f"results do not depend on it")
 
 
 def _add_seeds(s) -> None:

@@ -10,7 +10,8 @@ next start. A condition is
 is complete are not run again.
 
 The runs of one condition are simulated `worlds` at a time in one process, as the
-worlds of one ForagingSim (every kernel one launch for all of them); a run's
+worlds of one ForagingSim (every kernel one launch for all of them), and a batch of
+fewer such groups than workers splits them so that no worker idles; a run's
 results are the same whatever the group it ran in. Progress is reported in
 simulated world-seconds, from the workers as they go. Where the groups run is the
 executor's business (taiphero.runs.executors: here, local processes, Dask).
@@ -95,8 +96,10 @@ def is_done(task: Task) -> bool:
     return (Path(task.folder) / "summary.json").is_file()
 
 
-def groups(tasks: list[Task], worlds: int) -> list[list[Task]]:
-    """Consecutive tasks of one condition (scenario, overrides, kind), `worlds` at a time."""
+def groups(tasks: list[Task], worlds: int, workers: int = 1) -> list[list[Task]]:
+    """Consecutive tasks of one condition (scenario, overrides, kind), `worlds` at a time;
+    while there are fewer groups than `workers` (which would leave a worker idle, as a
+    batch of one condition on two would), the group of most world-seconds is halved."""
     out: list[list[Task]] = []
     for task in tasks:
         key = (task.scenario, task.overrides, task.baseline)
@@ -106,6 +109,12 @@ def groups(tasks: list[Task], worlds: int) -> list[list[Task]]:
             last.append(task)
         else:
             out.append([task])
+    while len(out) < workers:
+        k = max(range(len(out)), key=lambda i: world_seconds(out[i]))  # the first of ties
+        if len(out[k]) < 2:
+            break
+        half = (len(out[k]) + 1) // 2
+        out[k:k + 1] = [out[k][:half], out[k][half:]]
     return out
 
 
@@ -224,14 +233,16 @@ def run_batch(tasks: list[Task], out: Path, executor=None, resume: bool = False,
               progress=None, worlds: int = WORLDS,
               columns: dict[str, dict] | None = None) -> pd.DataFrame:
     """Run the tasks (skipping finished ones with resume), up to `worlds` runs of a
-    condition per simulation, on the executor (taiphero.runs.executors; None: here,
-    one group after another). summary.csv is rebuilt after every group, with each
-    condition's `columns` beside its rows. progress(simulated world-seconds)."""
+    condition per simulation, in at least as many simulations as the executor has
+    workers where there are runs enough (groups), on the executor
+    (taiphero.runs.executors; None: here, one group after another). summary.csv is
+    rebuilt after every group, with each condition's `columns` beside its rows.
+    progress(simulated world-seconds)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     clean_partial(out)
     todo = [t for t in tasks if not (resume and is_done(t))]
-    work = groups(todo, max(1, worlds))
+    work = groups(todo, max(1, worlds), getattr(executor, "jobs", 1))
 
     def done(group: list[Task]) -> None:
         write_summary(out, columns)
