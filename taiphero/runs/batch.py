@@ -99,7 +99,9 @@ def is_done(task: Task) -> bool:
 def groups(tasks: list[Task], worlds: int, workers: int = 1) -> list[list[Task]]:
     """Consecutive tasks of one condition (scenario, overrides, kind), `worlds` at a time;
     while there are fewer groups than `workers` (which would leave a worker idle, as a
-    batch of one condition on two would), the group of most world-seconds is halved."""
+    batch of one condition on two would), the group of most world-seconds is halved.
+    No further: smaller simulations cost more a robot-second (on this machine, scenario
+    one on a core: 131 robot-s/s with 1 world, about 400 with 16 or 31)."""
     out: list[list[Task]] = []
     for task in tasks:
         key = (task.scenario, task.overrides, task.baseline)
