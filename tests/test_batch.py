@@ -79,6 +79,7 @@ def test_groups_leave_no_worker_idle_and_keep_each_condition_together(tmp_path):
     # three workers: the longer runs (two's) are halved first
     assert sizes(batch.groups(one + two, 32, workers=3)) == [31, 16, 15]
     assert sizes(batch.groups(one[:2], 32, workers=4)) == [1, 1]  # no run to split
+    assert batch.groups([], 32, workers=2) == []  # a resumed batch with nothing left
     tasks = one + two
     assert [t for g in batch.groups(tasks, 32, workers=5) for t in g] == tasks
 

@@ -111,7 +111,7 @@ def groups(tasks: list[Task], worlds: int, workers: int = 1) -> list[list[Task]]
             last.append(task)
         else:
             out.append([task])
-    while len(out) < workers:
+    while out and len(out) < workers:
         k = max(range(len(out)), key=lambda i: world_seconds(out[i]))  # the first of ties
         if len(out[k]) < 2:
             break
