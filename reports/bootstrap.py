@@ -95,13 +95,9 @@ def difference_interval(values, base, stat: str = "median", paired: bool = False
     runs of one seed (a sweep's points share their seeds), so seeds are resampled
     together, and a pair missing either value is left out; else each group on its own."""
     if paired:
-        v, b = _floats(values), _floats(base)
-        keep = ~(np.isnan(v) | np.isnan(b))
-        v, b = v[keep], b[keep]
-        if len(v) < 2:
-            return None
-        idx = np.random.default_rng(BOOTSTRAP_SEED).integers(0, len(v), (samples, len(v)))
-        return _interval(STATS[stat](v[idx]) - STATS[stat](b[idx]))
+        pairs = _pairs_resampled(values, base, samples)
+        return None if pairs is None else _interval(STATS[stat](pairs[0]) -
+                                                    STATS[stat](pairs[1]))
     both = _both_resampled(values, base, stat, samples)
     return None if both is None else _interval(both[0] - both[1])
 
@@ -121,12 +117,21 @@ def sum_ratio_interval(top, bottom, samples: int = BOOTSTRAP_SAMPLES
     """95 % interval of sum(top) / sum(bottom), where top[i] and bottom[i] are one
     run's (resampled together): a pooled ratio's uncertainty over its runs. None with
     fewer than two runs."""
-    t, b = _floats(top), _floats(bottom)
-    keep = ~(np.isnan(t) | np.isnan(b))
-    t, b = t[keep], b[keep]
-    if len(t) < 2:
+    pairs = _pairs_resampled(top, bottom, samples)
+    if pairs is None:
         return None
-    idx = np.random.default_rng(BOOTSTRAP_SEED).integers(0, len(t), (samples, len(t)))
-    num, den = t[idx].sum(axis=1), b[idx].sum(axis=1)
+    num, den = pairs[0].sum(axis=1), pairs[1].sum(axis=1)
     with np.errstate(divide="ignore", invalid="ignore"):
         return _interval(np.where(den > 0, num / den, np.nan))
+
+
+def _pairs_resampled(first, second, samples: int):
+    """(samples, n) resamples of the pairs (first[i], second[i]), pairs missing either
+    value left out, both from one seeded draw of indices; None with fewer than two."""
+    a, b = _floats(first), _floats(second)
+    keep = ~(np.isnan(a) | np.isnan(b))
+    a, b = a[keep], b[keep]
+    if len(a) < 2:
+        return None
+    idx = np.random.default_rng(BOOTSTRAP_SEED).integers(0, len(a), (samples, len(a)))
+    return a[idx], b[idx]
