@@ -55,9 +55,7 @@ def pheromone_density(runs, occ: OccupancyMap) -> tuple[np.ndarray | None, list,
         per_run.append(maps.sum(axis=0, dtype=np.float64))
     if not per_run:
         return None, [], problems
-    total = np.zeros(occ.frame.shape, np.float64)
-    for run_sum in per_run:
-        total += run_sum
+    total = sum(per_run)
     peak = total.max()
     return (total / peak if peak > 0 else total), per_run, problems
 

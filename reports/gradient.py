@@ -75,10 +75,15 @@ def position_counts(trajectories, occ: OccupancyMap) -> np.ndarray:
     return counts
 
 
+def halves(corridor: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The corridor's home half (s < 0.5) and resource half, as masks."""
+    return corridor & (s < 0.5), corridor & (s >= 0.5)
+
+
 def toward_home(values: np.ndarray, corridor: np.ndarray, s: np.ndarray) -> dict:
     """home half mean, resource half mean, their ratio, and the Spearman correlation of
     the per-bin means with s (nan where undefined)."""
-    home_half, res_half = corridor & (s < 0.5), corridor & (s >= 0.5)
+    home_half, res_half = halves(corridor, s)
     h = float(values[home_half].mean()) if home_half.any() else float("nan")
     r = float(values[res_half].mean()) if res_half.any() else float("nan")
     ratio = h / r if r > 0 else (float("inf") if h > 0 else float("nan"))
@@ -87,9 +92,9 @@ def toward_home(values: np.ndarray, corridor: np.ndarray, s: np.ndarray) -> dict
     for lo, hi in zip(edges[:-1], edges[1:], strict=True):
         cells = corridor & (s >= lo) & ((s < hi) | (hi == 1.0))
         by_bin.append(float(values[cells].mean()) if cells.any() else float("nan"))
-    held = [(0.5 * (lo + hi), v) for lo, hi, v in zip(edges[:-1], edges[1:], by_bin,
-                                                      strict=True) if v == v]
-    centres, means = [c for c, _ in held], [v for _, v in held]
+    centres = [0.5 * (lo + hi) for lo, hi, v in zip(edges[:-1], edges[1:], by_bin,
+                                                    strict=True) if v == v]
+    means = [v for v in by_bin if v == v]
     rho = float("nan")
     if len(means) >= 3 and np.ptp(means) > 0:
         rho = float(stats.spearmanr(centres, means).statistic)
@@ -99,7 +104,7 @@ def toward_home(values: np.ndarray, corridor: np.ndarray, s: np.ndarray) -> dict
 def halves_by_run(per_run, corridor: np.ndarray, s: np.ndarray) -> tuple[list, list]:
     """Each run's mean per cell on the home half and on the resource half: their sums
     over the runs are the pooled halves' means (the pooled values are the runs' sum)."""
-    home_half, res_half = corridor & (s < 0.5), corridor & (s >= 0.5)
+    home_half, res_half = halves(corridor, s)
     if not (home_half.any() and res_half.any()):
         return [], []
     return ([float(v[home_half].mean()) for v in per_run],
@@ -131,18 +136,18 @@ def density_toward_home(densities: dict, trajectories: dict) -> dict:
     lines, verdicts = [], []
     for name, (occ, home, resources, pher, _, pher_runs) in densities.items():
         judged = len(resources) == 1  # the thesis says it of scenarios one and two
+        kinds = []  # (kind, pooled values, each run's values), for every resource
+        if trajectories.get(name):
+            runs = [position_counts([traj], occ) for traj in trajectories[name]]
+            kinds.append(("robot positions", sum(runs), runs))
+        if pher is not None:
+            kinds.append(("pheromone", pher, pher_runs))
         for res in resources:
             got = path_coordinates(occ, home, res)
             if got is None:
                 lines.append(f"scenario {name}: {res.name} cannot be reached from home")
                 continue
             corridor, s = got
-            kinds = []
-            if trajectories.get(name):
-                runs = [position_counts([traj], occ) for traj in trajectories[name]]
-                kinds.append(("robot positions", sum(runs), runs))
-            if pher is not None:
-                kinds.append(("pheromone", pher, pher_runs))
             for kind, values, per_run in kinds:
                 ci = sum_ratio_interval(*halves_by_run(per_run, corridor, s))
                 line, ok = _line(name, res, kind, toward_home(values, corridor, s), ci)
