@@ -60,9 +60,10 @@ def test_batch_in_two_processes_equals_one_process_and_resumes(tmp_path, capsys)
 
 
 def test_groups_leave_no_worker_idle_and_keep_each_condition_together(tmp_path):
-    """A condition's runs go `worlds` at a time; with fewer groups than workers, the
-    group of most world-seconds is halved until each worker has one (where runs allow),
-    and a group never mixes conditions or reorders runs."""
+    """A condition's runs go `worlds` at a time; with several workers a group is halved
+    while that shortens the batch: fewer groups than workers are split until each
+    worker has one (where runs allow), never further than that helps, and a group
+    never mixes conditions or reorders runs."""
     one = batch.plan(["one"], 31, tmp_path)  # 1800 s a run
     two = batch.plan(["two"], 31, tmp_path, baseline=True, pheromone=False)  # 2400 s
 
@@ -74,7 +75,8 @@ def test_groups_leave_no_worker_idle_and_keep_each_condition_together(tmp_path):
     assert sizes(batch.groups(one, 32)) == [31]
     assert sizes(batch.groups(one, 32, workers=2)) == [16, 15]
     assert sizes(batch.groups(one, 32, workers=4)) == [8, 8, 8, 7]
-    assert sizes(batch.groups(one, 10, workers=2)) == [10, 10, 10, 1]  # enough already
+    # 10, 10, 10, 1 would end with one worker alone on a group of 10: one is halved
+    assert sizes(batch.groups(one, 10, workers=2)) == [5, 5, 10, 10, 1]
     assert sizes(batch.groups(one + two, 32, workers=2)) == [31, 31]
     # three workers: the longer runs (two's) are halved first
     assert sizes(batch.groups(one + two, 32, workers=3)) == [31, 16, 15]
@@ -82,6 +84,44 @@ def test_groups_leave_no_worker_idle_and_keep_each_condition_together(tmp_path):
     assert batch.groups([], 32, workers=2) == []  # a resumed batch with nothing left
     tasks = one + two
     assert [t for g in batch.groups(tasks, 32, workers=5) for t in g] == tasks
+
+
+def test_makespan_hands_the_longest_group_to_the_first_free_worker():
+    # 4, 2 and 2 worlds of 10 s, each group 2.5 worlds dearer: 65 on one worker, then
+    # 45 and 45 on the other
+    assert batch.makespan([4, 2, 2], [10.0, 10.0, 10.0], 2) == 90.0
+    assert batch.makespan([2, 4, 2], [10.0, 10.0, 10.0], 1) == 8 * 10.0 + 3 * 25.0
+    assert batch.longest_first([2, 4, 3], [10.0, 10.0, 20.0]) == [2, 1, 0]
+
+
+def test_the_thesis_matrix_on_two_workers_ends_with_both_busy(tmp_path):
+    """The reproduction's 155 runs in simulations of up to 32 worlds on two local
+    processes: as whole conditions, longest first, one process would run alone for
+    the last 18 % of the batch (scenario one's baseline, started last); with the
+    split, the two end within 3 % of each other (each group's cost counted by its
+    world-seconds, as a first-free-worker schedule gives them)."""
+    from taiphero.reports.thesis import experiment_matrix
+
+    tasks = [task for name, baseline, duration in experiment_matrix()
+             for task in batch.plan([name], 31, tmp_path, baseline=baseline,
+                                    pheromone=not baseline,
+                                    overrides=[f"duration_s={duration:g}"] if duration else [])]
+
+    def ends(work):  # the two processes' finishing times, in world-seconds
+        seconds = sorted((batch.world_seconds(g) for g in work), reverse=True)
+        free = [0.0, 0.0]
+        for s in seconds:
+            free[free.index(min(free))] += s
+        return sorted(free)
+
+    whole = [tasks[k:k + 31] for k in range(0, len(tasks), 31)]
+    early, late = ends(whole)
+    assert late - early > 0.15 * late
+    work = batch.groups(tasks, 32, workers=2)
+    assert [t for g in work for t in g] == tasks
+    early, late = ends(work)
+    assert late - early < 0.03 * late
+    assert len(work) == 6  # one condition halved, no more
 
 
 def test_a_batch_hands_its_executor_a_group_per_worker(tmp_path):

@@ -34,8 +34,8 @@ def _add_arch(s) -> None:
 def _add_worlds(s) -> None:
     s.add_argument("--worlds", type=_positive_int, default=WORLDS,
                    help=f"at most this many runs of a condition simulated together in one "
-                   f"process, as the worlds of one batch ({WORLDS}; a batch of fewer such "
-                   f"simulations than --jobs splits them, so that every worker has one); "
+                   f"process, as the worlds of one batch ({WORLDS}; with --jobs above 1 a "
+                   f"simulation is halved where that makes the workers finish together); "
                    f"results do not depend on it")
 
 

@@ -10,9 +10,9 @@ next start. A condition is
 is complete are not run again.
 
 The runs of one condition are simulated `worlds` at a time in one process, as the
-worlds of one ForagingSim (every kernel one launch for all of them), and a batch of
-fewer such groups than workers splits them so that no worker idles; a run's
-results are the same whatever the group it ran in. Progress is reported in
+worlds of one ForagingSim (every kernel one launch for all of them); with several
+workers, groups are halved where that makes the workers finish closer together
+(`groups`); a run's results are the same whatever the group it ran in. Progress is reported in
 simulated world-seconds, from the workers as they go. Where the groups run is the
 executor's business (taiphero.runs.executors: here, local processes, Dask).
 """
@@ -96,12 +96,21 @@ def is_done(task: Task) -> bool:
     return (Path(task.folder) / "summary.json").is_file()
 
 
+# A simulation of k worlds costs about as much as k + SIMULATION_OVERHEAD_WORLDS worlds
+# simulated alone would each cost at large k (the per-step launches and Python shared by
+# its worlds): scenario one on a core runs 131 robot-s/s with 1 world and about 400
+# with 16, so cost(k) / k ~ 1 + 2.5 / k.
+SIMULATION_OVERHEAD_WORLDS = 2.5
+
+
 def groups(tasks: list[Task], worlds: int, workers: int = 1) -> list[list[Task]]:
-    """Consecutive tasks of one condition (scenario, overrides, kind), `worlds` at a time;
-    while there are fewer groups than `workers` (which would leave a worker idle, as a
-    batch of one condition on two would), the group of most world-seconds is halved.
-    No further: smaller simulations cost more a robot-second (on this machine, scenario
-    one on a core: 131 robot-s/s with 1 world, about 400 with 16 or 31)."""
+    """Consecutive tasks of one condition (scenario, overrides, kind), `worlds` at a time,
+    then, for more than one worker, split where that shortens the batch: a group is
+    halved while halving one shortens the predicted wall time (`makespan`) of the
+    executor's longest-first order by more than 1 %. So fewer groups than workers
+    are split until each worker has one (where runs allow), and a batch whose groups
+    would leave one worker running alone at its end splits one to fill it. A group
+    never mixes conditions or reorders runs."""
     out: list[list[Task]] = []
     for task in tasks:
         key = (task.scenario, task.overrides, task.baseline)
@@ -111,13 +120,51 @@ def groups(tasks: list[Task], worlds: int, workers: int = 1) -> list[list[Task]]
             last.append(task)
         else:
             out.append([task])
-    while out and len(out) < workers:
-        k = max(range(len(out)), key=lambda i: world_seconds(out[i]))  # the first of ties
-        if len(out[k]) < 2:
+    if workers <= 1 or not out:
+        return out
+    durations = {}  # a condition's run length, read once
+    for g in out:
+        key = (g[0].scenario, g[0].overrides)
+        if key not in durations:
+            durations[key] = load_scenario(*key).duration_s
+    length = [durations[(g[0].scenario, g[0].overrides)] for g in out]
+    sizes = [len(g) for g in out]
+    best = makespan(sizes, length, workers)
+    while True:
+        trials = []
+        for k in range(len(sizes)):
+            if sizes[k] >= 2:
+                half = (sizes[k] + 1) // 2
+                s = sizes[:k] + [half, sizes[k] - half] + sizes[k + 1:]
+                trials.append((makespan(s, length[:k + 1] + length[k:], workers), k))
+        if not trials:
             break
-        half = (len(out[k]) + 1) // 2
+        time, k = min(trials)  # the first of ties
+        if not time < 0.99 * best:
+            break
+        best = time
+        half = (sizes[k] + 1) // 2
+        sizes[k:k + 1] = [half, sizes[k] - half]
+        length[k:k + 1] = [length[k]] * 2
         out[k:k + 1] = [out[k][:half], out[k][half:]]
     return out
+
+
+def longest_first(sizes: list[int], length: list[float]) -> list[int]:
+    """The order the local executor runs groups in: most world-seconds first (stable)."""
+    return sorted(range(len(sizes)), key=lambda k: -sizes[k] * length[k])
+
+
+def makespan(sizes: list[int], length: list[float], workers: int) -> float:
+    """The wall time, in world-seconds of one worker, of groups of `sizes` worlds of
+    `length` s each, handed longest first to whichever of `workers` is free first (as
+    taiphero.runs.executors.Processes does), a group costing its worlds plus
+    SIMULATION_OVERHEAD_WORLDS."""
+    free = [0.0] * workers
+    for k in longest_first(sizes, length):
+        w = min(range(workers), key=free.__getitem__)
+        free[w] += length[k] * (sizes[k] + SIMULATION_OVERHEAD_WORLDS)
+    return max(free)
 
 
 def run_group(group: list[Task], progress=None) -> list[dict]:
