@@ -87,11 +87,24 @@ def test_groups_leave_no_worker_idle_and_keep_each_condition_together(tmp_path):
 
 
 def test_makespan_hands_the_longest_group_to_the_first_free_worker():
-    # 4, 2 and 2 worlds of 10 s, each group 2.5 worlds dearer: 65 on one worker, then
-    # 45 and 45 on the other
-    assert batch.makespan([4, 2, 2], [10.0, 10.0, 10.0], 2) == 90.0
-    assert batch.makespan([2, 4, 2], [10.0, 10.0, 10.0], 1) == 8 * 10.0 + 3 * 25.0
-    assert batch.longest_first([2, 4, 3], [10.0, 10.0, 20.0]) == [2, 1, 0]
+    # 10-s runs of 1 robot: 4, 2 and 2 worlds, each simulation 7.5 robots dearer:
+    # 115 on one worker, then 95 and 95 on the other
+    one = (10.0, 1)
+    assert batch.makespan([4, 2, 2], [one] * 3, 2) == 190.0
+    assert batch.makespan([2, 4, 2], [one] * 3, 1) == 8 * 10.0 + 3 * 75.0
+    # robot-seconds order the groups: 2 worlds of 5 robots before 4 of 2
+    assert batch.longest_first([2, 4, 3], [(10.0, 5), (10.0, 2), (20.0, 1)]) == [0, 1, 2]
+
+
+def test_groups_weigh_a_condition_by_its_robots(tmp_path):
+    """Two conditions of 16 runs each on two workers, one of 21 robots a world and one
+    of 3: by their worlds they would balance as they are; by their robots the larger
+    swarm's runs are halved first, then the small one's to fill the other worker."""
+    big = batch.plan(["one"], 16, tmp_path, overrides=["robots.count=21"])
+    small = batch.plan(["one"], 16, tmp_path, baseline=True, pheromone=False)
+    work = batch.groups(big + small, 32, workers=2)
+    assert [(g[0].baseline, len(g)) for g in work] == [(False, 8), (False, 8), (True, 8),
+                                                        (True, 8)]
 
 
 def test_the_thesis_matrix_on_two_workers_ends_with_both_busy(tmp_path):

@@ -96,11 +96,11 @@ def is_done(task: Task) -> bool:
     return (Path(task.folder) / "summary.json").is_file()
 
 
-# A simulation of k worlds costs about as much as k + SIMULATION_OVERHEAD_WORLDS worlds
-# simulated alone would each cost at large k (the per-step launches and Python shared by
-# its worlds): scenario one on a core runs 131 robot-s/s with 1 world and about 400
-# with 16, so cost(k) / k ~ 1 + 2.5 / k.
-SIMULATION_OVERHEAD_WORLDS = 2.5
+# A simulation of k worlds of n robots costs about as much as n k + SIMULATION_OVERHEAD
+# robots simulated in one large simulation (the per-step launches and Python its worlds
+# share): scenario one (3 robots) on a core runs 131 robot-s/s with 1 world and about
+# 400 with 16, so cost(k) / k ~ 1 + 2.5 / k worlds, 7.5 robots.
+SIMULATION_OVERHEAD = 7.5
 
 
 def groups(tasks: list[Task], worlds: int, workers: int = 1) -> list[list[Task]]:
@@ -122,21 +122,16 @@ def groups(tasks: list[Task], worlds: int, workers: int = 1) -> list[list[Task]]
             out.append([task])
     if workers <= 1 or not out:
         return out
-    durations = {}  # a condition's run length, read once
-    for g in out:
-        key = (g[0].scenario, g[0].overrides)
-        if key not in durations:
-            durations[key] = load_scenario(*key).duration_s
-    length = [durations[(g[0].scenario, g[0].overrides)] for g in out]
+    shape = shapes(out)
     sizes = [len(g) for g in out]
-    best = makespan(sizes, length, workers)
+    best = makespan(sizes, shape, workers)
     while True:
         trials = []
         for k in range(len(sizes)):
             if sizes[k] >= 2:
                 half = (sizes[k] + 1) // 2
                 s = sizes[:k] + [half, sizes[k] - half] + sizes[k + 1:]
-                trials.append((makespan(s, length[:k + 1] + length[k:], workers), k))
+                trials.append((makespan(s, shape[:k + 1] + shape[k:], workers), k))
         if not trials:
             break
         time, k = min(trials)  # the first of ties
@@ -145,25 +140,37 @@ def groups(tasks: list[Task], worlds: int, workers: int = 1) -> list[list[Task]]
         best = time
         half = (sizes[k] + 1) // 2
         sizes[k:k + 1] = [half, sizes[k] - half]
-        length[k:k + 1] = [length[k]] * 2
+        shape[k:k + 1] = [shape[k]] * 2
         out[k:k + 1] = [out[k][:half], out[k][half:]]
     return out
 
 
-def longest_first(sizes: list[int], length: list[float]) -> list[int]:
-    """The order the local executor runs groups in: most world-seconds first (stable)."""
-    return sorted(range(len(sizes)), key=lambda k: -sizes[k] * length[k])
+def shapes(work: list[list[Task]]) -> list[tuple[float, int]]:
+    """Each group's (run length in s, robots a world), each condition's scenario read once."""
+    seen: dict[tuple, tuple[float, int]] = {}
+    for g in work:
+        key = (g[0].scenario, g[0].overrides)
+        if key not in seen:
+            scenario = load_scenario(*key)
+            seen[key] = (scenario.duration_s, scenario.robots.count)
+    return [seen[(g[0].scenario, g[0].overrides)] for g in work]
 
 
-def makespan(sizes: list[int], length: list[float], workers: int) -> float:
-    """The wall time, in world-seconds of one worker, of groups of `sizes` worlds of
-    `length` s each, handed longest first to whichever of `workers` is free first (as
-    taiphero.runs.executors.Processes does), a group costing its worlds plus
-    SIMULATION_OVERHEAD_WORLDS."""
+def longest_first(sizes: list[int], shape: list[tuple[float, int]]) -> list[int]:
+    """The order the local executor runs groups in: most robot-seconds first (stable)."""
+    return sorted(range(len(sizes)), key=lambda k: -sizes[k] * shape[k][0] * shape[k][1])
+
+
+def makespan(sizes: list[int], shape: list[tuple[float, int]], workers: int) -> float:
+    """The wall time, in robot-seconds of one worker, of groups of `sizes` worlds of
+    shape (run length, robots a world), handed longest first to whichever of `workers`
+    is free first (as taiphero.runs.executors.Processes does), a group costing its
+    robots plus SIMULATION_OVERHEAD for each simulated second."""
     free = [0.0] * workers
-    for k in longest_first(sizes, length):
+    for k in longest_first(sizes, shape):
         w = min(range(workers), key=free.__getitem__)
-        free[w] += length[k] * (sizes[k] + SIMULATION_OVERHEAD_WORLDS)
+        seconds, robots = shape[k]
+        free[w] += seconds * (sizes[k] * robots + SIMULATION_OVERHEAD)
     return max(free)
 
 

@@ -33,9 +33,8 @@ import time
 from pathlib import Path
 from queue import Empty
 
-from taiphero.core.config import load_scenario
 from taiphero.core.errors import InputError
-from taiphero.runs.batch import Task, longest_first, run_group, run_here, world_seconds
+from taiphero.runs.batch import Task, longest_first, run_group, run_here, shapes, world_seconds
 from taiphero.runs.record import atomic_folder
 
 log = logging.getLogger(__name__)
@@ -191,8 +190,7 @@ class Processes:
             return
         # longest groups first, so that the processes finish together (the order
         # batch.groups plans its splits for)
-        length = [load_scenario(g[0].scenario, g[0].overrides).duration_s for g in work]
-        work = [work[k] for k in longest_first([len(g) for g in work], length)]
+        work = [work[k] for k in longest_first([len(g) for g in work], shapes(work))]
         ctx = multiprocessing.get_context("spawn")  # each worker its own Taichi runtime
         queue = ctx.Queue()  # handed over at spawn; no manager process to outlive us
         with ctx.Pool(min(self.jobs, len(work)), initializer=_init_worker,
