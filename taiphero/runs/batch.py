@@ -12,9 +12,9 @@ is complete are not run again.
 The runs of one condition are simulated `worlds` at a time in one process, as the
 worlds of one ForagingSim (every kernel one launch for all of them); with several
 workers, groups are halved where that makes the workers finish closer together
-(`groups`); a run's results are the same whatever the group it ran in. Progress is reported in
-simulated world-seconds, from the workers as they go. Where the groups run is the
-executor's business (taiphero.runs.executors: here, local processes, Dask).
+(`groups`); a run's results are the same whatever the group it ran in. Progress is
+reported in simulated world-seconds, from the workers as they go. Where the groups run
+is the executor's business (taiphero.runs.executors: here, local processes, Dask).
 """
 
 from __future__ import annotations
@@ -134,10 +134,10 @@ def groups(tasks: list[Task], worlds: int, workers: int = 1) -> list[list[Task]]
                 trials.append((makespan(s, shape[:k + 1] + shape[k:], workers), k))
         if not trials:
             break
-        time, k = min(trials)  # the first of ties
-        if not time < 0.99 * best:
+        wall, k = min(trials)  # the first of ties
+        if not wall < 0.99 * best:
             break
-        best = time
+        best = wall
         half = (sizes[k] + 1) // 2
         sizes[k:k + 1] = [half, sizes[k] - half]
         shape[k:k + 1] = [shape[k]] * 2
