@@ -29,9 +29,11 @@ import math
 
 import taichi as ti
 
+from taiphero.kernels import dstar_heap as heap
 from taiphero.kernels.launch import kernel, one_thread
 
 START, LAST, GOAL, SIZE, WIDTH = range(5)
+assert SIZE == heap.SIZE
 KM, HW = range(2)
 # the pocket test (plan): a flood fill of at most POCKET cells within RADIUS of the start
 POCKET = 4096
@@ -61,83 +63,6 @@ def _h(a: ti.i32, b: ti.i32, wp: ti.i32, hw: ti.f64) -> ti.f64:
     # vertices are never negative: C's division, not Python's floor division
     return _octile(ti.raw_div(a, wp) - ti.raw_div(b, wp), ti.raw_mod(a, wp) - ti.raw_mod(b, wp),
                    hw)
-
-
-@ti.func
-def _less(g: T, rhs: T, key: T, node: T, p: ti.i32, i: ti.i32, j: ti.i32) -> ti.i32:
-    """Heap entry i before entry j: by (k1, k2, vertex)."""
-    ka, kb = key[p, 2 * i], key[p, 2 * j]
-    out = ka < kb
-    if ka == kb:
-        a2, b2 = key[p, 2 * i + 1], key[p, 2 * j + 1]
-        out = a2 < b2 or (a2 == b2 and node[p, i] < node[p, j])
-    return out
-
-
-@ti.func
-def _swap(key: T, node: T, pos: T, p: ti.i32, i: ti.i32, j: ti.i32):
-    a, b = node[p, i], node[p, j]
-    node[p, i], node[p, j] = b, a
-    key[p, 2 * i], key[p, 2 * j] = key[p, 2 * j], key[p, 2 * i]
-    key[p, 2 * i + 1], key[p, 2 * j + 1] = key[p, 2 * j + 1], key[p, 2 * i + 1]
-    pos[p, a], pos[p, b] = j, i
-
-
-@ti.func
-def _sift(g: T, rhs: T, key: T, node: T, pos: T, meta: T, p: ti.i32, i: ti.i32):
-    """Restore the heap order around entry i (up, then down)."""
-    k = i
-    while k > 0:
-        parent = (k - 1) // 2
-        if _less(g, rhs, key, node, p, k, parent):
-            _swap(key, node, pos, p, k, parent)
-            k = parent
-        else:
-            break
-    size = meta[p, SIZE]
-    while True:
-        left = 2 * k + 1
-        if left >= size:
-            break
-        m = left
-        if left + 1 < size and _less(g, rhs, key, node, p, left + 1, left):
-            m = left + 1
-        if _less(g, rhs, key, node, p, m, k):
-            _swap(key, node, pos, p, m, k)
-            k = m
-        else:
-            break
-
-
-@ti.func
-def _upsert(g: T, rhs: T, key: T, node: T, pos: T, meta: T, p: ti.i32, s: ti.i32, k1: ti.f64):
-    """U.Insert or U.Update of vertex s with first key k1 (and k2 = min(g, rhs) now)."""
-    i = pos[p, s]
-    if i < 0:
-        i = meta[p, SIZE]
-        meta[p, SIZE] = i + 1
-        node[p, i] = s
-        pos[p, s] = i
-    key[p, 2 * i] = k1
-    key[p, 2 * i + 1] = ti.min(g[p, s], rhs[p, s])
-    _sift(g, rhs, key, node, pos, meta, p, i)
-
-
-@ti.func
-def _remove(g: T, rhs: T, key: T, node: T, pos: T, meta: T, p: ti.i32, s: ti.i32):
-    """U.Remove of vertex s (nothing if it is not in U)."""
-    i = pos[p, s]
-    if i >= 0:
-        pos[p, s] = -1
-        last = meta[p, SIZE] - 1
-        meta[p, SIZE] = last
-        if i != last:
-            moved = node[p, last]
-            node[p, i] = moved
-            key[p, 2 * i] = key[p, 2 * last]
-            key[p, 2 * i + 1] = key[p, 2 * last + 1]
-            pos[p, moved] = i
-            _sift(g, rhs, key, node, pos, meta, p, i)
 
 
 @ti.func
@@ -179,9 +104,9 @@ def _update_vertex(g: T, rhs: T, key: T, node: T, pos: T, meta: T, metaf: T, p: 
     if g[p, u] != rhs[p, u]:
         k1 = ti.min(g[p, u], rhs[p, u]) + _h(meta[p, START], u, meta[p, WIDTH], metaf[p, HW]) \
             + metaf[p, KM]
-        _upsert(g, rhs, key, node, pos, meta, p, u, k1)
+        heap.upsert(g, rhs, key, node, pos, meta, p, u, k1)
     else:
-        _remove(g, rhs, key, node, pos, meta, p, u)
+        heap.remove(g, rhs, key, node, pos, meta, p, u)
 
 
 @ti.func
@@ -208,9 +133,9 @@ def _compute_shortest_path(cost: T, g: T, rhs: T, key: T, node: T, pos: T, meta:
         kn1 = kn2 + _octile(sy - uy, sx - ux, hw) + km
         if k1 < kn1 or (k1 == kn1 and k2 < kn2):
             key[p, 0] = kn1
-            _sift(g, rhs, key, node, pos, meta, p, 0)
+            heap.sift(g, rhs, key, node, pos, meta, p, 0)
         elif gu > ru:
-            _remove(g, rhs, key, node, pos, meta, p, u)
+            heap.remove(g, rhs, key, node, pos, meta, p, u)
             g[p, u] = ru
             cu = cost[p, u]
             for k in range(9):
@@ -225,11 +150,11 @@ def _compute_shortest_path(cost: T, g: T, rhs: T, key: T, node: T, pos: T, meta:
                         if g[p, s] != v:
                             k1s = ti.min(g[p, s], v) + _octile(sy - uy - dy, sx - ux - dx,
                                                                hw) + km
-                            _upsert(g, rhs, key, node, pos, meta, p, s, k1s)
+                            heap.upsert(g, rhs, key, node, pos, meta, p, s, k1s)
                         else:
-                            _remove(g, rhs, key, node, pos, meta, p, s)
+                            heap.remove(g, rhs, key, node, pos, meta, p, s)
         elif gu < ru:
-            _remove(g, rhs, key, node, pos, meta, p, u)
+            heap.remove(g, rhs, key, node, pos, meta, p, u)
             g_old = gu
             g[p, u] = INF
             cu = cost[p, u]
@@ -243,10 +168,10 @@ def _compute_shortest_path(cost: T, g: T, rhs: T, key: T, node: T, pos: T, meta:
                             rhs[p, s] = _min_succ(cost, g, p, s, wp)
                             _update_vertex(g, rhs, key, node, pos, meta, metaf, p, s)
             if ru < INF:  # rhs(u) does not depend on g(u): UpdateVertex(u)
-                _upsert(g, rhs, key, node, pos, meta, p, u,
+                heap.upsert(g, rhs, key, node, pos, meta, p, u,
                         ru + _octile(sy - uy, sx - ux, hw) + km)
         else:
-            _remove(g, rhs, key, node, pos, meta, p, u)
+            heap.remove(g, rhs, key, node, pos, meta, p, u)
     return expanded
 
 
@@ -281,7 +206,7 @@ def _initialize(cost: T, g: T, rhs: T, key: T, node: T, pos: T, meta: T, metaf: 
         metaf[p, KM] = ti.f64(0.0)
         metaf[p, HW] = hw
         rhs[p, goal] = ti.f64(0.0)
-        _upsert(g, rhs, key, node, pos, meta, p, goal, ti.f64(0.0))
+        heap.upsert(g, rhs, key, node, pos, meta, p, goal, ti.f64(0.0))
 
 
 @kernel
@@ -372,7 +297,7 @@ def _cut_off(cost: T, p: ti.i32, start: ti.i32, goal: ti.i32, wp: ti.i32, q: ti.
 def plan(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: i32_2,
          meta: i32_2, metaf: f64_2, request: i32_2, offsets: i32_1, cells: i32_1,
          values: f64_1, near_offsets: i32_1, near: i32_1, path: i32_2, info: f64_2,
-         seen: i32_2, queue: i32_2, stamp: ti.i32, pockets: ti.i32):
+         seen: i32_2, queue: i32_2, stamp: ti.i32, pockets: ti.i32, straight: ti.i32):
     """One search for each request q, all in parallel: planner p = request[q, 0] takes
     its cost changes cells/values[offsets[q]:offsets[q + 1]] (and the vertices they
     affect, near[near_offsets[q]:near_offsets[q + 1]]), moves its start to
@@ -384,7 +309,8 @@ def plan(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: i32_2,
     With `pockets`, a start cut off from the goal in a small pocket (a robot boxed in
     by others, see _cut_off) has no path, and ComputeShortestPath is skipped: with an
     unreachable start it would process every vertex the changes affect, often most
-    of the grid, to prove it. The changes stay in U for the next search."""
+    of the grid, to prove it. The changes stay in U for the next search. `straight`:
+    the extraction's ties as _extract's."""
     ti.loop_config(serialize=ti.static(one_thread()))
     for q in range(request.shape[0]):
         p, start = request[q, 0], request[q, 1]
@@ -404,17 +330,29 @@ def plan(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: i32_2,
                 expanded = _compute_shortest_path(cost, g, rhs, key, node, pos, meta, metaf, p)
                 to_go = rhs[p, start]
                 if start == goal or rhs[p, start] < INF:
-                    length = _extract(cost, g, rhs, p, start, goal, wp, path, q)
+                    length = _extract(cost, g, rhs, p, start, goal, wp, path, q, straight)
         info[q, 0] = length
         info[q, 1] = to_go
         info[q, 2] = expanded
 
 
 @ti.func
+def _nearer_line(s: ti.i32, goal: ti.i32, t: ti.i32, u: ti.i32, wp: ti.i32) -> ti.i32:
+    """Vertex t lies strictly nearer than u to the line through s and the goal."""
+    sy, sx = ti.raw_div(s, wp), ti.raw_mod(s, wp)
+    ly, lx = ti.raw_div(goal, wp) - sy, ti.raw_mod(goal, wp) - sx
+    ct = ti.abs((ti.raw_div(t, wp) - sy) * lx - (ti.raw_mod(t, wp) - sx) * ly)
+    cu = ti.abs((ti.raw_div(u, wp) - sy) * lx - (ti.raw_mod(u, wp) - sx) * ly)
+    return ct < cu
+
+
+@ti.func
 def _extract(cost: T, g: T, rhs: T, p: ti.i32, s: ti.i32, goal: ti.i32, wp: ti.i32,
-             path: T, q: ti.i32) -> ti.i32:
+             path: T, q: ti.i32, straight: ti.i32) -> ti.i32:
     """Greedy descent by c(s, s') + g(s') from s into path row q; its length, or -1 if
-    it does not cost rhs(s), -2 if it does not fit the row."""
+    it does not cost rhs(s), -2 if it does not fit the row. Of equal successors the
+    first in the neighbour order; with `straight`, of those within 1e-9 of the least,
+    the one nearest the line from s to the goal (taiphero.robot.planner.nearer_line)."""
     limit = path.shape[1]
     path[q, 0] = s
     length = 1
@@ -430,8 +368,14 @@ def _extract(cost: T, g: T, rhs: T, p: ti.i32, s: ti.i32, goal: ti.i32, wp: ti.i
                 d = _length(dy, dx)
                 e = d * (ccur + cost[p, t]) / 2
                 v = e + g[p, t]
-                if v < best:
-                    best, step, nxt = v, e, t
+                if straight == 0:
+                    if v < best:
+                        best, step, nxt = v, e, t
+                elif v < INF:
+                    tol = ti.f64(1e-9) * ti.max(ti.f64(1.0), best)
+                    if nxt < 0 or v < best - tol or (v <= best + tol and _nearer_line(
+                            s, goal, t, nxt, wp)):
+                        best, step, nxt = ti.min(v, best), e, t
         if nxt < 0:
             length = -1
         elif length >= limit:

@@ -9,8 +9,10 @@ import numpy as np
 import pytest
 
 from taiphero.core.config import load_scenario
+from taiphero.core.errors import InputError
 from taiphero.robot.costmap import Costmap
 from taiphero.robot.dstar_lite import DStarLite, plan_path
+from taiphero.robot.nav_params import NavParams
 from taiphero.robot.planner_pool import PlannerPool
 from taiphero.world.arena import scenario_map
 
@@ -514,3 +516,64 @@ def test_a_planner_on_a_costmap_is_the_planner_on_its_traversal_costs():
     np.testing.assert_array_equal(ours.g_array(), theirs.g_array())
     with pytest.raises(ValueError, match="shape"):
         pool.planner_on_costmap(0, costs[:-1], goal)
+
+
+# --- the `straight` tie-break ([navigation] path_ties) ---------------------------------------
+
+
+def line_distance(path, start, goal) -> np.ndarray:
+    """Each cell's distance in cells from the straight line through start and goal."""
+    (sy, sx), (gy, gx) = start, goal
+    p = np.asarray(path, float)
+    return np.abs((p[:, 0] - sy) * (gx - sx) - (p[:, 1] - sx) * (gy - sy)) / math.hypot(
+        gy - sy, gx - sx)
+
+
+def test_straight_ties_keep_an_open_room_path_on_the_line_at_the_same_cost():
+    cost = np.ones((40, 60))
+    start, goal = (35, 55), (4, 3)  # as scenario one's trips home: up and to the left
+    first = DStarLite(cost, goal).plan(start)
+    straight = DStarLite(cost, goal, straight_ties=True).plan(start)
+    want = dijkstra_cost(cost, start, goal)
+    assert check_path(cost, first, start, goal) == pytest.approx(want, rel=1e-12)
+    assert check_path(cost, straight, start, goal) == pytest.approx(want, rel=1e-12)
+    # the first-in-order path runs diagonally, then straight: far off the line
+    assert line_distance(first, start, goal).max() > 8
+    assert line_distance(straight, start, goal).max() <= 1.0
+    pool = PlannerPool(1, cost.shape, straight=True)
+    got = pool.planner(0, cost, goal).plan(start)
+    assert [tuple(c) for c in got.tolist()] == straight
+
+
+@pytest.mark.parametrize("seq", range(4))
+def test_compiled_straight_ties_are_the_python_planners_bit_for_bit(seq):
+    """With the tie-break, the compiled planner still extracts the Python planner's paths
+    (same g, same ties within 1e-9, the same choice among them), through repairs."""
+    rng = np.random.default_rng(3000 + seq)
+    shape = (22, 30)
+    cost = random_cost(rng, *shape, ties=True)
+    cost[0, 0] = 1.0
+    goal, start = random_cell(rng, shape, cost), random_cell(rng, shape, cost)
+    ref = DStarLite(cost, goal, seed=False, max_expansions=math.inf, straight_ties=True)
+    ours = PlannerPool(1, shape, pockets=False, straight=True).planner(0, cost, goal)
+    for _ in range(12):
+        a, b = ref.plan(start), ours.plan(start)
+        assert (a is None) == (b is None)
+        if a is not None:
+            assert [tuple(c) for c in b.tolist()] == a
+            assert check_path(cost, a, start, goal) == pytest.approx(
+                dijkstra_cost(cost, start, goal), rel=1e-9)
+        cells, cost = mutate(rng, cost, a, ties=True)
+        cost = np.maximum(cost, 1.0)
+        cells = np.unique(np.array(cells, dtype=np.int64).reshape(-1, 2), axis=0)
+        ref.update_cells(cells, cost)
+        ours.update_cells(cells, cost)
+
+
+def test_path_ties_is_a_navigation_key():
+    scenario = load_scenario("one", ['navigation.path_ties="straight"'])
+    nav = NavParams.from_config(scenario.navigation)
+    assert nav.path_ties == "straight"
+    assert NavParams.from_config(load_scenario("one").navigation).path_ties == "first"
+    with pytest.raises(InputError, match="path_ties"):
+        load_scenario("one", ['navigation.path_ties="round"'])

@@ -270,7 +270,10 @@ class NavigationConfig:
     stop_distance_m of free laser range ahead (not DWA's: off by default). move_base
     (move_base_params): planner_patience_s, oscillation_timeout_s,
     oscillation_distance_m; no_arc_patience_s of no valid arc count as stuck; after
-    max_recoveries recoveries without progress the goal aborts.
+    max_recoveries recoveries without progress the goal aborts. The global plan:
+    path_smoothing ("line_of_sight": any-angle lines over the grid path), path_ties
+    ("straight": of the paths of least cost, the one nearest the straight line from
+    start to goal, as navfn's; "first": the first in the neighbour order).
     """
 
     inscribed_radius: float = _f(robot.INSCRIBED_RADIUS, gt=0)
@@ -288,6 +291,7 @@ class NavigationConfig:
     min_vel_theta: float = _f(1.37, ge=0, le=2.84)
     align_off_near_goal: bool = True
     path_smoothing: Literal["none", "line_of_sight"] = "none"
+    path_ties: Literal["first", "straight"] = "first"
     acc_lim_x: float = _f(2.5, gt=0)
     acc_lim_theta: float = _f(3.2, gt=0)
     xy_goal_tolerance: float = _f(0.05, gt=0)

@@ -90,7 +90,8 @@ class DriveSim:
         self.nav_params = nav
         H, W = self.frame.shape
         self.layers = CostmapStack(B, n, (H, W))  # every robot's costmap layers
-        self.planners = PlannerPool(B * n, (H, W))  # every robot's D* Lite, one pool
+        # every robot's D* Lite, one pool
+        self.planners = PlannerPool(B * n, (H, W), straight=nav.path_ties == "straight")
         self.tracks = PathTracks(B * n)  # every robot's global path, tracked at once
         self.nav_state = NavState(B * n)  # every robot's goal lifecycle, row b * n + i
         self.navs = []

@@ -11,24 +11,21 @@ Departures, none of which change the algorithm's results:
   the dict entry, and stale entries are skipped when they reach the top (the heap
   is compacted when stale entries outnumber live ones).
 - Edge-cost changes (``update_cells``) recompute rhs(u) = min over Succ(u) of
-  c(u, s') + g(s') for every cell whose incident edges may have changed (each
-  changed cell and its 8 neighbours, which also covers diagonal edges whose
-  corner cell changed) instead of the Fig. 4 case split on c_old; the result is
-  the same and the old costs need not be kept.
-- UpdateVertex is skipped for a neighbour whose g and rhs did not change (its
-  membership in U is then already right and a stale key is a lower bound, which
-  the k_old < k_new test of ComputeShortestPath handles, as after a km change).
+  c(u, s') + g(s') for every cell whose incident edges may have changed (each changed
+  cell and its 8 neighbours, which covers diagonals whose corner cell changed) instead
+  of the Fig. 4 case split on c_old: the same result, without the old costs.
+- UpdateVertex is skipped for a neighbour whose g and rhs did not change (its place
+  in U is right, and a stale key is a lower bound that ComputeShortestPath's
+  k_old < k_new test handles, as after a km change).
 
-Storage and speed. g, rhs and the costs are flat Python lists over a grid padded
-by one blocked cell on every side (index ``(iy + 1) * (W + 2) + ix + 1``), so a
-neighbour needs no bounds check; neighbour offsets are precomputed. Python
-floats in lists are several times faster to read and write than numpy scalars.
+Storage and speed. g, rhs and the costs are flat Python lists (several times faster
+than numpy scalars) over a grid padded by one blocked cell on every side (index
+``(iy + 1) * (W + 2) + ix + 1``), so a neighbour needs no bounds check.
 
 Seeding. A first D* Lite search from scratch expands most of the grid in Python.
-Instead ``g`` and ``rhs`` start as an exact backward Dijkstra distance field from
-the goal, computed by ``scipy.sparse.csgraph.dijkstra`` (each edge stored in both
-directions) on the same graph with bit-identical edge weights (the same float
-expression), with ``U`` empty and km = 0. That is a valid D* Lite state: every
+Instead ``g`` and ``rhs`` start as an exact backward Dijkstra distance field from the
+goal (``scipy.sparse.csgraph.dijkstra``, each edge stored both ways, on the same graph
+with the same float edge weights), with ``U`` empty and km = 0. That is a valid D* Lite state: every
 vertex is consistent and rhs(s) = min over Succ(s) of c + g exactly, because
 Dijkstra's float distances satisfy the Bellman equation exactly. So the first
 ``plan()`` is only path extraction, and later changes are repaired incrementally.
@@ -36,9 +33,8 @@ Dijkstra's float distances satisfy the Bellman equation exactly. So the first
 Bounded repairs. A change that raises g over a large area (an obstacle on the
 path, seen from afar, or an inflated obstacle changing hundreds of cells by a few
 percent) can cost D* Lite more than a fresh seed. plan() stops the repair after
-``max_expansions`` expansions (default max(500, H * W / 32), about the reseed's own
-time) and reseeds instead, and update_cells() reseeds at once when the changed cells
-x RESEED_CHANGE_RATIO exceed it. ``reseeds`` counts both.
+``max_expansions`` expansions and reseeds instead, and update_cells() reseeds at once
+when the changed cells x RESEED_CHANGE_RATIO exceed it. ``reseeds`` counts both.
 """
 
 from __future__ import annotations
@@ -57,6 +53,7 @@ from taiphero.robot.planner import (
     Cell,
     as_cost,
     distance_field,
+    nearer_line,
     neighbours,
     padded_index,
 )
@@ -72,11 +69,14 @@ class DStarLite:
     paper's Initialize() instead of the Dijkstra seeding. ``max_expansions`` bounds the
     incremental repair in plan(): past it the planner reseeds from a fresh Dijkstra
     field (default max(500, H * W / 32), about the reseed's own time; math.inf = never).
+    ``straight_ties``: of successors within 1e-9 of the cheapest, plan() takes the one
+    nearest the line from start to goal (planner.nearer_line), not the first.
     """
 
     def __init__(self, cell_cost, goal: Cell, *, min_cell_cost: float | None = None,
-                 seed: bool = True, max_expansions: int | None = None):
-        cost = as_cost(cell_cost)
+                 seed: bool = True, max_expansions: int | None = None,
+                 straight_ties: bool = False):
+        cost, self.straight_ties = as_cost(cell_cost), bool(straight_ties)
         h, w = cost.shape
         self.shape = (h, w)
         self.cell_cost = cost
@@ -94,10 +94,8 @@ class DStarLite:
         else:
             self._hmin = float(min_cell_cost)
             if not (self._hmin > 0 and self._hmin <= fmin):
-                raise ValueError(
-                    f"min_cell_cost must lie in (0, {fmin}] (the smallest cell cost), "
-                    f"got {min_cell_cost!r}"
-                )
+                raise ValueError(f"min_cell_cost must lie in (0, {fmin}] (the smallest cell "
+                                 f"cost), got {min_cell_cost!r}")
         self._hw = self._hmin * H_SHRINK  # the heuristic's weight per cell length
         self.s_goal = self._index(goal)
         self.s_start = self.s_last = self.s_goal
@@ -314,7 +312,7 @@ class DStarLite:
 
     def _extract(self, s: int) -> list[int] | None:
         """Greedy path from s by c(s, s') + g(s'); None if it does not cost rhs(s)."""
-        c, g, goal, nb = self._c, self.g, self.s_goal, self._nb
+        c, g, goal, nb, wp = self._c, self.g, self.s_goal, self._nb, self._Wp
         path = [s]
         limit = len(c)
         total = 0.0
@@ -329,8 +327,12 @@ class DStarLite:
                     continue
                 e = d * (ccur + cn) / 2
                 v = e + g[n]
-                if v < best:
-                    best, step, nxt = v, e, n
+                if not self.straight_ties:
+                    if v < best:
+                        best, step, nxt = v, e, n
+                elif v < INF and (nxt < 0 or v < best - 1e-9 * max(1.0, best) or (
+                        v <= best + 1e-9 * max(1.0, best) and nearer_line(s, goal, n, nxt, wp))):
+                    best, step, nxt = min(v, best), e, n
             if nxt < 0 or len(path) > limit:
                 return None
             total += step

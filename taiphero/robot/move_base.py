@@ -164,7 +164,8 @@ class Navigator(NavRow):
             return None
         if self.dstar is None or self.dstar.s_goal != self.dstar._index(goal):
             if self._planner is None:
-                self._planner = (PlannerPool(1, cost.shape), 0)
+                self._planner = (PlannerPool(1, cost.shape,
+                                             straight=self.p.path_ties == "straight"), 0)
             pool, index = self._planner
             self.dstar = pool.planner_on_costmap(index, cost, goal)
             changed = changed[:0]

@@ -39,6 +39,7 @@ class NavParams:
     min_vel_theta: float = 1.37
     align_off_near_goal: bool = True
     path_smoothing: str = "none"  # "line_of_sight": any-angle paths (path_smoothing.py)
+    path_ties: str = "first"  # "straight": of the cheapest paths, the straightest
     acc_v: float = robot.ACC_V
     acc_w: float = robot.ACC_W
     slow_distance_m: float = 0.0  # free distance ahead below which the top speed shrinks
@@ -85,6 +86,7 @@ class NavParams:
             w_samples=c.vth_samples, max_v=c.max_vel_x, min_v=c.min_vel_x, max_w=c.max_vel_theta,
             min_vel_trans=c.min_vel_trans, min_vel_theta=c.min_vel_theta,
             align_off_near_goal=c.align_off_near_goal, path_smoothing=c.path_smoothing,
+            path_ties=c.path_ties,
             acc_v=c.acc_lim_x, acc_w=c.acc_lim_theta, slow_distance_m=c.slow_distance_m,
             stop_distance_m=c.stop_distance_m, oscillation_timeout_s=c.oscillation_timeout_s,
             oscillation_distance_m=c.oscillation_distance_m, patience_s=c.no_arc_patience_s,

@@ -95,6 +95,16 @@ def neighbours(wp: int) -> tuple:
     )
 
 
+def nearer_line(s: int, goal: int, t: int, u: int, wp: int) -> bool:
+    """Padded vertex t lies strictly nearer than u to the line through s and the goal
+    (rows of wp vertices): the planners' tie-break of `straight` paths, which keeps a
+    path of least cost on the straight line where costs tie, as navfn's do."""
+    sy, sx = divmod(s, wp)
+    ly, lx = goal // wp - sy, goal % wp - sx
+    return abs((t // wp - sy) * lx - (t % wp - sx) * ly) < \
+        abs((u // wp - sy) * lx - (u % wp - sx) * ly)
+
+
 def distance_field(cflat: np.ndarray, nb: tuple, goal: int) -> np.ndarray:
     """Exact cost-to-goal of every vertex of the padded grid whose flat cell costs are
     cflat (neighbours nb), by scipy's Dijkstra.

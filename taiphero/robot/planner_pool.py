@@ -51,11 +51,14 @@ def pool_bytes(size: int, shape: tuple[int, int]) -> int:
 class PlannerPool:
     """State of `size` D* Lite planners on (H, W) grids. pockets: answer a start cut
     off from the goal in a small pocket without a search (False: always search, as
-    taiphero.robot.dstar_lite.DStarLite does)."""
+    taiphero.robot.dstar_lite.DStarLite does). straight: of the cheapest paths, the
+    one nearest the straight line from start to goal (DStarLite's straight_ties)."""
 
-    def __init__(self, size: int, shape: tuple[int, int], pockets: bool = True):
+    def __init__(self, size: int, shape: tuple[int, int], pockets: bool = True,
+                 straight: bool = False):
         backend.init()
         self.pockets = bool(pockets)
+        self.straight = bool(straight)
         h, w = (int(v) for v in shape)
         self.size = int(size)
         self.shape = (h, w)
@@ -138,7 +141,8 @@ class PlannerPool:
         self._stamp += 1
         dstar.plan(*self.state(), req, offsets, np.concatenate(cells),
                    np.concatenate(values), near_offsets, np.concatenate(nears), self._path,
-                   self._info, self._seen, self._queue, self._stamp, int(self.pockets))
+                   self._info, self._seen, self._queue, self._stamp, int(self.pockets),
+                   int(self.straight))
         out = []
         for q, (planner, start, _, _) in enumerate(searches):
             length = int(self._info[q, 0])
@@ -149,7 +153,8 @@ class PlannerPool:
                 dstar.plan(*self.state(), req[q:q + 1], np.zeros(2, np.int32),
                            np.zeros(0, np.int32), np.zeros(0), np.zeros(2, np.int32),
                            np.zeros(0, np.int32), path, self._info[q:q + 1], self._seen,
-                           self._queue, self._stamp, int(self.pockets))
+                           self._queue, self._stamp, int(self.pockets),
+                           int(self.straight))
                 length, path = int(self._info[q, 0]), path[0]
             out.append(planner._result(start, length, self._info[q], path))
         return out
