@@ -431,11 +431,17 @@ def test_compiled_planner_is_the_python_planner_bit_for_bit(seq):
         if rng.random() < 0.5 and a is not None and len(a) > 2:
             start = a[int(rng.integers(1, len(a)))]
         else:
-            cells, cost = mutate(rng, cost, a, ties=False)
-            cost = np.maximum(cost, 1.0)
-            cells = np.unique(np.array(cells, dtype=np.int64).reshape(-1, 2), axis=0)
-            ref.update_cells(cells, cost)
-            ours.update_cells(cells, cost)
+            cost = change_both(rng, cost, a, ref, ours, ties=False)
+
+
+def change_both(rng, cost, path, ref, ours, ties):
+    """One random change of cost (none below 1) given to both planners; the new cost."""
+    cells, cost = mutate(rng, cost, path, ties=ties)
+    cost = np.maximum(cost, 1.0)
+    cells = np.unique(np.array(cells, dtype=np.int64).reshape(-1, 2), axis=0)
+    ref.update_cells(cells, cost)
+    ours.update_cells(cells, cost)
+    return cost
 
 
 def test_compiled_planner_answers_a_boxed_in_start_without_a_search():
@@ -563,11 +569,7 @@ def test_compiled_straight_ties_are_the_python_planners_bit_for_bit(seq):
             assert [tuple(c) for c in b.tolist()] == a
             assert check_path(cost, a, start, goal) == pytest.approx(
                 dijkstra_cost(cost, start, goal), rel=1e-9)
-        cells, cost = mutate(rng, cost, a, ties=True)
-        cost = np.maximum(cost, 1.0)
-        cells = np.unique(np.array(cells, dtype=np.int64).reshape(-1, 2), axis=0)
-        ref.update_cells(cells, cost)
-        ours.update_cells(cells, cost)
+        cost = change_both(rng, cost, a, ref, ours, ties=True)
 
 
 def test_path_ties_is_a_navigation_key():
