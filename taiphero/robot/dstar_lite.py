@@ -25,9 +25,9 @@ than numpy scalars) over a grid padded by one blocked cell on every side (index
 Seeding. A first D* Lite search from scratch expands most of the grid in Python.
 Instead ``g`` and ``rhs`` start as an exact backward Dijkstra distance field from the
 goal (``scipy.sparse.csgraph.dijkstra``, each edge stored both ways, on the same graph
-with the same float edge weights), with ``U`` empty and km = 0. That is a valid D* Lite state: every
-vertex is consistent and rhs(s) = min over Succ(s) of c + g exactly, because
-Dijkstra's float distances satisfy the Bellman equation exactly. So the first
+with the same float edge weights), with ``U`` empty and km = 0. That is a valid D* Lite
+state: every vertex is consistent and rhs(s) = min over Succ(s) of c + g exactly,
+because Dijkstra's float distances satisfy the Bellman equation exactly. So the first
 ``plan()`` is only path extraction, and later changes are repaired incrementally.
 
 Bounded repairs. A change that raises g over a large area (an obstacle on the
