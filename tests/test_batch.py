@@ -87,13 +87,19 @@ def test_groups_leave_no_worker_idle_and_keep_each_condition_together(tmp_path):
 
 
 def test_makespan_hands_the_longest_group_to_the_first_free_worker():
+    def group(scenario, n):
+        return [batch.Task(scenario, (), False, seed, "") for seed in range(n)]
+
     # 10-s runs of 1 robot: 4, 2 and 2 worlds, each simulation 7.5 robots dearer:
     # 115 on one worker, then 95 and 95 on the other
-    one = (10.0, 1)
-    assert batch.makespan([4, 2, 2], [one] * 3, 2) == 190.0
-    assert batch.makespan([2, 4, 2], [one] * 3, 1) == 8 * 10.0 + 3 * 75.0
-    # robot-seconds order the groups: 2 worlds of 5 robots before 4 of 2
-    assert batch.longest_first([2, 4, 3], [(10.0, 5), (10.0, 2), (20.0, 1)]) == [0, 1, 2]
+    one = {("a", ()): (10.0, 1)}
+    assert batch.makespan([group("a", 4), group("a", 2), group("a", 2)], one, 2) == 190.0
+    assert batch.makespan([group("a", 2), group("a", 4), group("a", 2)], one, 1) == \
+        8 * 10.0 + 3 * 75.0
+    # robot-seconds order the groups: 2 worlds of 5 robots before 4 of 2, then 3 of 1
+    shape = {("a", ()): (10.0, 5), ("b", ()): (10.0, 2), ("c", ()): (20.0, 1)}
+    work = [group("c", 3), group("b", 4), group("a", 2)]
+    assert batch.longest_first(work, shape) == [work[2], work[1], work[0]]
 
 
 def test_groups_weigh_a_condition_by_its_robots(tmp_path):

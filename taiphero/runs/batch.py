@@ -123,54 +123,58 @@ def groups(tasks: list[Task], worlds: int, workers: int = 1) -> list[list[Task]]
     if workers <= 1 or not out:
         return out
     shape = shapes(out)
-    sizes = [len(g) for g in out]
-    best = makespan(sizes, shape, workers)
+    best = makespan(out, shape, workers)
     while True:
-        trials = []
-        for k in range(len(sizes)):
-            if sizes[k] >= 2:
-                half = (sizes[k] + 1) // 2
-                s = sizes[:k] + [half, sizes[k] - half] + sizes[k + 1:]
-                trials.append((makespan(s, shape[:k + 1] + shape[k:], workers), k))
+        trials = [(makespan(halved(out, k), shape, workers), k)
+                  for k in range(len(out)) if len(out[k]) >= 2]
         if not trials:
             break
         wall, k = min(trials)  # the first of ties
         if not wall < 0.99 * best:
             break
-        best = wall
-        half = (sizes[k] + 1) // 2
-        sizes[k:k + 1] = [half, sizes[k] - half]
-        shape[k:k + 1] = [shape[k]] * 2
-        out[k:k + 1] = [out[k][:half], out[k][half:]]
+        best, out = wall, halved(out, k)
     return out
 
 
-def shapes(work: list[list[Task]]) -> list[tuple[float, int]]:
-    """Each group's (run length in s, robots a world), each condition's scenario read once."""
+def halved(work: list[list[Task]], k: int) -> list[list[Task]]:
+    """work with group k cut in two halves (the first one the larger)."""
+    half = (len(work[k]) + 1) // 2
+    return work[:k] + [work[k][:half], work[k][half:]] + work[k + 1:]
+
+
+def shapes(work: list[list[Task]]) -> dict[tuple, tuple[float, int]]:
+    """(run length in s, robots a world) of each condition's (scenario, overrides) in
+    work, each scenario read once."""
     seen: dict[tuple, tuple[float, int]] = {}
     for g in work:
         key = (g[0].scenario, g[0].overrides)
         if key not in seen:
             scenario = load_scenario(*key)
             seen[key] = (scenario.duration_s, scenario.robots.count)
-    return [seen[(g[0].scenario, g[0].overrides)] for g in work]
+    return seen
 
 
-def longest_first(sizes: list[int], shape: list[tuple[float, int]]) -> list[int]:
+def longest_first(work: list[list[Task]], shape: dict[tuple, tuple[float, int]]
+                  ) -> list[list[Task]]:
     """The order the local executor runs groups in: most robot-seconds first (stable)."""
-    return sorted(range(len(sizes)), key=lambda k: -sizes[k] * shape[k][0] * shape[k][1])
+    def key(g: list[Task]) -> float:
+        seconds, robots = shape[(g[0].scenario, g[0].overrides)]
+        return -len(g) * seconds * robots
+
+    return sorted(work, key=key)
 
 
-def makespan(sizes: list[int], shape: list[tuple[float, int]], workers: int) -> float:
-    """The wall time, in robot-seconds of one worker, of groups of `sizes` worlds of
-    shape (run length, robots a world), handed longest first to whichever of `workers`
-    is free first (as taiphero.runs.executors.Processes does), a group costing its
-    robots plus SIMULATION_OVERHEAD for each simulated second."""
+def makespan(work: list[list[Task]], shape: dict[tuple, tuple[float, int]],
+             workers: int) -> float:
+    """The wall time, in robot-seconds of one worker, of the groups handed longest first
+    to whichever of `workers` is free first (as taiphero.runs.executors.Processes does),
+    a group costing its robots plus SIMULATION_OVERHEAD for each simulated second;
+    shape: the conditions' (run length, robots a world), from `shapes`."""
     free = [0.0] * workers
-    for k in longest_first(sizes, shape):
+    for g in longest_first(work, shape):
         w = min(range(workers), key=free.__getitem__)
-        seconds, robots = shape[k]
-        free[w] += seconds * (sizes[k] * robots + SIMULATION_OVERHEAD)
+        seconds, robots = shape[(g[0].scenario, g[0].overrides)]
+        free[w] += seconds * (len(g) * robots + SIMULATION_OVERHEAD)
     return max(free)
 
 
@@ -289,8 +293,7 @@ def run_batch(tasks: list[Task], out: Path, executor=None, resume: bool = False,
               progress=None, worlds: int = WORLDS,
               columns: dict[str, dict] | None = None) -> pd.DataFrame:
     """Run the tasks (skipping finished ones with resume), up to `worlds` runs of a
-    condition per simulation, in at least as many simulations as the executor has
-    workers where there are runs enough (groups), on the executor
+    condition per simulation, cut for the executor's workers (groups), on the executor
     (taiphero.runs.executors; None: here, one group after another). summary.csv is
     rebuilt after every group, with each condition's `columns` beside its rows.
     progress(simulated world-seconds)."""

@@ -190,7 +190,7 @@ class Processes:
             return
         # longest groups first, so that the processes finish together (the order
         # batch.groups plans its splits for)
-        work = [work[k] for k in longest_first([len(g) for g in work], shapes(work))]
+        work = longest_first(work, shapes(work))
         ctx = multiprocessing.get_context("spawn")  # each worker its own Taichi runtime
         queue = ctx.Queue()  # handed over at spawn; no manager process to outlive us
         with ctx.Pool(min(self.jobs, len(work)), initializer=_init_worker,
