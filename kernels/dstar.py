@@ -337,13 +337,10 @@ def plan(cost: f64_2, g: f64_2, rhs: f64_2, key: f64_2, node: i32_2, pos: i32_2,
 
 
 @ti.func
-def _nearer_line(s: ti.i32, goal: ti.i32, t: ti.i32, u: ti.i32, wp: ti.i32) -> ti.i32:
-    """Vertex t lies strictly nearer than u to the line through s and the goal."""
-    sy, sx = ti.raw_div(s, wp), ti.raw_mod(s, wp)
-    ly, lx = ti.raw_div(goal, wp) - sy, ti.raw_mod(goal, wp) - sx
-    ct = ti.abs((ti.raw_div(t, wp) - sy) * lx - (ti.raw_mod(t, wp) - sx) * ly)
-    cu = ti.abs((ti.raw_div(u, wp) - sy) * lx - (ti.raw_mod(u, wp) - sx) * ly)
-    return ct < cu
+def _line_offset(t: ti.i32, sy: ti.i32, sx: ti.i32, ly: ti.i32, lx: ti.i32, wp: ti.i32) -> ti.i32:
+    """Vertex t's offset from the line through (sy, sx) along (ly, lx), in units of its
+    length (taiphero.robot.planner.line_offset)."""
+    return ti.abs((ti.raw_div(t, wp) - sy) * lx - (ti.raw_mod(t, wp) - sx) * ly)
 
 
 @ti.func
@@ -352,15 +349,17 @@ def _extract(cost: T, g: T, rhs: T, p: ti.i32, s: ti.i32, goal: ti.i32, wp: ti.i
     """Greedy descent by c(s, s') + g(s') from s into path row q; its length, or -1 if
     it does not cost rhs(s), -2 if it does not fit the row. Of equal successors the
     first in the neighbour order; with `straight`, of those within 1e-9 of the least,
-    the one nearest the line from s to the goal (taiphero.robot.planner.nearer_line)."""
+    the one nearest the line from s to the goal (taiphero.robot.planner.line_offset)."""
     limit = path.shape[1]
     path[q, 0] = s
     length = 1
     total = ti.f64(0.0)
     cur = s
+    sy, sx = ti.raw_div(s, wp), ti.raw_mod(s, wp)
+    ly, lx = ti.raw_div(goal, wp) - sy, ti.raw_mod(goal, wp) - sx
     while cur != goal and length > 0:
         ccur = cost[p, cur]
-        best, step, nxt = ti.f64(INF), ti.f64(INF), -1
+        best, step, nxt, off = ti.f64(INF), ti.f64(INF), -1, 0
         for k in range(9):
             dy, dx = k // 3 - 1, k % 3 - 1
             t = cur + dy * wp + dx
@@ -368,14 +367,17 @@ def _extract(cost: T, g: T, rhs: T, p: ti.i32, s: ti.i32, goal: ti.i32, wp: ti.i
                 d = _length(dy, dx)
                 e = d * (ccur + cost[p, t]) / 2
                 v = e + g[p, t]
-                if straight == 0:
-                    if v < best:
-                        best, step, nxt = v, e, t
-                elif v < INF:
-                    tol = ti.f64(1e-9) * ti.max(ti.f64(1.0), best)
-                    if nxt < 0 or v < best - tol or (v <= best + tol and _nearer_line(
-                            s, goal, t, nxt, wp)):
-                        best, step, nxt = ti.min(v, best), e, t
+                if v < INF:
+                    tol = ti.f64(0.0)
+                    if straight != 0:
+                        tol = ti.f64(1e-9) * ti.max(ti.f64(1.0), best)
+                    take = nxt < 0 or v < best - tol
+                    ot = 0
+                    if straight != 0:
+                        ot = _line_offset(t, sy, sx, ly, lx, wp)
+                        take = take or (v <= best + tol and ot < off)
+                    if take:
+                        best, step, nxt, off = ti.min(v, best), e, t, ot
         if nxt < 0:
             length = -1
         elif length >= limit:

@@ -53,7 +53,7 @@ from taiphero.robot.planner import (
     Cell,
     as_cost,
     distance_field,
-    nearer_line,
+    line_offset,
     neighbours,
     padded_index,
 )
@@ -70,7 +70,7 @@ class DStarLite:
     incremental repair in plan(): past it the planner reseeds from a fresh Dijkstra
     field (default max(500, H * W / 32), about the reseed's own time; math.inf = never).
     ``straight_ties``: of successors within 1e-9 of the cheapest, plan() takes the one
-    nearest the line from start to goal (planner.nearer_line), not the first.
+    nearest the line from start to goal (planner.line_offset), not the first.
     """
 
     def __init__(self, cell_cost, goal: Cell, *, min_cell_cost: float | None = None,
@@ -319,7 +319,7 @@ class DStarLite:
         cur = s
         while cur != goal:
             ccur = c[cur]
-            best, step, nxt = INF, INF, -1
+            best, step, nxt, off = INF, INF, -1, 0
             for o, d, a, b in nb:
                 n = cur + o
                 cn = c[n]
@@ -327,12 +327,11 @@ class DStarLite:
                     continue
                 e = d * (ccur + cn) / 2
                 v = e + g[n]
-                if not self.straight_ties:
-                    if v < best:
-                        best, step, nxt = v, e, n
-                elif v < INF and (nxt < 0 or v < best - 1e-9 * max(1.0, best) or (
-                        v <= best + 1e-9 * max(1.0, best) and nearer_line(s, goal, n, nxt, wp))):
-                    best, step, nxt = min(v, best), e, n
+                tol = 1e-9 * max(1.0, best) if self.straight_ties else 0.0
+                on = line_offset(n, s, goal, wp) if self.straight_ties else 0
+                if v < INF and (nxt < 0 or v < best - tol or (
+                        self.straight_ties and v <= best + tol and on < off)):
+                    best, step, nxt, off = min(v, best), e, n, on
             if nxt < 0 or len(path) > limit:
                 return None
             total += step

@@ -95,14 +95,13 @@ def neighbours(wp: int) -> tuple:
     )
 
 
-def nearer_line(s: int, goal: int, t: int, u: int, wp: int) -> bool:
-    """Padded vertex t lies strictly nearer than u to the line through s and the goal
-    (rows of wp vertices): the planners' tie-break of `straight` paths, which keeps a
-    path of least cost on the straight line where costs tie, as navfn's do."""
+def line_offset(t: int, s: int, goal: int, wp: int) -> int:
+    """Padded vertex t's offset from the line through s and the goal (rows of wp
+    vertices), in units of the line's length: of the cheapest successors, `straight`
+    path extraction takes the least, which keeps a path of least cost on the straight
+    line where costs tie, as navfn's are."""
     sy, sx = divmod(s, wp)
-    ly, lx = goal // wp - sy, goal % wp - sx
-    return abs((t // wp - sy) * lx - (t % wp - sx) * ly) < \
-        abs((u // wp - sy) * lx - (u % wp - sx) * ly)
+    return abs((t // wp - sy) * (goal % wp - sx) - (t % wp - sx) * (goal // wp - sy))
 
 
 def distance_field(cflat: np.ndarray, nb: tuple, goal: int) -> np.ndarray:
